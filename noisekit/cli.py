@@ -1,0 +1,203 @@
+"""``noisekit`` command line: sensor design numbers and simulated readings.
+
+Presentation layer only: every number comes from the library modules.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time as clock
+
+import numpy as np
+
+from .design import Fluid, SensorDesign
+from .euler_maruyama import simulate_em
+from .exact import simulate_exact
+from .snr import snr_exact, snr_monte_carlo, snr_multiple, snr_single, to_db
+from .theory import finite_time_correction, reading_mean, reading_variance
+
+
+def _shape(text: str):
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _design_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("sensor design (SI units)")
+    g.add_argument("--n", type=int, default=30, help="number of sensor sites n (default 30)")
+    g.add_argument("--coverage", type=float, default=0.5,
+                   help="fraction lambda of the robot surface covered by sensors (default 0.5)")
+    g.add_argument("--radius", type=float, default=1e-6, help="robot radius r, m (default 1e-6)")
+    g.add_argument("--size", type=float, default=None,
+                   help="sensor size s, m; overrides s^2 = 4 pi r^2 lambda / n")
+    g.add_argument("--shape", type=_shape, default=8.0,
+                   help="shape factor g: a number or sphere | disk-face-on | disk-edge-on "
+                        "(default 8, disk face-on)")
+    g.add_argument("--density", type=float, default=1000.0,
+                   help="oscillator density, kg/m^3 (default 1000, water)")
+    g.add_argument("--stiffness", type=float, default=None,
+                   help="spring constant k, N/m (default: critical damping, k = m gamma^2/4)")
+    f = p.add_argument_group("fluid")
+    f.add_argument("--temperature", type=float, default=310.0, help="T, K (default 310)")
+    f.add_argument("--viscosity", type=float, default=1e-3, help="eta, Pa s (default 1e-3)")
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+
+
+def _design(args) -> SensorDesign:
+    fluid = Fluid(temperature=args.temperature, viscosity=args.viscosity)
+    common = dict(shape_normal=args.shape, shape_tangential=args.shape, density=args.density,
+                  stiffness=args.stiffness, fluid=fluid)
+    if args.size is not None:
+        return SensorDesign(size=args.size, count=args.n, **common)
+    return SensorDesign.from_coverage(args.n, args.coverage, args.radius, **common)
+
+
+def _design_record(design: SensorDesign) -> dict:
+    osc = design.oscillator()
+    return {
+        "sensor_size": design.size,
+        "count": design.count,
+        "shape": design.shape_normal,
+        "mass": design.mass,
+        "stiffness": design.spring_constant,
+        "gamma": design.gamma(),
+        "damping_time": design.damping_time(),
+        "natural_frequency": design.natural_frequency,
+        "sigma": design.sigma(),
+        "relaxation_time": osc.relaxation_time,
+        "rms_displacement": design.rms_displacement,
+    }
+
+
+def cmd_snr(args) -> dict:
+    design = _design(args)
+    osc = design.oscillator()
+    p, t = args.stress, args.time
+    rec = _design_record(design)
+    single = snr_single(p, design.size, t, design.shape_normal, args.temperature, args.viscosity)
+    rec.update({
+        "stress": p,
+        "time": t,
+        "reading_noise": design.reading_noise(t),
+        "snr_single": single,
+        "snr_single_db": to_db(single),
+        "snr_n": design.count * single,
+        "snr_n_db": to_db(design.count * single),
+        "snr_single_exact": snr_exact(osc, p, t, "equilibrium"),
+        "finite_time_correction": finite_time_correction(osc, t),
+    })
+    if args.size is None:
+        rec["snr_n_closed_form"] = snr_multiple(p, args.n, args.coverage, t, args.radius,
+                                                design.shape_normal, args.temperature,
+                                                args.viscosity)
+    return rec
+
+
+def cmd_simulate(args) -> dict:
+    design = _design(args)
+    osc = design.oscillator()
+    stress = np.full(args.trials, args.stress)
+    start = clock.perf_counter()
+    if args.integrator == "em":
+        r = simulate_em(osc, stress, args.time, dt=args.dt, start=args.start, seed=args.seed,
+                        threads=args.threads, progress=not args.json and sys.stderr.isatty())
+    else:
+        r = simulate_exact(osc, stress, args.time, start=args.start, seed=args.seed)
+    seconds = clock.perf_counter() - start
+    x = r.stress
+    est = snr_monte_carlo(x) if args.trials >= 3 else None
+    mean_th = reading_mean(osc, args.stress, args.time, args.start)
+    std_th = float(np.sqrt(reading_variance(osc, args.time, args.start)))
+    rec = _design_record(design)
+    rec.update({
+        "integrator": args.integrator,
+        "start": args.start,
+        "stress": args.stress,
+        "time": args.time,
+        "trials": args.trials,
+        "seed": args.seed,
+        "dt": r.dt,
+        "steps": r.steps,
+        "mean": float(np.mean(x)),
+        "std": float(np.std(x, ddof=1)) if x.size > 1 else float("nan"),
+        "snr": est.snr if est else float("nan"),
+        "snr_low": est.low if est else float("nan"),
+        "snr_high": est.high if est else float("nan"),
+        "theory_mean": mean_th,
+        "theory_std": std_th,
+        "theory_snr": mean_th**2 / std_th**2,
+        "mean_z": float((np.mean(x) - mean_th) / (std_th / np.sqrt(x.size))),
+        "seconds": seconds,
+        "readings_per_second": x.size / seconds,
+    })
+    if args.integrator == "em":
+        rec["steps_per_second"] = x.size * r.steps / seconds
+    return rec
+
+
+def _print_table(rec: dict) -> None:
+    width = max(len(k) for k in rec)
+    for key, value in rec.items():
+        text = f"{value:.6g}" if isinstance(value, float) else str(value)
+        print(f"{key:<{width}}  {text}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="noisekit",
+        description="Thermal-noise design of the stress sensors of microscopic robots "
+                    "(Fluctuation-dissipation damped oscillator, paper appendix 'Sensor Noise').",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("snr", help="design parameters and signal-to-noise ratio",
+                       description="Derived parameters of a sensor design and its SNR: single "
+                                   "sensor (eq. 'signal to noise 2'), n sensors (eq. 'signal "
+                                   "to noise multiple') and the exact finite-time value.")
+    p.add_argument("--stress", type=float, default=1.0, help="applied stress p, Pa (default 1)")
+    p.add_argument("--time", type=float, default=5e-3, help="averaging time t, s (default 5e-3)")
+    _design_options(p)
+    p.set_defaults(func=cmd_snr)
+
+    s = sub.add_parser("simulate", help="simulate calibrated readings of one sensor",
+                       description="Simulate N calibrated readings k A(t)/(t s^2) (Pa) of one "
+                                   "sensor axis under constant stress and compare with the "
+                                   "exact finite-time theory.")
+    s.add_argument("--stress", type=float, default=1.0, help="applied stress p, Pa (default 1)")
+    s.add_argument("--time", type=float, default=5e-3, help="averaging time t, s (default 5e-3)")
+    s.add_argument("--trials", type=int, default=1000, help="number of readings N (default 1000)")
+    s.add_argument("--integrator", choices=("em", "exact"), default="exact",
+                   help="em: numba Euler-Maruyama (reference); exact: Gaussian fast path")
+    s.add_argument("--dt", type=float, default=None,
+                   help="EM step, s (default: 1%% stationary-variance bias)")
+    s.add_argument("--start", choices=("rest", "equilibrium"), default="rest",
+                   help="initial state of the oscillator (default rest)")
+    s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    s.add_argument("--threads", type=int, default=None, help="numba threads for em")
+    _design_options(s)
+    s.set_defaults(func=cmd_simulate)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "trials", 1) < 1:
+        parser.error("--trials must be an integer >= 1")
+    try:
+        rec = args.func(args)
+    except ValueError as exc:
+        print(f"noisekit {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(rec, indent=2))
+    else:
+        _print_table(rec)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,44 @@
+"""Checks at the public boundary: a clear ``ValueError`` naming the parameter and its range."""
+
+import math
+
+
+def require_positive(name: str, value: float) -> float:
+    """Return ``value`` as a float if it is finite and > 0, else raise ``ValueError``."""
+    value = _as_float(name, value)
+    if not value > 0.0:
+        raise ValueError(f"{name} must be > 0 (allowed range (0, inf)); got {value!r}")
+    return value
+
+
+def require_in_range(
+    name: str, value: float, low: float, high: float, *, low_open=True, high_open=False
+) -> float:
+    """Return ``value`` if it lies in the interval from ``low`` to ``high``, else raise."""
+    value = _as_float(name, value)
+    above = value > low if low_open else value >= low
+    below = value < high if high_open else value <= high
+    if not (above and below):
+        lb = "(" if low_open else "["
+        rb = ")" if high_open else "]"
+        raise ValueError(f"{name} must lie in {lb}{low}, {high}{rb}; got {value!r}")
+    return value
+
+
+def require_count(name: str, value: int, minimum: int = 1) -> int:
+    """Return ``value`` if it is an integer >= ``minimum``, else raise ``ValueError``."""
+    if isinstance(value, bool) or int(value) != value:
+        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
+    return int(value)
+
+
+def _as_float(name: str, value: float) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number; got {value!r}") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite; got {value!r}")
+    return value
