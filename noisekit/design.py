@@ -156,7 +156,7 @@ class SensorDesign:
     def from_coverage(
         cls, count: int = 30, coverage: float = 0.5, robot_radius: float = 1.0e-6, **kwargs
     ) -> SensorDesign:
-        """n sensors covering a fraction lambda of a robot of radius r: s^2 = 4 pi r^2 lambda / n."""
+        """n sensors covering a fraction lambda of a robot of radius r: s^2 = 4 pi r^2 lambda/n."""
         count = require_count("count", count, 1)
         coverage = require_in_range("coverage", coverage, 0.0, 1.0)
         robot_radius = require_positive("robot_radius", robot_radius)

@@ -63,7 +63,7 @@ class Readings:
 
 
 def variance_bias(osc: Oscillator, dt: float) -> float:
-    """First-order relative bias of the EM stationary velocity variance, dt (gamma/2 + w^2/gamma)."""
+    """First-order relative bias of the EM stationary variance of V: dt (gamma/2 + w^2/gamma)."""
     return dt * (osc.gamma / 2.0 + osc.omega2 / osc.gamma)
 
 
@@ -211,7 +211,8 @@ def simulate_em(
             for first in range(0, n_blocks, chunk):
                 last = min(first + chunk, n_blocks)
                 lo, hi = first * BLOCK_SIZE, min(last * BLOCK_SIZE, history.batch)
-                _integrate_blocks(numba.typed.List(generators[first:last]), alpha[lo:hi], *args, out[lo:hi])
+                streams = numba.typed.List(generators[first:last])
+                _integrate_blocks(streams, alpha[lo:hi], *args, out[lo:hi])
                 bar.update(hi - lo)
     finally:
         numba.set_num_threads(previous)
