@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+import scipy.linalg
 from tqdm import tqdm
 
 from .design import Oscillator
@@ -53,6 +54,8 @@ class Readings:
 
     ``displacement`` is A(t)/t (m); ``stress`` the calibrated k A(t) / (t s^2) (Pa).
     ``steps`` is the number of time steps per oscillator (0 for the exact path).
+    ``velocity`` and ``position`` are the final V (m/s) and X (m) where the integrator
+    tracks them (Euler-Maruyama), else ``None``.
     """
 
     displacement: np.ndarray
@@ -60,6 +63,8 @@ class Readings:
     time: float
     dt: float | None
     steps: int
+    velocity: np.ndarray | None = None
+    position: np.ndarray | None = None
 
 
 def variance_bias(osc: Oscillator, dt: float) -> float:
@@ -71,6 +76,15 @@ def spectral_radius(osc: Oscillator, dt: float) -> float:
     """Spectral radius of the EM amplification matrix I + J dt of the (V, X) system."""
     m = np.array([[1.0 - osc.gamma * dt, -osc.omega2 * dt], [dt, 1.0]])
     return float(np.max(np.abs(np.linalg.eigvals(m))))
+
+
+def stationary_covariance_em(osc: Oscillator, dt: float) -> np.ndarray:
+    """Exact stationary covariance of (V, X) under EM: P = M P M^T + diag(sigma^2 dt, 0)."""
+    scale = np.sqrt(np.diag(osc.stationary_covariance))  # solve in equilibrium units
+    m = np.array([[1.0 - osc.gamma * dt, -osc.omega2 * dt], [dt, 1.0]])
+    m = m * scale[None, :] / scale[:, None]
+    q = np.diag([osc.sigma**2 * dt / scale[0] ** 2, 0.0])
+    return scipy.linalg.solve_discrete_lyapunov(m, q) * np.outer(scale, scale)
 
 
 def default_dt(osc: Oscillator) -> float:
@@ -101,7 +115,10 @@ def check_dt(osc: Oscillator, dt: float, max_bias: float = 0.05) -> float:
 
 @numba.njit(nogil=True, cache=True)
 def _integrate(rng, alpha, times, n_steps, dt, gamma, w2, noise, v_sd, x_sd, from_eq, out):
-    """EM over one block: alpha (nb, K) on times (K+1 if K == 1 else K,), out[i] = A(t)."""
+    """EM over one block: alpha (nb, K) on times (K+1 if K == 1 else K,).
+
+    Writes the final (A, V, X) of oscillator i to out[i, 0:3].
+    """
     nb, k = alpha.shape
     for i in range(nb):
         a = alpha[i, 0]
@@ -131,7 +148,9 @@ def _integrate(rng, alpha, times, n_steps, dt, gamma, w2, noise, v_sd, x_sd, fro
                 acc += x * dt
                 x += v * dt
                 v += dv
-        out[i] = acc
+        out[i, 0] = acc
+        out[i, 1] = v
+        out[i, 2] = x
 
 
 @numba.njit(parallel=True, cache=True)
@@ -197,7 +216,7 @@ def simulate_em(
     alpha = np.ascontiguousarray(osc.alpha(history.values))
     n_blocks = -(-history.batch // BLOCK_SIZE)
     generators = block_generators(seed, n_blocks)
-    out = np.empty(history.batch)
+    out = np.empty((history.batch, 3))
     v_sd, x_sd = np.sqrt(np.diag(osc.stationary_covariance))
     previous = numba.get_num_threads()
     if threads is not None:
@@ -216,6 +235,7 @@ def simulate_em(
                 bar.update(hi - lo)
     finally:
         numba.set_num_threads(previous)
-    displacement = out / history.duration
+    displacement = out[:, 0] / history.duration
     return Readings(displacement=displacement, stress=osc.calibration * displacement,
-                    time=history.duration, dt=dt, steps=n_steps)
+                    time=history.duration, dt=dt, steps=n_steps, velocity=out[:, 1].copy(),
+                    position=out[:, 2].copy())
