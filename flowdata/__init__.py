@@ -1,7 +1,17 @@
 """flowdata: quasi-static 2D Stokes flow around free robots in vessels, and stored solutions.
 
 Units: micrometres, micrometres per second, pascal seconds; stresses come out in pascals.
-See ``../shared/DESIGN.md`` (flow problem, angle and stress-sign conventions).
+See ``../shared/DESIGN.md`` (flow problem, angle and stress-sign conventions) and
+``flowdata/README.md`` (method, validation, stored schema).
+
+Public API: ``solve_vessel`` (one geometry), ``solve_boundaries`` (general bodies and walls),
+``load`` (stored sample set), ``generate`` (regenerate it).
 """
 
 __version__ = "0.1.0"
+
+from .dataset import DatasetError, SampleSet, load  # noqa: E402
+from .vessel import FINE, PRODUCTION, Resolution, VesselSolution, solve_vessel  # noqa: E402
+
+__all__ = ["solve_vessel", "Resolution", "PRODUCTION", "FINE", "VesselSolution", "load",
+           "SampleSet", "DatasetError", "__version__"]

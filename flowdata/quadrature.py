@@ -63,7 +63,8 @@ def graded_rule(t_star: float, delta: float = 0.0, n: int = 10, floor: float = 1
 
     Sub-intervals halve in length toward t_star until their length is below
     max(delta, floor) (for delta = 0 the last interval, of length <= floor, is dropped: its
-    contribution is O(floor log floor)); each carries an n-point Gauss–Legendre rule, so an integrand that
+    contribution is O(floor log floor)); each carries an n-point Gauss–Legendre rule, so an
+    integrand that
     is analytic except for a (log or near-) singularity at parameter distance >= delta from
     t_star is integrated with relative error ~ (2 + sqrt 5)^(-2n) per interval.
     Returns (nodes, weights) on [-1, 1].

@@ -38,9 +38,9 @@ class Resolution:
     ``length_over_d``: wall half-length / d.
     """
 
-    n_robot: int = 192
-    grading: float = 0.5
-    h_max_over_d: float = 0.5
+    n_robot: int = 128
+    grading: float = 0.6
+    h_max_over_d: float = 0.75
     n_gl: int = 16
     length_over_d: float = 5.0
 
@@ -103,6 +103,11 @@ class VesselSolution:
         phi = np.asarray(phi, dtype=float)
         vals = trig_interpolate(np.column_stack([self.fn, self.ft]), phi.ravel())
         return vals[:, 0].reshape(phi.shape), vals[:, 1].reshape(phi.shape)
+
+    def max_traction(self, n: int = 8192) -> float:
+        """max |f| over the surface (Pa), from the interpolant on n angles."""
+        fn, ft = self.traction_at(2.0 * np.pi * np.arange(n) / n)
+        return float(np.hypot(fn, ft).max())
 
     def summary(self) -> dict:
         return {"d": self.d, "y_c": self.y_c, "u": self.u, "x_c": self.x_c,

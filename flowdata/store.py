@@ -1,0 +1,115 @@
+"""Versioned on-disk sample set: parquet table + JSON sidecar with a SHA-256 checksum.
+
+Files (default in ``flowdata/data/``): ``samples.parquet`` (zstd-compressed, float64) and
+``samples.json`` (metadata). Both are written atomically (temporary file, then os.replace).
+
+Schema (one row per solved state, ``SCHEMA_VERSION`` = 1):
+
+=====================  ========================================================================
+sample_id              int; 0..n_samples-1 for the geometry samples, then the motion pairs
+split                  "train" | "test" | "motion_t0" | "motion_t1"
+pair_id                int; motion pair index (-1 for train/test rows)
+u, d, segment_length   signed max Poiseuille speed (um/s), vessel diameter (um), segment (um)
+x_c, y_c, psi          robot centre (um; y_c signed, from the axis) and orientation (rad)
+time                   s; 0, or MOTION_DT for motion_t1 rows
+vx, vy, omega          robot velocity (um/s) and angular velocity (rad/s, counterclockwise > 0)
+relative_position      |y_c| / (d/2 - r)
+distance_to_wall       d/2 - |y_c| (um, robot centre to nearest wall)
+force_residual, ...    solver force/torque residuals and spectral tail (accuracy proxies)
+fn, ft                 list<float64> of length n_phi: f_n, f_t (Pa) at phi_j = 2 pi j / n_phi
+                       in the vessel frame (mean normal stress removed)
+=====================  ========================================================================
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["SCHEMA_VERSION", "DatasetError", "DATA_DIR", "write_dataset", "read_dataset",
+           "sha256_file"]
+
+SCHEMA_VERSION = 1
+DATA_DIR = Path(__file__).resolve().parent / "data"
+SCALAR_COLUMNS = ["sample_id", "split", "pair_id", "u", "d", "segment_length", "x_c", "y_c",
+                  "psi", "time", "vx", "vy", "omega", "relative_position", "distance_to_wall",
+                  "force_residual", "torque_residual", "spectral_tail"]
+
+
+class DatasetError(ValueError):
+    """The stored sample set is missing, truncated, altered or of the wrong version."""
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + f".partial{os.getpid()}")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def write_dataset(df: pd.DataFrame, meta: dict, parquet_path: Path) -> dict:
+    """Write the table and its sidecar atomically; returns the metadata written."""
+    parquet_path = Path(parquet_path)
+    parquet_path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = parquet_path.with_name(parquet_path.name + f".partial{os.getpid()}")
+    df.to_parquet(tmp, engine="pyarrow", compression="zstd", index=False)
+    os.replace(tmp, parquet_path)
+    meta = dict(meta)
+    meta.update(schema_version=SCHEMA_VERSION, file=parquet_path.name,
+                sha256=sha256_file(parquet_path), n_rows=int(len(df)),
+                bytes=parquet_path.stat().st_size)
+    side = parquet_path.with_suffix(".json")
+    _atomic_write_bytes(side, (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode())
+    return meta
+
+
+def read_dataset(parquet_path: Path, verify: bool = True) -> tuple[pd.DataFrame, dict]:
+    """Read and validate (schema version, checksum, row count, columns, array lengths)."""
+    parquet_path = Path(parquet_path)
+    side = parquet_path.with_suffix(".json")
+    if not parquet_path.exists():
+        raise DatasetError(f"sample set {parquet_path} not found; run `flowdata generate`")
+    if not side.exists():
+        raise DatasetError(f"metadata sidecar {side} not found")
+    try:
+        meta = json.loads(side.read_text())
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"metadata {side} is not valid JSON: {exc}") from exc
+    ver = meta.get("schema_version")
+    if ver != SCHEMA_VERSION:
+        raise DatasetError(f"{side}: schema_version {ver!r} is not supported "
+                           f"(this flowdata reads version {SCHEMA_VERSION})")
+    if verify:
+        digest = sha256_file(parquet_path)
+        if digest != meta.get("sha256"):
+            raise DatasetError(f"{parquet_path}: SHA-256 {digest} does not match the recorded "
+                               f"{meta.get('sha256')} (file truncated or altered)")
+    try:
+        df = pd.read_parquet(parquet_path, engine="pyarrow")
+    except Exception as exc:  # noqa: BLE001 - any reader failure means a damaged file
+        raise DatasetError(f"{parquet_path} cannot be read as parquet: {exc}") from exc
+    missing = [c for c in SCALAR_COLUMNS + ["fn", "ft"] if c not in df.columns]
+    if missing:
+        raise DatasetError(f"{parquet_path}: missing columns {missing}")
+    if len(df) != meta.get("n_rows"):
+        raise DatasetError(f"{parquet_path}: {len(df)} rows, metadata says {meta.get('n_rows')}")
+    n_phi = meta.get("n_phi")
+    lens = df["fn"].map(len).to_numpy()
+    if not np.all(lens == n_phi) or not np.all(df["ft"].map(len).to_numpy() == n_phi):
+        raise DatasetError(f"{parquet_path}: stress arrays do not all have n_phi = {n_phi}")
+    return df, meta
