@@ -120,7 +120,8 @@ def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED
             "self_convergence_note": "production vs 2x resolution: relative changes of v, "
                                      "omega, max|f| below 1e-10 (tests/test_flow_solver.py)",
         },
-        "mean_solve_seconds": mean_solve, "wall_seconds_this_run": elapsed, "workers_this_run": workers,
+        "mean_solve_seconds": mean_solve, "wall_seconds_this_run": elapsed,
+        "workers_this_run": workers,
         "python": platform.python_version(),
     }
     return write_dataset(df, meta, out)
