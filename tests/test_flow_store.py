@@ -1,0 +1,122 @@
+"""Stored sample set: generation determinism, resumability, loader validation, CLI."""
+
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import flowdata
+from flowdata.cli import main
+from flowdata.generate import generate
+from flowdata.sampling import MIN_GAP, draw_geometry, sample_streams
+from flowdata.store import DatasetError, write_dataset
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    out = tmp_path_factory.mktemp("flow") / "s.parquet"
+    meta = generate(4, 1, seed=7, workers=2, out=out, progress=False)
+    return out, meta
+
+
+def test_recipe_ranges():
+    for seq in sample_streams(3, 200):
+        g = draw_geometry(np.random.default_rng(seq))
+        assert 200 <= abs(g.u) <= 1000 and 5 <= g.d <= 10 and 18 <= g.segment_length <= 20
+        assert abs(g.x_c - g.segment_length / 2) <= 2 and 0 <= g.psi < 2 * np.pi
+        assert abs(g.y_c) <= g.d / 2 - 1 - MIN_GAP
+
+
+def test_tiny_set_loads_with_accessors(tiny):
+    out, meta = tiny
+    s = flowdata.load(out)
+    assert len(s.train) == 3 and len(s.test) == 1 and len(s.motion_pairs) == 1
+    row = s.train.iloc[0]
+    ref = flowdata.solve_vessel(row["d"], row["y_c"], row["u"], row["x_c"])
+    assert np.isclose(row["vx"], ref.vx, rtol=1e-12)
+    fn, ft = s.stresses(int(row["sample_id"]), 30)
+    rn, rt = ref.traction_at(row["psi"] + 2 * np.pi * np.arange(30) / 30)
+    assert np.max(np.abs(fn - rn)) < 1e-10 and np.max(np.abs(ft - rt)) < 1e-10
+    mp = s.motion_pairs.iloc[0]
+    assert np.isclose(mp["psi_t1"] % (2 * np.pi), (mp["psi"] + mp["omega"] * 5e-3)
+                      % (2 * np.pi), atol=1e-8)
+    assert np.isclose(mp["x_c_t1"], mp["x_c"] + mp["vx"] * 5e-3, rtol=1e-10)
+    with pytest.raises(ValueError, match="sample_id"):
+        s.stresses(999, 30)
+
+
+def test_same_output_for_any_worker_count_and_resume(tiny, tmp_path):
+    out, meta = tiny
+    other = tmp_path / "s.parquet"
+    m1 = generate(4, 1, seed=7, workers=1, out=other, progress=False)
+    assert m1["sha256"] == meta["sha256"]
+    # resume: remove one cached task and regenerate -> identical file
+    cache = other.parent / ".generate-7"
+    (cache / "task_00002.pkl").unlink()
+    assert generate(4, 1, seed=7, workers=1, out=other, progress=False)["sha256"] == m1["sha256"]
+
+
+def test_loader_rejects_truncated_altered_and_wrong_version(tiny, tmp_path):
+    out, _ = tiny
+    p = tmp_path / "s.parquet"
+    shutil.copy(out, p)
+    shutil.copy(out.with_suffix(".json"), p.with_suffix(".json"))
+    flowdata.load(p)
+    data = p.read_bytes()
+    p.write_bytes(data[: len(data) // 2])
+    with pytest.raises(DatasetError, match="SHA-256"):
+        flowdata.load(p)
+    p.write_bytes(data[:100] + bytes([data[100] ^ 1]) + data[101:])
+    with pytest.raises(DatasetError, match="SHA-256"):
+        flowdata.load(p)
+    p.write_bytes(data)
+    meta = json.loads(p.with_suffix(".json").read_text())
+    meta["schema_version"] = 99
+    p.with_suffix(".json").write_text(json.dumps(meta))
+    with pytest.raises(DatasetError, match="schema_version"):
+        flowdata.load(p)
+    with pytest.raises(DatasetError, match="not found"):
+        flowdata.load(tmp_path / "missing.parquet")
+
+
+def test_write_is_atomic_and_checksummed(tmp_path):
+    small = pd.DataFrame({"a": [1.0, 2.0]})
+    m = write_dataset(small, {"n_phi": 0}, tmp_path / "x.parquet")
+    assert len(m["sha256"]) == 64
+    assert not list(tmp_path.glob("*.partial*"))
+
+
+def test_cli_solve_json(capsys):
+    assert main(["solve", "--diameter", "6", "--yc", "-1.7", "--u", "1000", "--points", "30",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("vx", "vy", "omega", "phi", "fn", "ft", "seconds"):
+        assert key in out
+    assert 515 < out["vx"] < 545 and -155 < out["omega"] < -145 and len(out["fn"]) == 30
+
+
+def test_cli_bad_input(capsys):
+    assert main(["solve", "--diameter", "6", "--yc", "2.5", "--u", "1000", "--json"]) == 2
+    assert "y_c" in json.loads(capsys.readouterr().out)["error"]
+    assert main(["info", "--path", "/nonexistent/x.parquet"]) == 2
+
+
+def test_cli_info_and_plot(tiny, tmp_path, capsys):
+    out, _ = tiny
+    assert main(["info", "--path", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["checksum"] == "verified" and info["rows"] == 6
+    png = tmp_path / "f.png"
+    assert main(["plot", "0", "--path", str(out), "--out", str(png), "--json"]) == 0
+    assert png.stat().st_size > 10_000
+
+
+def test_stored_set_if_present():
+    if not flowdata.dataset.DEFAULT_PATH.exists():
+        pytest.skip("stored set not generated")
+    s = flowdata.load()
+    assert len(s.train) == 800 and len(s.test) == 200 and len(s.motion_pairs) == 100
+    assert s.meta["n_phi"] >= 720
+    assert s.samples["force_residual"].max() < 1e-8
