@@ -96,18 +96,27 @@ def snr_monte_carlo(readings, level: float = 0.95) -> SNREstimate:
         raise ValueError("readings have zero variance; SNR is undefined")
     tstat = math.sqrt(n) * abs(mean) / sd
     df = n - 1
+    alpha = 1.0 - level
+    # Standard deviation of the t statistic near delta = tstat (large-sample noncentral t).
+    spread = math.sqrt(1.0 + tstat**2 / (2.0 * df))
 
     def delta_for(prob: float) -> float:
         # noncentrality delta with P(T <= tstat; delta) = prob (decreasing in delta)
         f = lambda d: scipy.stats.nct.cdf(tstat, df, d) - prob  # noqa: E731
-        lo, hi = -10.0 - tstat, tstat + 10.0 + 10.0 * math.sqrt(1.0 + tstat)
-        if f(lo) < 0.0:
+        lo, hi = tstat - 12.0 * spread, tstat + 12.0 * spread
+        normal = tstat - scipy.stats.norm.ppf(prob) * spread
+        f_lo, f_hi = f(lo), f(hi)
+        if not (math.isfinite(f_lo) and math.isfinite(f_hi)):
+            return normal  # scipy's noncentral t gives up far out: normal approximation
+        if f_lo < 0.0:
             return lo
-        if f(hi) > 0.0:
+        if f_hi > 0.0:
             return hi
-        return scipy.optimize.brentq(f, lo, hi, xtol=1e-10)
+        try:
+            return scipy.optimize.brentq(f, lo, hi, xtol=1e-10 * spread)
+        except ValueError:  # a NaN inside the bracket
+            return normal
 
-    alpha = 1.0 - level
     d_high = delta_for(alpha / 2.0)
     d_low = delta_for(1.0 - alpha / 2.0)
     low = max(d_low, 0.0) ** 2 / n

@@ -1,0 +1,84 @@
+"""The ``noisekit`` command line: paper defaults, simulate vs theory, errors."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import scipy.stats
+from _stats import ALPHA
+
+from noisekit.cli import main
+
+
+def run_json(capsys, *argv):
+    assert main([*argv, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_snr_defaults_reproduce_paper(capsys):
+    rec = run_json(capsys, "snr")
+    for key in ("sensor_size", "mass", "gamma", "damping_time", "snr_single", "snr_n",
+                "snr_n_db"):
+        assert key in rec
+    assert 200 <= rec["snr_n"] <= 220
+    assert 3.6e7 <= rec["gamma"] <= 4.0e7
+    assert 26e-9 <= rec["damping_time"] <= 30e-9
+    assert rec["snr_n_db"] == pytest.approx(23.0, abs=0.5)
+
+
+def check_simulation(rec):
+    """mean within z_{ALPHA/2} standard errors; std by the chi-square test (2 checks)."""
+    n = rec["trials"]
+    k = scipy.stats.norm.isf(ALPHA / 2)
+    assert abs(rec["mean"] - rec["theory_mean"]) < k * rec["theory_std"] / np.sqrt(n)
+    lo, hi = scipy.stats.chi2.ppf([ALPHA / 2, 1 - ALPHA / 2], n - 1)
+    assert lo < (n - 1) * rec["std"] ** 2 / rec["theory_std"] ** 2 < hi
+
+
+@pytest.mark.parametrize("start", ["rest", "equilibrium"])
+@pytest.mark.parametrize("time", ["5e-3", "1e-7", "3e-8"])
+def test_simulate_exact_agrees_with_theory(capsys, start, time):
+    rec = run_json(capsys, "simulate", "--integrator", "exact", "--trials", "100000",
+                   "--time", time, "--start", start)
+    for key in ("mean", "std", "snr", "theory_mean", "theory_std", "readings_per_second"):
+        assert key in rec
+    check_simulation(rec)
+
+
+@pytest.mark.parametrize("start", ["rest", "equilibrium"])
+@pytest.mark.parametrize("time, trials", [("1e-7", "20000"), ("3e-8", "20000"), ("5e-3", "48")])
+def test_simulate_em_agrees_with_theory(capsys, start, time, trials):
+    # Default step (1 % stationary-variance bias): the reading's own O(dt/t) bias is below
+    # the resolution of these sample sizes.
+    rec = run_json(capsys, "simulate", "--integrator", "em", "--trials", trials,
+                   "--time", time, "--start", start, "--seed", "3")
+    assert rec["steps_per_second"] > 0 and rec["steps"] > 0
+    check_simulation(rec)
+
+
+def test_simulate_refuses_coarse_step(capsys):
+    assert main(["simulate", "--integrator", "em", "--dt", "1e-6", "--time", "1e-4"]) == 2
+    assert "dt" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv, word",
+    [
+        (["snr", "--coverage", "0"], "coverage"),
+        (["snr", "--n", "0"], "count"),
+        (["snr", "--temperature", "-1"], "temperature"),
+        (["snr", "--shape", "cube"], "shape"),
+        (["simulate", "--time", "0"], "time"),
+    ],
+)
+def test_bad_input_gives_message_and_nonzero_exit(capsys, argv, word):
+    assert main(argv) == 2
+    assert word in capsys.readouterr().err
+
+
+def test_entry_point_help():
+    out = subprocess.run([sys.executable, "-m", "noisekit.cli", "simulate", "--help"],
+                         capture_output=True, text=True, check=True).stdout
+    assert "--integrator" in out and "--start" in out
