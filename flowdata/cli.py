@@ -128,7 +128,7 @@ def main(argv=None) -> int:
            "plot": _cmd_plot}[args.command]
     try:
         return cmd(args)
-    except ValueError as exc:  # includes DatasetError
+    except (ValueError, OSError) as exc:  # includes DatasetError, unwritable --out
         if getattr(args, "json", False):
             print(json.dumps({"error": str(exc)}))
         print(f"flowdata: error: {exc}", file=sys.stderr)
