@@ -32,7 +32,7 @@ def main() -> None:
     ap.add_argument("--regenerate", action="store_true")
     a = ap.parse_args()
     print("| geometry | unknowns | s/geometry | dense LU s | ratio | rel. change v, omega, "
-          "max abs f vs 2x |")
+          "max abs f vs 2x (omega: / max(|omega|, 1e-3 u/r)) |")
     print("|---|---|---|---|---|---|")
     for d, y, label in CASES:
         times = []
@@ -48,7 +48,8 @@ def main() -> None:
             scipy.linalg.solve(A, b)
             lu.append(time.perf_counter() - t0)
         f = solve_vessel(d, y, 1000.0, resolution=FINE)
-        rel = [abs(s.vx / f.vx - 1), abs(s.omega / f.omega - 1) if f.omega else abs(s.omega),
+        om_scale = max(abs(f.omega), 1e-3 * 1000.0)  # centred robot: omega ~ 0, use 1e-3 u/r
+        rel = [abs(s.vx / f.vx - 1), abs(s.omega - f.omega) / om_scale,
                abs(s.max_traction() / f.max_traction() - 1)]
         tm, lm = statistics.median(times), statistics.median(lu)
         print(f"| {label} | {n} | {tm:.3f} | {lm:.3f} | {tm / lm:.1f} | "
