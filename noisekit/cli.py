@@ -12,6 +12,7 @@ import time as clock
 
 import numpy as np
 
+from . import __version__
 from .design import Fluid, SensorDesign
 from .euler_maruyama import simulate_em
 from .exact import simulate_exact
@@ -139,6 +140,38 @@ def cmd_simulate(args) -> dict:
     return rec
 
 
+def cmd_finite_time(args) -> dict:
+    from pathlib import Path
+
+    from .finite_time import finite_time_table, plot_finite_time
+    from .markdown import markdown_table
+
+    design = _design(args)
+    table = finite_time_table(design)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    figure = out / "figures" / "finite_time.png"
+    figure.parent.mkdir(exist_ok=True)
+    plot_finite_time(table, figure)
+    csv = out / "finite_time.csv"
+    table.to_csv(csv, index=False)
+    pick = table[table.t_over_tau.isin(table.t_over_tau.unique()[::8])]
+    cols = ["regime", "t_over_tau", "time", "ratio_rest", "ratio_equilibrium", "ratio_asymptotic"]
+    page = out / "finite_time.md"
+    page.write_text(
+        "# Finite-time correction of the sensor SNR\n\n"
+        f"Command: `noisekit finite-time --out {args.out}` (noisekit {__version__}); "
+        "deterministic, no seed.\n\n"
+        "The paper's SNR (eq. 'signal to noise') uses the equilibrium variance "
+        "sigma^2/(omega^4 t), valid for t >> relaxation time tau. The table gives the exact "
+        "variance of one reading divided by that formula; 'asymptotic' is the derived "
+        "1 - (gamma/omega^2 - 1/gamma)/t (from equilibrium). For the paper's sensor at "
+        f"t = 5 ms the correction is {finite_time_correction(design.oscillator(), 5e-3):.2g}.\n\n"
+        f"![finite-time variance](figures/{figure.name})\n\n"
+        + markdown_table(pick[cols]) + "\n")
+    return {"figure": str(figure), "table": str(csv), "page": str(page), "rows": len(table)}
+
+
 def _print_table(rec: dict) -> None:
     width = max(len(k) for k in rec)
     for key, value in rec.items():
@@ -179,6 +212,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--threads", type=int, default=None, help="numba threads for em")
     _design_options(s)
     s.set_defaults(func=cmd_simulate)
+
+    f = sub.add_parser("finite-time", help="where the equilibrium SNR formula is off",
+                       description="Tabulate and plot the exact finite-time reading variance "
+                                   "against the paper's equilibrium formula, for three damping "
+                                   "regimes and both initial states.")
+    f.add_argument("--out", default="reports", help="output folder (default reports)")
+    _design_options(f)
+    f.set_defaults(func=cmd_finite_time)
     return parser
 
 

@@ -24,10 +24,12 @@ from .theory import displacement_variance, initial_mean
 def mean_response(osc: Oscillator, history: StressHistory, start: str) -> np.ndarray:
     """Deterministic A(t) (m s) of each oscillator of ``history``, shape (batch,)."""
     alpha = osc.alpha(history.values)
-    y = initial_mean(osc, history.values[:, 0], start)
     if history.is_constant:
+        # Linear in the stress: A = p * (Phi[2] . y0(p = 1) + b0[2] alpha(p = 1)).
         tr = transition(osc, history.duration)
-        return y @ tr.phi[2] + alpha[:, 0] * tr.b0[2]
+        per_pascal = tr.phi[2] @ initial_mean(osc, 1.0, start) + tr.b0[2] * osc.alpha(1.0)
+        return per_pascal * history.values[:, 0]
+    y = initial_mean(osc, history.values[:, 0], start)
     cache: dict[float, object] = {}
     steps = np.diff(history.times)
     for j, h in enumerate(steps):
@@ -57,6 +59,8 @@ def simulate_exact(
     a_mean = mean_response(osc, history, start)
     rng = np.random.default_rng(seed)
     sd = math.sqrt(displacement_variance(osc, history.duration, start))
-    displacement = a_mean / history.duration + sd * rng.standard_normal(history.batch)
+    displacement = rng.standard_normal(history.batch)
+    displacement *= sd
+    displacement += a_mean / history.duration
     return Readings(displacement=displacement, stress=osc.calibration * displacement,
                     time=history.duration, dt=None, steps=0)
