@@ -82,3 +82,16 @@ def test_entry_point_help():
     out = subprocess.run([sys.executable, "-m", "noisekit.cli", "simulate", "--help"],
                          capture_output=True, text=True, check=True).stdout
     assert "--integrator" in out and "--start" in out
+
+
+def test_finite_time_report(tmp_path, capsys):
+    rec = run_json(capsys, "finite-time", "--out", str(tmp_path))
+    assert (tmp_path / "figures" / "finite_time.png").stat().st_size > 10_000
+    import pandas as pd
+
+    table = pd.read_csv(rec["table"])
+    late = table[table.t_over_tau >= 1e3]
+    # Both starts converge to the paper's formula, as the derived asymptote says.
+    assert np.all(np.abs(late.ratio_equilibrium - late.ratio_asymptotic) < 1e-6)
+    assert np.all(np.abs(late.ratio_rest - 1.0) < 1e-2)
+    assert "| regime |" in (tmp_path / "finite_time.md").read_text()
