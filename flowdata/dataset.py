@@ -51,7 +51,8 @@ class SampleSet:
         s = self.samples
         a = s[s["split"] == "motion_t0"].set_index("pair_id")
         b = s[s["split"] == "motion_t1"].set_index("pair_id")
-        return a.join(b, rsuffix="_t1").reset_index()
+        return a.merge(b, left_index=True, right_index=True,
+                       suffixes=("", "_t1")).reset_index()
 
     @property
     def phi(self) -> np.ndarray:
