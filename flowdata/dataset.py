@@ -49,10 +49,9 @@ class SampleSet:
     def motion_pairs(self) -> pd.DataFrame:
         """One row per pair: columns of the t = 0 state, and ``*_t1`` of the moved state."""
         s = self.samples
-        a = s[s["split"] == "motion_t0"].set_index("pair_id")
-        b = s[s["split"] == "motion_t1"].set_index("pair_id")
-        return a.merge(b, left_index=True, right_index=True,
-                       suffixes=("", "_t1")).reset_index()
+        a = s[s["split"] == "motion_t0"]
+        b = s[s["split"] == "motion_t1"]
+        return a.merge(b, on="pair_id", suffixes=("", "_t1"), validate="one_to_one")
 
     @property
     def phi(self) -> np.ndarray:
