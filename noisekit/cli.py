@@ -27,6 +27,11 @@ def _shape(text: str):
         return text
 
 
+def _load_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--stress", type=float, default=1.0, help="applied stress p, Pa (default 1)")
+    p.add_argument("--time", type=float, default=5e-3, help="averaging time t, s (default 5e-3)")
+
+
 def _design_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("sensor design (SI units)")
     g.add_argument("--n", type=int, default=30, help="number of sensor sites n (default 30)")
@@ -190,8 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Derived parameters of a sensor design and its SNR: single "
                                    "sensor (eq. 'signal to noise 2'), n sensors (eq. 'signal "
                                    "to noise multiple') and the exact finite-time value.")
-    p.add_argument("--stress", type=float, default=1.0, help="applied stress p, Pa (default 1)")
-    p.add_argument("--time", type=float, default=5e-3, help="averaging time t, s (default 5e-3)")
+    _load_options(p)
     _design_options(p)
     p.set_defaults(func=cmd_snr)
 
@@ -199,8 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Simulate N calibrated readings k A(t)/(t s^2) (Pa) of one "
                                    "sensor axis under constant stress and compare with the "
                                    "exact finite-time theory.")
-    s.add_argument("--stress", type=float, default=1.0, help="applied stress p, Pa (default 1)")
-    s.add_argument("--time", type=float, default=5e-3, help="averaging time t, s (default 5e-3)")
+    _load_options(s)
     s.add_argument("--trials", type=int, default=1000, help="number of readings N (default 1000)")
     s.add_argument("--integrator", choices=("em", "exact"), default="exact",
                    help="em: numba Euler-Maruyama (reference); exact: Gaussian fast path")

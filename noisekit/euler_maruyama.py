@@ -220,6 +220,9 @@ def simulate_em(
     v_sd, x_sd = np.sqrt(np.diag(osc.stationary_covariance))
     previous = numba.get_num_threads()
     if threads is not None:
+        most = numba.config.NUMBA_NUM_THREADS
+        if isinstance(threads, bool) or int(threads) != threads or not 1 <= threads <= most:
+            raise ValueError(f"threads must be an integer in [1, {most}]; got {threads!r}")
         numba.set_num_threads(int(threads))
     args = (history.times, n_steps, dt, osc.gamma, osc.omega2, osc.sigma * math.sqrt(dt),
             v_sd, x_sd, start == "equilibrium", BLOCK_SIZE)

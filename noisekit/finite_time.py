@@ -6,6 +6,8 @@ and draws the figure; the CLI command ``noisekit finite-time`` writes both to ``
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 
@@ -25,13 +27,10 @@ def finite_time_table(design: SensorDesign, t_over_tau=None) -> pd.DataFrame:
     """
     if t_over_tau is None:
         t_over_tau = np.geomspace(0.1, 1e4, 41)
-    k_crit = SensorDesign(size=design.size, shape_normal=design.shape_normal,
-                          density=design.density, fluid=design.fluid).spring_constant
+    k_crit = replace(design, stiffness=None).spring_constant
     rows = []
     for name, factor in REGIMES.items():
-        d = SensorDesign(size=design.size, count=design.count, shape_normal=design.shape_normal,
-                         shape_tangential=design.shape_tangential, density=design.density,
-                         stiffness=factor * k_crit, fluid=design.fluid)
+        d = replace(design, stiffness=factor * k_crit)
         osc = d.oscillator()
         for x in t_over_tau:
             t = float(x) * osc.relaxation_time

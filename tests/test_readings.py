@@ -157,6 +157,8 @@ def test_em_refuses_unstable_and_inaccurate_steps():
     with pytest.raises(ValueError, match="dt"):
         simulate_em(OSC, np.ones(4), 1e-6, dt=-1.0)
     assert check_dt(OSC, default_dt(OSC)) == default_dt(OSC)
+    with pytest.raises(ValueError, match="threads"):
+        simulate_em(OSC, np.ones(4), 1e-7, threads=0)
 
 
 def test_variance_resolution_helper():
