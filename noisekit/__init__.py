@@ -6,8 +6,9 @@ See ``../shared/DESIGN.md`` for conventions; SI units throughout this package.
 """
 
 from .design import Fluid, Oscillator, SensorDesign
-from .euler_maruyama import Readings, simulate_em
+from .euler_maruyama import simulate_em
 from .exact import simulate_exact
+from .readings import Readings
 from .snr import snr_exact, snr_monte_carlo, snr_multiple, snr_single
 from .theory import reading_mean, reading_variance
 

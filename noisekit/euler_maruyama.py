@@ -29,7 +29,6 @@ count.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -37,6 +36,7 @@ import scipy.linalg
 from tqdm import tqdm
 
 from .design import Oscillator
+from .readings import Readings
 from .stress_history import stress_history
 from .theory import check_start
 from .validation import require_positive
@@ -46,25 +46,6 @@ BLOCK_SIZE = 64
 
 #: Relative bias of the stationary variance that the default step aims at.
 DEFAULT_BIAS = 0.01
-
-
-@dataclass(frozen=True)
-class Readings:
-    """Time-averaged readings of a batch of sensor axes.
-
-    ``displacement`` is A(t)/t (m); ``stress`` the calibrated k A(t) / (t s^2) (Pa).
-    ``steps`` is the number of time steps per oscillator (0 for the exact path).
-    ``velocity`` and ``position`` are the final V (m/s) and X (m) where the integrator
-    tracks them (Euler-Maruyama), else ``None``.
-    """
-
-    displacement: np.ndarray
-    stress: np.ndarray
-    time: float
-    dt: float | None
-    steps: int
-    velocity: np.ndarray | None = None
-    position: np.ndarray | None = None
 
 
 def variance_bias(osc: Oscillator, dt: float) -> float:

@@ -15,8 +15,8 @@ import math
 import numpy as np
 
 from .design import Oscillator
-from .euler_maruyama import Readings
 from .propagator import transition
+from .readings import Readings
 from .stress_history import StressHistory, stress_history
 from .theory import displacement_variance, initial_mean
 
