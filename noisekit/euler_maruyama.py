@@ -53,24 +53,27 @@ def variance_bias(osc: Oscillator, dt: float) -> float:
     return dt * (osc.gamma / 2.0 + osc.omega2 / osc.gamma)
 
 
+def amplification_matrix(osc: Oscillator, dt: float) -> np.ndarray:
+    """The EM update M = I + J dt of the (V, X) system."""
+    return np.array([[1.0 - osc.gamma * dt, -osc.omega2 * dt], [dt, 1.0]])
+
+
 def spectral_radius(osc: Oscillator, dt: float) -> float:
-    """Spectral radius of the EM amplification matrix I + J dt of the (V, X) system."""
-    m = np.array([[1.0 - osc.gamma * dt, -osc.omega2 * dt], [dt, 1.0]])
-    return float(np.max(np.abs(np.linalg.eigvals(m))))
+    """Spectral radius of the EM amplification matrix (stability needs < 1)."""
+    return float(np.max(np.abs(np.linalg.eigvals(amplification_matrix(osc, dt)))))
 
 
 def stationary_covariance_em(osc: Oscillator, dt: float) -> np.ndarray:
     """Exact stationary covariance of (V, X) under EM: P = M P M^T + diag(sigma^2 dt, 0)."""
     scale = np.sqrt(np.diag(osc.stationary_covariance))  # solve in equilibrium units
-    m = np.array([[1.0 - osc.gamma * dt, -osc.omega2 * dt], [dt, 1.0]])
-    m = m * scale[None, :] / scale[:, None]
+    m = amplification_matrix(osc, dt) * scale[None, :] / scale[:, None]
     q = np.diag([osc.sigma**2 * dt / scale[0] ** 2, 0.0])
     return scipy.linalg.solve_discrete_lyapunov(m, q) * np.outer(scale, scale)
 
 
 def default_dt(osc: Oscillator) -> float:
     """A safe step: relative stationary-variance bias ``DEFAULT_BIAS`` (1 %), s."""
-    return DEFAULT_BIAS / (osc.gamma / 2.0 + osc.omega2 / osc.gamma)
+    return DEFAULT_BIAS / variance_bias(osc, 1.0)
 
 
 def check_dt(osc: Oscillator, dt: float, max_bias: float = 0.05) -> float:
@@ -190,6 +193,10 @@ def simulate_em(
         Show a progress bar over blocks of oscillators (does not change the readings).
     """
     check_start(start)
+    most = numba.config.NUMBA_NUM_THREADS
+    if threads is not None and (isinstance(threads, bool) or int(threads) != threads
+                                or not 1 <= threads <= most):
+        raise ValueError(f"threads must be an integer in [1, {most}]; got {threads!r}")
     history = stress_history(stress, time, times)
     dt = default_dt(osc) if dt is None else check_dt(osc, dt, max_bias)
     n_steps = max(1, math.ceil(history.duration / dt - 1e-9))
@@ -201,9 +208,6 @@ def simulate_em(
     v_sd, x_sd = np.sqrt(np.diag(osc.stationary_covariance))
     previous = numba.get_num_threads()
     if threads is not None:
-        most = numba.config.NUMBA_NUM_THREADS
-        if isinstance(threads, bool) or int(threads) != threads or not 1 <= threads <= most:
-            raise ValueError(f"threads must be an integer in [1, {most}]; got {threads!r}")
         numba.set_num_threads(int(threads))
     args = (history.times, n_steps, dt, osc.gamma, osc.omega2, osc.sigma * math.sqrt(dt),
             v_sd, x_sd, start == "equilibrium", BLOCK_SIZE)
