@@ -224,8 +224,8 @@ class SensorDesign:
 
     @property
     def rms_displacement(self) -> float:
-        """Root-mean-square thermal displacement sqrt(kB T / k), m."""
-        return math.sqrt(self.fluid.thermal_energy / self.spring_constant)
+        """Root-mean-square thermal displacement sqrt(kB T / k), m (same for both axes)."""
+        return self.oscillator().rms_displacement
 
     def reading_noise(self, time: float, axis: str = "normal") -> float:
         """Equilibrium-limit standard deviation of one calibrated reading, Pa.
