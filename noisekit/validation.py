@@ -42,3 +42,23 @@ def _as_float(name: str, value: float) -> float:
     if not math.isfinite(value):
         raise ValueError(f"{name} must be finite; got {value!r}")
     return value
+
+
+def require_stress_array(name: str, value, n_min: int = 1):
+    """Return ``value`` as a float array of shape (..., 2, n), n >= ``n_min``, all finite.
+
+    Axis -2 is the stress component s (0: normal, 1: tangential), axis -1 the sensor index j.
+    """
+    import numpy as np
+
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim < 2 or arr.shape[-2] != 2:
+        raise ValueError(
+            f"{name} must have shape (..., 2, n) (normal and tangential component of n "
+            f"sensors); got shape {arr.shape}"
+        )
+    if arr.shape[-1] < n_min:
+        raise ValueError(f"{name} needs n >= {n_min} sensors; got n = {arr.shape[-1]}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite (no NaN or inf)")
+    return arr

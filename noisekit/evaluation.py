@@ -1,0 +1,110 @@
+"""True geometry of stored samples and the error metrics of the paper's evaluation.
+
+Truth (DESIGN.md conventions): the nearest wall is at phi = +pi/2 for y_c > 0, -pi/2 for
+y_c < 0; the robot moves along phi = 0 (v_x > 0) or pi (v_x < 0), since v_y = 0 in a
+straight vessel; theta = phi - psi. Relative-position groups are the paper's: rp < 0.2,
+0.2 <= rp < 0.5, rp >= 0.5 (41, 81 and 78 of the paper's test samples).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .orientation import angle_error
+from .speed import speed_ratio
+
+__all__ = ["GROUPS", "rp_group", "truth", "errors", "rms", "summary"]
+
+GROUPS = ("rp<0.2", "0.2<=rp<0.5", "rp>=0.5")
+
+
+def rp_group(rp) -> np.ndarray:
+    """The paper's relative-position group label of each rp."""
+    rp = np.asarray(rp, dtype=float)
+    return np.where(rp < 0.2, GROUPS[0], np.where(rp < 0.5, GROUPS[1], GROUPS[2]))
+
+
+def truth(samples: pd.DataFrame, radius: float = 1.0) -> pd.DataFrame:
+    """True values, in the estimator's units, of stored samples (flowdata columns)."""
+    psi = samples["psi"].to_numpy()
+    y_c = samples["y_c"].to_numpy()
+    vx = samples["vx"].to_numpy()
+    omega = samples["omega"].to_numpy()
+    rp = samples["relative_position"].to_numpy()
+    return pd.DataFrame(
+        {
+            "sample_id": samples["sample_id"].to_numpy(),
+            "theta_wall_true": np.mod(np.where(y_c > 0, 0.5, -0.5) * np.pi - psi, 2 * np.pi),
+            "theta_motion_true": np.mod(np.where(vx > 0, 0.0, np.pi) - psi, 2 * np.pi),
+            "relative_position_true": rp,
+            "group": rp_group(rp),
+            "diameter_true": samples["d"].to_numpy(),
+            "distance_to_wall_true": samples["distance_to_wall"].to_numpy(),
+            "omega_true": omega,
+            "speed_true": np.hypot(vx, samples["vy"].to_numpy()),
+            "speed_ratio_true": speed_ratio(np.hypot(vx, samples["vy"].to_numpy()), omega,
+                                            radius),
+        }
+    )
+
+
+def errors(estimates: pd.DataFrame) -> pd.DataFrame:
+    """Add error columns to a frame holding both the estimates and ``truth`` columns.
+
+    Angles in degrees (absolute, wrapped), lengths in um, omega in rad/s, relative errors as
+    fractions.
+    """
+    e = estimates.copy()
+    e["wall_direction_error_deg"] = np.degrees(
+        np.abs(angle_error(e["theta_wall"], e["theta_wall_true"])))
+    e["motion_direction_error_deg"] = np.degrees(
+        np.abs(angle_error(e["theta_motion"], e["theta_motion_true"])))
+    e["motion_direction_correct"] = e["motion_direction_error_deg"] < 90.0
+    e["rp_error"] = e["relative_position"] - e["relative_position_true"]
+    e["diameter_error"] = e["diameter"] - e["diameter_true"]
+    e["distance_error"] = e["distance_to_wall"] - e["distance_to_wall_true"]
+    if "omega" in e:
+        e["omega_error"] = e["omega"] - e["omega_true"]
+        e["speed_ratio_rel_error"] = np.abs(e["speed_ratio"] / e["speed_ratio_true"] - 1.0)
+        e["speed_rel_error"] = np.abs(e["speed"] / e["speed_true"] - 1.0)
+    return e
+
+
+def rms(x) -> float:
+    x = np.asarray(x, dtype=float)
+    return float(np.sqrt(np.mean(x**2))) if x.size else float("nan")
+
+
+def _by_group(e: pd.DataFrame, column: str, stat) -> dict[str, float]:
+    return {g: stat(e.loc[e["group"] == g, column]) for g in GROUPS}
+
+
+def summary(e: pd.DataFrame) -> dict:
+    """The paper's metrics of one error frame (see ``errors``), stable keys."""
+    out = {
+        "n_samples": int(len(e)),
+        "group_counts": {g: int((e["group"] == g).sum()) for g in GROUPS},
+        "wall_direction_mean_error_deg": float(e["wall_direction_error_deg"].mean()),
+        "motion_direction_mean_error_deg": float(e["motion_direction_error_deg"].mean()),
+        "motion_direction_correct_fraction": float(e["motion_direction_correct"].mean()),
+        "rp_rms": rms(e["rp_error"]),
+        "diameter_rms": rms(e["diameter_error"]),
+        "diameter_rms_by_group": {
+            "rp<0.2": rms(e.loc[e["relative_position_true"] < 0.2, "diameter_error"]),
+            "rp>=0.2": rms(e.loc[e["relative_position_true"] >= 0.2, "diameter_error"]),
+        },
+        "distance_rms": rms(e["distance_error"]),
+        "distance_rms_by_group": _by_group(e, "distance_error", rms),
+    }
+    if "omega_error" in e:
+        out.update(
+            omega_mean_abs_error=float(np.abs(e["omega_error"]).mean()),
+            omega_min_correlation=float(
+                np.minimum(e["correlation_n"], e["correlation_t"]).min()),
+            speed_ratio_median_rel_error=float(e["speed_ratio_rel_error"].median()),
+            speed_mean_rel_error=float(e["speed_rel_error"].mean()),
+            speed_mean_rel_error_by_group=_by_group(e, "speed_rel_error",
+                                                    lambda x: float(np.mean(x))),
+        )
+    return out

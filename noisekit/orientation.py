@@ -1,0 +1,50 @@
+"""Direction to the wall and direction of motion (paper, sections "Robot Orientation" and
+appendix "Estimating the Direction of Motion").
+
+Angles are in rad from the robot's front, counterclockwise (theta, DESIGN.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .fourier import _check_coefficients, interpolate_derivative, maximise_trigonometric
+
+__all__ = ["direction_to_wall", "direction_of_motion", "angle_error"]
+
+
+def _component_polynomial(c, s: int) -> np.ndarray:
+    """b_k of f_s(theta) = Re sum_k b_k exp(-i k theta): b_0 = c_0, b_k = 2 c_k."""
+    c = _check_coefficients(c)[..., s, :]
+    return np.concatenate([c[..., :1], 2.0 * c[..., 1:]], axis=-1)
+
+
+def direction_to_wall(c) -> np.ndarray:
+    """theta_wall: the angle maximising |f_t(theta)| of the interpolation (equation
+    "interpolation"), found continuously, not restricted to sensor positions.
+
+    ``c``: Fourier coefficients (..., 2, M + 1). For a circular robot the surface normal there
+    points at the nearest wall. Returns rad in [0, 2 pi), shape (...).
+    """
+    b = _component_polynomial(c, 1)
+    theta_max, f_max = maximise_trigonometric(b)
+    theta_min, f_min = maximise_trigonometric(-b)  # the most negative f_t
+    return np.where(f_max >= f_min, theta_max, theta_min)
+
+
+def direction_of_motion(c, theta_wall=None) -> np.ndarray:
+    """theta_wall - s pi/2 with s = sign(d f_n / d theta) at theta_wall (appendix "Estimating
+    the Direction of Motion"; DESIGN.md: the rule holds with this s for either turning sense).
+
+    Returns rad in [0, 2 pi), shape (...).
+    """
+    if theta_wall is None:
+        theta_wall = direction_to_wall(c)
+    theta_wall = np.asarray(theta_wall, dtype=float)
+    slope = interpolate_derivative(c, theta_wall[..., None, None])[..., 0, 0]
+    return np.mod(theta_wall - np.sign(slope) * (np.pi / 2.0), 2.0 * np.pi)
+
+
+def angle_error(estimate, truth) -> np.ndarray:
+    """Signed difference estimate - truth wrapped to [-pi, pi) (rad)."""
+    return np.mod(np.asarray(estimate) - np.asarray(truth) + np.pi, 2.0 * np.pi) - np.pi
