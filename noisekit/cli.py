@@ -177,6 +177,35 @@ def cmd_finite_time(args) -> dict:
     return {"figure": str(figure), "table": str(csv), "page": str(page), "rows": len(table)}
 
 
+def cmd_reproduce(args) -> dict:
+    from pathlib import Path
+
+    from .reproduce import reproduce
+    from .reproduction_report import write_reproduction_report
+
+    rep = reproduce(n=args.n, modes=args.modes, bootstrap=args.bootstrap, seed=args.seed)
+    command = (f"noisekit reproduce --out {args.out} --n {args.n} --modes {args.modes} "
+               f"--seed {args.seed} --bootstrap {args.bootstrap}")
+    page = write_reproduction_report(rep, args.out, command=command, seed=args.seed,
+                                     version=__version__)
+    metrics = json.loads(json.dumps(rep.metrics, default=float))
+    estimator = Path(args.out) / "navigation-estimator.json"
+    _write_atomic(estimator, rep.estimator.to_json())
+    _write_atomic(Path(args.out) / "paper-reproduction.json", json.dumps(metrics, indent=1))
+    metrics["page"], metrics["estimator"] = str(page), str(estimator)
+    return metrics
+
+
+def _write_atomic(path, text: str) -> None:
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
 def _print_table(rec: dict) -> None:
     width = max(len(k) for k in rec)
     for key, value in rec.items():
@@ -223,6 +252,21 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--out", default="reports", help="output folder (default reports)")
     _design_options(f)
     f.set_defaults(func=cmd_finite_time)
+
+    r = sub.add_parser("reproduce", help="fit the paper's estimators and compare with the paper",
+                       description="Fit every estimator of the paper on the stored training "
+                                   "split (noise-free stresses), evaluate it on the test split "
+                                   "and the motion pairs, and write paper-reproduction.md "
+                                   "(paper vs ours, figures), paper-reproduction.json and the "
+                                   "fitted navigation-estimator.json under --out.")
+    r.add_argument("--out", default="reports", help="output folder (default reports)")
+    r.add_argument("--n", type=int, default=30, help="number of sensors n (default 30)")
+    r.add_argument("--modes", type=int, default=6, help="Fourier modes M < n/2 (default 6)")
+    r.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")
+    r.add_argument("--bootstrap", type=int, default=1000,
+                   help="bootstrap replicates for the speed-ratio standard errors (default 1000)")
+    r.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    r.set_defaults(func=cmd_reproduce)
     return parser
 
 
@@ -238,6 +282,12 @@ def main(argv=None) -> int:
         return 2
     if args.json:
         print(json.dumps(rec, indent=2))
+    elif args.command == "reproduce":
+        keys = ("wall_direction_mean_error_deg", "motion_direction_mean_error_deg", "rp_rms",
+                "diameter_rms", "omega_mean_abs_error", "omega_min_correlation",
+                "speed_ratio_median_rel_error", "speed_mean_rel_error", "pca_explained_2",
+                "page")
+        _print_table({k: rec[k] for k in keys})
     else:
         _print_table(rec)
     return 0

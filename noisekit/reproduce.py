@@ -79,6 +79,7 @@ def reproduce(flow: FlowSet | None = None, n: int = DEFAULT_SENSORS,
         "speed_ratio_median_rel_error")
     metrics["motion_pairs"] = summary(motion_e)
     metrics.update(_fit_metrics(est, test_e))
+    metrics["speed_ratio_uniform"] = _uniform_speed_ratio(flow, test_e)
     metrics["omega_mean_abs_error"] = metrics["motion_pairs"]["omega_mean_abs_error"]
     metrics["omega_min_correlation"] = metrics["motion_pairs"]["omega_min_correlation"]
     metrics["n_sensors"], metrics["modes"], metrics["motion_dt_s"] = n, modes, dt
@@ -111,3 +112,19 @@ def _fit_metrics(est: NavigationEstimator, test_e: pd.DataFrame) -> dict:
         "speed_ratio_median_rel_error": float(np.median(
             np.abs(ratio_true_rp / test_e["speed_ratio_true"].to_numpy() - 1.0))),
     }
+
+
+def _uniform_speed_ratio(flow: FlowSet, test_e: pd.DataFrame) -> dict:
+    """The unweighted (OLS) speed-ratio fit, for the sensitivity note of the report."""
+    from .speed import fit_speed_ratio
+
+    t = truth(flow.split("train"))
+    fit = fit_speed_ratio(t["relative_position_true"], t["speed_ratio_true"], weighting="uniform")
+    true = test_e["speed_ratio_true"].to_numpy()
+
+    def med(rp):
+        return float(np.median(np.abs(fit.predict(rp) / true - 1.0)))
+
+    return {"a": fit.a, "b": fit.b, "se": list(fit.se),
+            "median_rel_error": med(test_e["relative_position_true"].to_numpy()),
+            "median_rel_error_estimated_rp": med(test_e["relative_position"].to_numpy())}
