@@ -19,9 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .response import window_average
 from .validation import require_count
 
-__all__ = ["VESSEL_MODES", "vessel_modes", "sensor_stresses", "sensor_angles"]
+__all__ = ["VESSEL_MODES", "vessel_modes", "sensor_stresses", "sensor_angles", "evaluate_modes"]
 
 VESSEL_MODES = 96
 
@@ -49,22 +50,31 @@ def sensor_stresses(modes, psi, n: int, *, omega=None, time: float = 0.0) -> np.
 
     ``modes``: (..., 2, K + 1) from :func:`vessel_modes`; ``psi``: orientation at the start of
     the average (rad), broadcastable to the batch; ``omega`` (rad/s) and ``time`` (s): the
-    rotation during the average (None or time = 0: a snapshot at psi).
+    rotation during the average (None or time = 0: a snapshot at psi). An ideal sensor:
+    see :mod:`noisekit.sensor_array` for the oscillator's own response.
+    """
+    if omega is None or not time:
+        return evaluate_modes(modes, psi, n)
+    k = np.arange(np.shape(modes)[-1])
+    nu = k * np.asarray(omega, dtype=float)[..., None, None]  # (..., 1, K + 1)
+    return evaluate_modes(modes, psi, n, factor=window_average(nu, float(time)))
+
+
+def evaluate_modes(modes, psi, n: int, factor=None) -> np.ndarray:
+    """sum_k D_k F_k exp(i k (psi + theta_j)) + c.c. at theta_j = 2 pi j / n: (..., 2, n).
+
+    ``factor`` F_k (broadcastable to ``modes``, complex; default 1) is the response of the
+    reading to mode k (a window average, a susceptibility).
     """
     d = np.asarray(modes)
     if d.ndim < 2 or d.shape[-2] != 2:
         raise ValueError(f"modes must have shape (..., 2, K + 1); got {d.shape}")
-    k = np.arange(d.shape[-1])
-    theta = sensor_angles(n)
     psi = np.asarray(psi, dtype=float)
     if not np.all(np.isfinite(psi)):
         raise ValueError("psi must be finite (rad)")
+    k = np.arange(d.shape[-1])
     coeff = d * np.where(k == 0, 1.0, 2.0)
-    centre = psi
-    if omega is not None and time:
-        half = 0.5 * np.asarray(omega, dtype=float) * float(time)  # half the turn, rad
-        centre = psi + half
-        # numpy's sinc is sin(pi x) / (pi x)
-        coeff = coeff * np.sinc(k * half[..., None, None] / np.pi)
-    phase = np.exp(1j * k * (np.asarray(centre)[..., None, None] + theta[:, None]))  # (..., n, K+1)
+    if factor is not None:
+        coeff = coeff * factor
+    phase = np.exp(1j * k * (psi[..., None, None] + sensor_angles(n)[:, None]))  # (..., n, K+1)
     return np.real(np.einsum("...sk,...jk->...sj", coeff, phase))

@@ -122,3 +122,27 @@ def snr_monte_carlo(readings, level: float = 0.95) -> SNREstimate:
     low = max(d_low, 0.0) ** 2 / n
     high = max(d_high, 0.0) ** 2 / n
     return SNREstimate(snr=mean**2 / sd**2, low=low, high=high, level=level, samples=n)
+
+
+def snr_from_residuals(residuals, stress: float = 1.0, count: int = 1,
+                       level: float = 0.95) -> SNREstimate:
+    """SNR_n = n p^2 / sigma_hat^2 from readings minus their known noise-free means.
+
+    With the mean known, N sigma_hat^2 / sigma^2 follows chi^2 with N degrees of freedom
+    (sigma_hat^2 = mean of squared residuals), which gives an exact interval. ``count`` = n
+    sensors whose independent readings the SNR_n of eq. "signal to noise multiple" counts.
+    """
+    r = np.asarray(residuals, dtype=float).ravel()
+    if r.size < 2 or not np.all(np.isfinite(r)):
+        raise ValueError("residuals must hold at least 2 finite values")
+    level = require_in_range("level", level, 0.0, 1.0, high_open=True)
+    count = require_count("count", count, 1)
+    var = float(np.mean(r**2))
+    if var == 0.0:
+        raise ValueError("residuals are all zero; SNR is infinite")
+    snr = count * stress**2 / var
+    alpha = 1.0 - level
+    n = r.size
+    low = snr * scipy.stats.chi2.ppf(alpha / 2.0, n) / n
+    high = snr * scipy.stats.chi2.ppf(1.0 - alpha / 2.0, n) / n
+    return SNREstimate(snr=snr, low=low, high=high, level=level, samples=n)
