@@ -9,6 +9,7 @@ import argparse
 import json
 import sys
 import time as clock
+from pathlib import Path
 
 import numpy as np
 
@@ -146,40 +147,13 @@ def cmd_simulate(args) -> dict:
 
 
 def cmd_finite_time(args) -> dict:
-    from pathlib import Path
+    from .finite_time import write_finite_time_report
 
-    from .finite_time import finite_time_table, plot_finite_time
-    from .markdown import markdown_table
-
-    design = _design(args)
-    table = finite_time_table(design)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    figure = out / "figures" / "finite_time.png"
-    figure.parent.mkdir(exist_ok=True)
-    plot_finite_time(table, figure)
-    csv = out / "finite_time.csv"
-    table.to_csv(csv, index=False)
-    pick = table[table.t_over_tau.isin(table.t_over_tau.unique()[::8])]
-    cols = ["regime", "t_over_tau", "time", "ratio_rest", "ratio_equilibrium", "ratio_asymptotic"]
-    page = out / "finite_time.md"
-    page.write_text(
-        "# Finite-time correction of the sensor SNR\n\n"
-        f"Command: `noisekit finite-time --out {args.out}` (noisekit {__version__}); "
-        "deterministic, no seed.\n\n"
-        "The paper's SNR (eq. 'signal to noise') uses the equilibrium variance "
-        "sigma^2/(omega^4 t), valid for t >> relaxation time tau. The table gives the exact "
-        "variance of one reading divided by that formula; 'asymptotic' is the derived "
-        "1 - (gamma/omega^2 - 1/gamma)/t (from equilibrium). For the paper's sensor at "
-        f"t = 5 ms the correction is {finite_time_correction(design.oscillator(), 5e-3):.2g}.\n\n"
-        f"![finite-time variance](figures/{figure.name})\n\n"
-        + markdown_table(pick[cols]) + "\n")
-    return {"figure": str(figure), "table": str(csv), "page": str(page), "rows": len(table)}
+    return write_finite_time_report(_design(args), args.out,
+                                    f"noisekit finite-time --out {args.out}", __version__)
 
 
 def cmd_reproduce(args) -> dict:
-    from pathlib import Path
-
     from .reproduce import reproduce
     from .reproduction_report import write_reproduction_report
 
@@ -196,9 +170,83 @@ def cmd_reproduce(args) -> dict:
     return metrics
 
 
-def _write_atomic(path, text: str) -> None:
-    from pathlib import Path
+def _floats(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        msg = f"expected comma-separated numbers; got {text!r}"
+        raise argparse.ArgumentTypeError(msg) from None
+    if not values:
+        raise argparse.ArgumentTypeError("expected at least one number")
+    return values
 
+
+def _ints(text: str) -> tuple[int, ...]:
+    values = _floats(text)
+    if any(v != int(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers; got {text!r}")
+    return tuple(int(v) for v in values)
+
+
+def _shapes(text: str) -> tuple[float, ...]:
+    from .design import shape_factor
+
+    return tuple(shape_factor(_shape(v.strip())) for v in text.split(",") if v.strip())
+
+
+DESIGN_JSON_KEYS = ("n", "coverage", "size", "shape", "time", "speed_scale", "rotation",
+                    "variant", "snr_analytic", "snr_mc", "snr_mc_low", "snr_mc_high",
+                    "angle_turned_deg", "distance_travelled_um",
+                    "wall_direction_error_deg", "wall_direction_error_deg_floor",
+                    "motion_direction_correct_fraction", "rp_rms", "rp_rms_floor",
+                    "diameter_rms", "diameter_rms_floor", "omega_mean_abs_error",
+                    "speed_mean_rel_error", "flagged_fraction")
+
+
+def cmd_design(args) -> dict:
+    import time as wall
+
+    from .design_report import write_design_report
+    from .sweep import SweepConfig, design_grid, run_sweep, shortest_times
+
+    rotation = {"on": (True,), "off": (False,), "both": (True, False)}[args.rotation]
+    points = design_grid(n=args.n, time=args.time, coverage=args.coverage, size=args.size,
+                         shape=args.shape, speed_scale=args.speed_scale, rotation=rotation)
+    config = SweepConfig(realizations=args.realizations, seed=args.seed,
+                         max_samples=args.max_samples)
+    t0 = wall.perf_counter()
+    table = run_sweep(points, config, workers=args.workers, scheduler=args.scheduler,
+                      cache_dir=None if args.no_cache else str(Path(args.out) / ".cache" /
+                                                               "sweep"),
+                      progress=not args.json and not args.quiet)
+    targets = {"wall_direction_mean_error_deg": args.target_wall_deg,
+               "rp_rms": args.target_rp}
+    shortest = shortest_times(table, targets)
+    paths = write_design_report(table, shortest, args.out, command=" ".join(sys.argv),
+                                seed=args.seed, version=__version__,
+                                seconds=wall.perf_counter() - t0, stem=args.stem)
+    records = table.rename(columns={"wall_direction_mean_error_deg":
+                                    "wall_direction_error_deg",
+                                    "wall_direction_mean_error_deg_floor":
+                                    "wall_direction_error_deg_floor"})
+    keys = [k for k in DESIGN_JSON_KEYS if k in records]
+    return {"table": json.loads(records[keys].to_json(orient="records")),
+            "shortest_time": json.loads(shortest[["n", "coverage", "size", "shape",
+                                                  "speed_scale", "rotation", "variant",
+                                                  "target", "value", "time", "reached"]]
+                                        .to_json(orient="records")),
+            "paths": paths, "seconds": wall.perf_counter() - t0}
+
+
+def cmd_report(args) -> dict:
+    from .main_report import run_report
+
+    return run_report(args.out, realizations=args.realizations, seed=args.seed,
+                      workers=args.workers, scheduler=args.scheduler,
+                      progress=not args.json, version=__version__)
+
+
+def _write_atomic(path, text: str) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
@@ -267,7 +315,72 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bootstrap replicates for the speed-ratio standard errors (default 1000)")
     r.add_argument("--json", action="store_true", help="print the metrics as JSON")
     r.set_defaults(func=cmd_reproduce)
+
+    d = sub.add_parser(
+        "design", help="Monte Carlo design sweep: accuracy vs sensor design and averaging time",
+        description="For every combination of the grid options: noisy readings of the 200 "
+                    "stored test geometries (exact path), the paper's estimators and the "
+                    "rotation-aware ones, errors beside their noise-free floor, analytic and "
+                    "Monte Carlo SNR_n. Writes <stem>_table and <stem>_shortest_time "
+                    "(parquet, CSV, JSON sidecar), <stem>.md and figures under --out. "
+                    "Lists are comma-separated, e.g. --n 15,30,60 --time 1e-3,1e-2,1e-1.")
+    g = d.add_argument_group("grid (comma-separated lists)")
+    g.add_argument("--n", type=_ints, default=(30,), help="sensor counts (default 30)")
+    g.add_argument("--coverage", type=_floats, default=(0.5,),
+                   help="surface coverage lambda in (0, 1] (default 0.5)")
+    g.add_argument("--size", type=_floats, default=None,
+                   help="explicit sensor sizes s, m (replace --coverage)")
+    g.add_argument("--shape", type=_shapes, default=(8.0,),
+                   help="shape factors g: numbers or sphere | disk-face-on | disk-edge-on "
+                        "(default 8)")
+    g.add_argument("--time", type=_floats, default=(1e-3, 5e-3, 2e-2, 0.1, 0.5, 2.0),
+                   help="averaging times t, s (default 1e-3,5e-3,2e-2,0.1,0.5,2)")
+    g.add_argument("--speed-scale", type=_floats, default=(1.0,),
+                   help="multipliers of the stored flow speeds (default 1)")
+    g.add_argument("--rotation", choices=("on", "off", "both"), default="both",
+                   help="model the turn during the average (default both)")
+    d.add_argument("--realizations", type=int, default=30,
+                   help="noise realizations per geometry (default 30)")
+    d.add_argument("--max-samples", type=int, default=None,
+                   help="use only the first N test geometries (default all 200)")
+    d.add_argument("--target-wall-deg", type=float, default=1.0,
+                   help="target mean error of the direction to the wall, deg (default 1)")
+    d.add_argument("--target-rp", type=float, default=0.05,
+                   help="target relative-position RMS error (default 0.05)")
+    d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    _parallel_options(d)
+    d.add_argument("--no-cache", action="store_true",
+                   help="recompute every design (default: resume from <out>/.cache/sweep)")
+    d.add_argument("--out", default="reports", help="output folder (default reports)")
+    d.add_argument("--stem", default="design-custom",
+                   help="file-name stem of the outputs (default design-custom)")
+    d.add_argument("--quiet", action="store_true", help="no progress bar")
+    d.add_argument("--json", action="store_true", help="print the table as JSON records")
+    d.set_defaults(func=cmd_design)
+
+    m = sub.add_parser(
+        "report", help="the main job: reproduction, default design sweep, reports/README.md",
+        description="Run the paper reproduction and the default design sweep (sensor count, "
+                    "coverage, shape factor and flow speed over 15 averaging times from 1 ms "
+                    "to 50 s, with and without the turn during the average) from the stored "
+                    "flow data, and write reports/README.md as the index of the tables and "
+                    "figures. Finished designs are cached, so an interrupted run resumes.")
+    m.add_argument("--out", default="reports", help="output folder (default reports)")
+    m.add_argument("--realizations", type=int, default=30,
+                   help="noise realizations per geometry and design (default 30)")
+    m.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    _parallel_options(m)
+    m.add_argument("--json", action="store_true", help="print the paths and answer as JSON")
+    m.set_defaults(func=cmd_report)
     return parser
+
+
+def _parallel_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default: all CPUs; 1: in this process)")
+    p.add_argument("--scheduler", default=None,
+                   help="Dask scheduler address, e.g. tcp://10.0.0.1:8786 (needs "
+                        "noisekit[cluster]); default: local process pool")
 
 
 def main(argv=None) -> int:
@@ -282,6 +395,10 @@ def main(argv=None) -> int:
         return 2
     if args.json:
         print(json.dumps(rec, indent=2))
+    elif args.command in ("design", "report"):
+        rec = {k: v for k, v in rec.items() if k in ("index", "page", "table", "seconds")
+               and not isinstance(v, list)}
+        _print_table(rec)
     elif args.command == "reproduce":
         keys = ("wall_direction_mean_error_deg", "motion_direction_mean_error_deg", "rp_rms",
                 "diameter_rms", "omega_mean_abs_error", "omega_min_correlation",

@@ -86,6 +86,8 @@ def summary(e: pd.DataFrame) -> dict:
         "n_samples": int(len(e)),
         "group_counts": {g: int((e["group"] == g).sum()) for g in GROUPS},
         "wall_direction_mean_error_deg": float(e["wall_direction_error_deg"].mean()),
+        "wall_direction_mean_error_deg_by_group": _by_group(
+            e, "wall_direction_error_deg", lambda x: float(np.mean(x))),
         "motion_direction_mean_error_deg": float(e["motion_direction_error_deg"].mean()),
         "motion_direction_correct_fraction": float(e["motion_direction_correct"].mean()),
         "rp_rms": rms(e["rp_error"]),

@@ -70,3 +70,32 @@ def plot_finite_time(table: pd.DataFrame, path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def write_finite_time_report(design: SensorDesign, out, command: str, version: str) -> dict:
+    """Write finite_time.md, finite_time.csv and figures/finite_time.png under ``out``."""
+    from pathlib import Path
+
+    from .markdown import markdown_table
+
+    table = finite_time_table(design)
+    out = Path(out)
+    figure = out / "figures" / "finite_time.png"
+    figure.parent.mkdir(parents=True, exist_ok=True)
+    plot_finite_time(table, figure)
+    csv = out / "finite_time.csv"
+    table.to_csv(csv, index=False)
+    pick = table[table.t_over_tau.isin(table.t_over_tau.unique()[::8])]
+    cols = ["regime", "t_over_tau", "time", "ratio_rest", "ratio_equilibrium", "ratio_asymptotic"]
+    page = out / "finite_time.md"
+    page.write_text(
+        "# Finite-time correction of the sensor SNR\n\n"
+        f"Command: `{command}` (noisekit {version}); deterministic, no seed.\n\n"
+        "The paper's SNR (eq. 'signal to noise') uses the equilibrium variance "
+        "sigma^2/(omega^4 t), valid for t >> relaxation time tau. The table gives the exact "
+        "variance of one reading divided by that formula; 'asymptotic' is the derived "
+        "1 - (gamma/omega^2 - 1/gamma)/t (from equilibrium). For the paper's sensor at "
+        f"t = 5 ms the correction is {finite_time_correction(design.oscillator(), 5e-3):.2g}.\n\n"
+        f"![finite-time variance](figures/{figure.name})\n\n"
+        + markdown_table(pick[cols]) + "\n")
+    return {"figure": str(figure), "table": str(csv), "page": str(page), "rows": len(table)}

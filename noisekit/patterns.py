@@ -76,5 +76,7 @@ def evaluate_modes(modes, psi, n: int, factor=None) -> np.ndarray:
     coeff = d * np.where(k == 0, 1.0, 2.0)
     if factor is not None:
         coeff = coeff * factor
-    phase = np.exp(1j * k * (psi[..., None, None] + sensor_angles(n)[:, None]))  # (..., n, K+1)
-    return np.real(np.einsum("...sk,...jk->...sj", coeff, phase))
+    # exp(i k (psi + theta_j)) = exp(i k psi) exp(i k theta_j): one phase per mode and sample,
+    # then a fixed (K + 1, n) matrix product.
+    coeff = coeff * np.exp(1j * k * psi[..., None, None])
+    return np.real(coeff @ np.exp(1j * np.outer(k, sensor_angles(n))))

@@ -25,13 +25,14 @@ import pandas as pd
 from .design import Fluid, SensorDesign
 from .validation import require_count, require_in_range, require_positive
 
-__all__ = ["DesignPoint", "SweepConfig", "design_grid", "run_design", "run_sweep",
+__all__ = ["DesignPoint", "SweepConfig", "design_grid", "default_grid", "run_design", "run_sweep",
            "shortest_times", "FLOOR_METRICS", "TARGETS"]
 
 FLOOR_METRICS = ("wall_direction_mean_error_deg", "motion_direction_correct_fraction",
                  "rp_rms", "diameter_rms", "distance_rms", "omega_mean_abs_error",
                  "speed_mean_rel_error")
-TARGETS = {"wall_direction_mean_error_deg": 1.0, "rp_rms": 0.05}
+TARGETS = {"wall_direction_mean_error_deg": 1.0, "rp_rms": 0.05,
+           "wall_direction_mean_error_deg_by_group:rp>=0.5": 1.0}
 ROBOT_RADIUS = 1e-6  # m
 
 
@@ -78,6 +79,24 @@ class SweepConfig:
     def __post_init__(self):
         require_count("realizations", self.realizations, 1)
         require_in_range("seed", self.seed, 0, 2**63, low_open=False)
+
+
+DEFAULT_TIMES = (1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0,
+                 50.0)
+DEFAULT_COUNTS = (15, 20, 30, 45, 60, 90)
+REFERENCE = dict(n=30, coverage=0.5, shape=8.0, speed_scale=1.0)  # the paper's SNR design
+
+
+def default_grid(times=DEFAULT_TIMES) -> list[DesignPoint]:
+    """The main job's sweep, every part with and without the turn during the average:
+    sensor count n (coverage 0.5, g = 8); coverage and shape factor at n = 30; flow-speed
+    scale at the reference design; all over ``times``."""
+    rot = (True, False)
+    pts = design_grid(n=DEFAULT_COUNTS, time=times, rotation=rot)
+    pts += design_grid(n=(30,), coverage=(0.1, 0.25, 1.0), time=times, rotation=rot)
+    pts += design_grid(n=(30,), shape=(16.0 / 3.0, 3.0 * math.pi), time=times, rotation=rot)
+    pts += design_grid(n=(30,), speed_scale=(0.5, 2.0, 5.0), time=times, rotation=rot)
+    return pts
 
 
 def design_grid(n=(30,), time=(5e-3,), coverage=(0.5,), shape=(8.0,), speed_scale=(1.0,),

@@ -1,0 +1,87 @@
+"""The main job, ``noisekit report``: the paper reproduction, the default design sweep and
+the finite-time note, with ``reports/README.md`` as their index (presentation layer).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+from .design import SensorDesign
+from .design_report import answer, write_design_report
+from .finite_time import write_finite_time_report
+from .reproduce import reproduce
+from .reproduction_report import write_reproduction_report
+from .sweep import SweepConfig, default_grid, run_sweep, shortest_times
+
+__all__ = ["run_report"]
+
+
+def _fmt(t: float) -> str:
+    if not math.isfinite(t):
+        return "not reached on the grid"
+    return f"{t * 1e3:.3g} ms" if t < 1 else f"{t:.3g} s"
+
+
+def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=None,
+               scheduler=None, progress: bool = True, version: str = "") -> dict:
+    """Run everything and write the index; returns the paths and the headline answer."""
+    out = Path(out)
+    t0 = time.perf_counter()
+    rep = reproduce(seed=seed)
+    page_rep = write_reproduction_report(rep, out, command=f"noisekit report --out {out}",
+                                         seed=seed, version=version)
+    config = SweepConfig(realizations=realizations, seed=seed)
+    t1 = time.perf_counter()
+    table = run_sweep(default_grid(), config, workers=workers, scheduler=scheduler,
+                      cache_dir=str(out / ".cache" / "sweep"), progress=progress)
+    shortest = shortest_times(table)
+    sweep_s = time.perf_counter() - t1
+    design = write_design_report(table, shortest, out,
+                                 command=f"noisekit report --out {out} --realizations "
+                                         f"{realizations} --seed {seed}",
+                                 seed=seed, version=version, seconds=sweep_s)
+    write_finite_time_report(SensorDesign.from_coverage(30, 0.5, 1e-6), out,
+                             f"noisekit report --out {out}", version)
+
+    ans = answer(shortest)
+    lines = [
+        "# noisekit reports",
+        "",
+        f"Written by `noisekit report --out {out}` (noisekit {version}, seed {seed}) in "
+        f"{time.perf_counter() - t0:.0f} s. Every page states the command that made it.",
+        "",
+        "## The design question",
+        "",
+        "Shortest averaging time for the reference design (n = 30 sensors, coverage 0.5, "
+        "g = 8, the design whose analytic SNR_n the paper gives as about 210 (23 dB) at 5 ms "
+        "and 1 Pa), Monte Carlo over the 200 stored test geometries:",
+        "",
+        "| target | model | estimators | shortest averaging time |",
+        "|---|---|---|---|",
+        *[f"| {a['target']} <= {a['value']:g} | {'turns' if a['rotation'] else 'no turn'} | "
+          f"{a['variant']} | {_fmt(a['time'])} |" for a in ans],
+        "",
+        "## Pages",
+        "",
+        f"- [Paper reproduction]({page_rep.name}): every number of the paper beside ours "
+        "(noise-free estimators), with figures.",
+        f"- [Design tables]({Path(design['page']).name}): SNR and end-to-end errors over sensor "
+        "count, size, shape, averaging time and flow speed; shortest times; rotation cost; "
+        "plausibility flag.",
+        "- [Finite-time SNR correction](finite_time.md) and "
+        "[finite_time.csv](finite_time.csv).",
+        "- [Benchmarks](benchmarks.md).",
+        "",
+        "## Figures",
+        "",
+        *[f"![{k}]({v})" for k, v in design["figures"].items()],
+        "",
+    ]
+    index = out / "README.md"
+    tmp = index.with_name(".README.md.tmp")
+    tmp.write_text("\n".join(lines))
+    tmp.replace(index)
+    return {"index": str(index), "reproduction": str(page_rep), **design,
+            "answer": ans, "seconds": time.perf_counter() - t0}
