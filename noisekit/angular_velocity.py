@@ -25,7 +25,7 @@ __all__ = ["pattern_shift", "angular_velocity"]
 
 
 def pattern_shift(c0, c1):
-    """(Delta_s, R_s(Delta_s)) per component: shapes (..., 2), Delta in (-pi, pi] rad."""
+    """(Delta_s, R_s(Delta_s)) per component: shapes (..., 2), Delta in [-pi, pi) rad."""
     c0 = _check_coefficients(c0)
     c1 = _check_coefficients(c1)
     if c0.shape != c1.shape:
@@ -33,7 +33,7 @@ def pattern_shift(c0, c1):
     a, b = c0[..., 1:], c1[..., 1:]
     norm = np.sqrt(np.sum(np.abs(a) ** 2, axis=-1) * np.sum(np.abs(b) ** 2, axis=-1))
     if np.any(norm == 0):
-        raise ValueError("pattern shift is undefined for a pattern with no mode k >= 1")
+        raise ValueError("c0, c1: pattern shift is undefined for a pattern with no mode k >= 1")
     poly = np.concatenate([np.zeros_like(a[..., :1]), np.conj(a) * b], axis=-1)
     shift, value = maximise_trigonometric(poly / norm[..., None])
     return angle_error(shift, 0.0), value

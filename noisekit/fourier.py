@@ -85,8 +85,11 @@ def relative_magnitudes(c) -> np.ndarray:
     c = _check_coefficients(c)
     mag = np.abs(c[..., 1:])
     norm = np.sqrt(np.sum(mag**2, axis=(-2, -1), keepdims=True))
-    if np.any(norm == 0.0):
-        raise ValueError("relative magnitudes are undefined for a pattern with no mode k >= 1")
+    # A constant reading leaves only FFT round-off (~1e-16 of |c_0|) in the modes k >= 1.
+    scale = np.max(np.abs(c), axis=(-2, -1), keepdims=True)
+    if np.any(norm <= 1e-12 * scale) or np.any(norm == 0.0):
+        raise ValueError("c: relative magnitudes are undefined for a pattern with no mode "
+                         "k >= 1 (a constant or zero reading)")
     return mag / norm
 
 
@@ -104,31 +107,47 @@ def feature_names(modes: int = DEFAULT_MODES) -> list[str]:
 def maximise_trigonometric(b, grid: int | None = None, iterations: int = 8):
     """Continuous maximiser of g(theta) = Re sum_{k=0}^K b_k exp(-i k theta) over the circle.
 
-    Vectorised over the leading axes of ``b`` (..., K + 1). A uniform grid of
-    ``grid`` (default max(64, 16 K)) points brackets the global maximum to within one grid
-    spacing; Newton's method on g'(theta) = 0, with steps limited to one spacing, then
-    converges quadratically (g is smooth). Returns (theta in [0, 2 pi), g(theta)).
+    Vectorised over the leading axes of ``b`` (..., K + 1). A degree-K trigonometric
+    polynomial has at most K local maxima. Every local maximum of g on a uniform grid of
+    ``grid`` (default max(64, 16 K)) points is refined by Newton's method on g'(theta) = 0
+    (steps limited to one grid spacing, quadratic convergence), and the best refined point
+    wins, so two lobes of nearly equal height are both examined. Returns
+    (theta in [0, 2 pi), g(theta)).
     """
     b = np.asarray(b, dtype=complex)
     k = np.arange(b.shape[-1])
-    n_grid = int(grid) if grid is not None else max(64, 16 * (b.shape[-1] - 1))
+    degree = max(int(b.shape[-1]) - 1, 1)
+    n_grid = int(grid) if grid is not None else max(64, 16 * degree)
     h = 2.0 * np.pi / n_grid
     nodes = h * np.arange(n_grid)
     g = np.real(b @ np.exp(-1j * np.outer(k, nodes)))  # (..., grid)
-    theta = nodes[np.argmax(g, axis=-1)]
+    local = (g >= np.roll(g, 1, axis=-1)) & (g >= np.roll(g, -1, axis=-1))
+    ranked = np.argsort(np.where(local, -g, np.inf), axis=-1, kind="stable")
+    idx = ranked[..., : min(degree, n_grid)]  # the (at most K) grid local maxima, best first
+    theta = nodes[idx]  # (..., L)
     start = theta.copy()
+    bb = b[..., None, :]  # (..., 1, K + 1)
+
+    def value(th):
+        return np.real(np.sum(bb * np.exp(-1j * k * th[..., None]), axis=-1))
+
     for _ in range(iterations):
-        e = b * np.exp(-1j * k * theta[..., None])
+        e = bb * np.exp(-1j * k * theta[..., None])
         d1 = np.real(np.sum(-1j * k * e, axis=-1))
         d2 = np.real(np.sum(-(k**2) * e, axis=-1))
         concave = d2 < 0.0
         step = np.where(concave, -d1 / np.where(concave, d2, -1.0), 0.0)
         theta = theta + np.clip(step, -h, h)
-    # Newton can only leave the bracket of the grid maximum if g is flat there; keep the grid
-    # point in that (degenerate) case.
-    value = np.real(np.sum(b * np.exp(-1j * k * theta[..., None]), axis=-1))
-    start_value = np.real(np.sum(b * np.exp(-1j * k * start[..., None]), axis=-1))
-    better = value >= start_value
+    # Keep the grid point where Newton did not improve (a flat, degenerate top).
+    refined, grid_value = value(theta), value(start)
+    better = refined >= grid_value
     theta = np.where(better, theta, start)
-    value = np.where(better, value, start_value)
-    return np.mod(theta, 2.0 * np.pi), value
+    vals = np.where(better, refined, grid_value)
+    # Only grid local maxima compete (the grid maximum always is one); padding candidates,
+    # when fewer than K exist, could converge to the same peak less accurately.
+    vals = np.where(np.take_along_axis(local, idx, axis=-1), vals, -np.inf)
+    best = np.argmax(vals, axis=-1)[..., None]
+    theta = np.take_along_axis(theta, best, axis=-1)[..., 0]
+    out = np.take_along_axis(vals, best, axis=-1)[..., 0]
+    theta = np.mod(theta, 2.0 * np.pi)
+    return np.where(theta >= 2.0 * np.pi, 0.0, theta), out

@@ -21,7 +21,7 @@ size and shape smooth); results depend on the seed alone.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -49,7 +49,16 @@ def analytic_snr(array: SensorArray, stress: float = 1.0) -> float:
 
 
 def fit_on_array(flow: FlowSet, array: SensorArray, modes: int = 6) -> NavigationEstimator:
-    """Estimators fitted on the noise-free readings of ``array`` on the training split."""
+    """Estimators fitted on the noise-free readings of ``array`` on the training split
+    (cached per flow set, array response and M: the noise settings do not enter)."""
+    _FLOWS[id(flow)] = flow
+    key = replace(array, noise=True, integrator="exact", em_dt=None)
+    return _fit_on_array(id(flow), key, modes)
+
+
+@lru_cache(maxsize=64)
+def _fit_on_array(flow_id: int, array: SensorArray, modes: int) -> NavigationEstimator:
+    flow = _FLOWS[flow_id]
     train = flow.split("train")
     t = truth(train)
     f = array.mean_readings(flow.modes[flow.rows(train.index)], train["psi"].to_numpy(),

@@ -93,6 +93,9 @@ class NavigationEstimator:
         diameter (um), distance_to_wall (um) [, omega (rad/s), correlation_n, correlation_t,
         speed_ratio, speed (um/s)]."""
         f = require_stress_array("f", f, n_min=2 * self.modes + 1)
+        if f.shape[-1] != self.n_sensors:
+            raise ValueError(f"f must hold readings of n = {self.n_sensors} sensors (the "
+                             f"training count); got n = {f.shape[-1]}")
         c, x = features(f, self.modes)
         p = self.pca.transform(x)
         theta_wall = direction_to_wall(c)
@@ -150,7 +153,7 @@ class NavigationEstimator:
         }
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict(), indent=1)
+        return json.dumps(self.to_dict(), indent=1, allow_nan=False)
 
     @classmethod
     def from_dict(cls, d: dict) -> NavigationEstimator:

@@ -93,6 +93,8 @@ class GLMFit:
 
     @classmethod
     def from_dict(cls, d: dict) -> GLMFit:
+        if d.get("terms") not in TERMS or d.get("family") not in FAMILIES:
+            raise ValueError(f"malformed GLM fit (terms, family): {d!r}")
         fit = cls(
             family=d["family"],
             terms=d["terms"],

@@ -307,8 +307,9 @@ def write_reproduction_report(rep: Reproduction, out_dir, *, command: str, seed:
         "(quasi-likelihood). The table gives the model-based SE with the dispersion fixed at 1 "
         "(the paper's kind) and, in parentheses, the sandwich (HC0) SE.",
         f"- Diameter: gamma GLM with log link; dispersion (Pearson) {m['gamma_dispersion']:.3g}.",
-        f"- Speed ratio: weighted least squares with weights 1/s^2 ({m['speed_ratio_weighting']}"
-        " weighting), because the scatter about the line is proportional to s. Standard "
+        f"- Speed ratio: weighted least squares with weights 1/mu^2 from the fitted line, "
+        f"iterated ({m['speed_ratio_weighting']} weighting: the quasi-likelihood estimator for "
+        "a scatter proportional to the mean, as observed, about 10 %). Standard "
         f"errors of (a, b): classical ({sr['ols'][0]:.3g}, {sr['ols'][1]:.3g}), HC3 "
         f"({sr['hc3'][0]:.3g}, {sr['hc3'][1]:.3g}), bootstrap ({sr['bootstrap'][0]:.3g}, "
         f"{sr['bootstrap'][1]:.3g}). An unweighted fit on the same data gives "

@@ -6,10 +6,10 @@ s = a + b (1 - rp) / rp (equation "speed ratio fit"); speed v = s |omega| r.
 Weighting. The scatter of s about the line grows in proportion to s (about 10 % relative at
 every rp of the stored set), and the odds diverge near the axis, so an unweighted fit is
 dominated by the few samples nearest the axis. The default ``weighting="relative"`` is the
-weighted least-squares fit for variance proportional to s^2 (weights 1/s^2, i.e. least
-squares of the relative residual); ``"uniform"`` is ordinary least squares. On the stored
-training set the relative fit gives a = 3.23, b = 5.30 (paper: 3.1, 5.41) and OLS a = 4.68,
-b = 5.00 (reports/paper-reproduction.md).
+weighted least-squares fit for variance proportional to the squared mean (weights 1/mu^2
+from the fitted line, iterated to convergence: the quasi-likelihood estimator of a gamma-type
+model with identity link); ``"uniform"`` is ordinary least squares. The fitted values on the
+stored set are in reports/paper-reproduction.md.
 Units: v in um/s, omega in rad/s, r in um (s is dimensionless).
 """
 
@@ -57,7 +57,8 @@ class SpeedRatioFit:
             "b": self.b,
             "se": list(self.se),
             "se_robust": list(self.se_robust),
-            "se_bootstrap": list(self.se_bootstrap),
+            # JSON has no NaN: a skipped bootstrap is stored as null
+            "se_bootstrap": [None if np.isnan(v) else v for v in self.se_bootstrap],
             "n_obs": self.n_obs,
             "weighting": self.weighting,
         }
@@ -69,7 +70,8 @@ class SpeedRatioFit:
             b=float(d["b"]),
             se=tuple(map(float, d["se"])),
             se_robust=tuple(map(float, d["se_robust"])),
-            se_bootstrap=tuple(map(float, d["se_bootstrap"])),
+            se_bootstrap=tuple(float("nan") if v is None else float(v)
+                               for v in d["se_bootstrap"]),
             n_obs=int(d["n_obs"]),
             weighting=str(d["weighting"]),
         )
@@ -82,7 +84,7 @@ def fit_speed_ratio(rp, ratio, *, weighting: str = "relative", bootstrap: int = 
                     seed=None) -> SpeedRatioFit:
     """Least-squares fit of equation "speed ratio fit" with standard errors.
 
-    ``weighting``: "relative" (weights 1/s^2, default) or "uniform" (OLS); see the module
+    ``weighting``: "relative" (weights 1/mu^2, default) or "uniform" (OLS); see the module
     docstring. ``bootstrap``: case-resampling replicates for ``se_bootstrap`` (0: skip).
     """
     import statsmodels.api as sm
@@ -97,27 +99,50 @@ def fit_speed_ratio(rp, ratio, *, weighting: str = "relative", bootstrap: int = 
         raise ValueError(f"weighting must be one of {WEIGHTINGS}; got {weighting!r}")
     if weighting == "relative" and np.any(y <= 0):
         raise ValueError("ratio must be > 0 for the relative weighting")
-    w = 1.0 / y**2 if weighting == "relative" else np.ones_like(y)
     design = sm.add_constant(x, has_constant="add")
+    params = _least_squares(design, y, weighting)
+    # Standard errors at the converged weights (classical and HC3 sandwich).
+    w = _weights(design @ params, weighting)
     res = sm.WLS(y, design, weights=w).fit()
     robust = sm.WLS(y, design, weights=w).fit(cov_type="HC3")
     se_boot = (float("nan"), float("nan"))
     if bootstrap:
         rng = np.random.default_rng(seed)
         idx = rng.integers(0, x.size, size=(int(bootstrap), x.size))
-        sw = np.sqrt(w)
-        coefs = np.array([np.linalg.lstsq(design[i] * sw[i, None], y[i] * sw[i], rcond=None)[0]
-                          for i in idx])
+        coefs = np.array([_least_squares(design[i], y[i], weighting) for i in idx])
         se_boot = tuple(float(v) for v in coefs.std(axis=0, ddof=1))
     return SpeedRatioFit(
-        a=float(res.params[0]),
-        b=float(res.params[1]),
+        a=float(params[0]),
+        b=float(params[1]),
         se=(float(res.bse[0]), float(res.bse[1])),
         se_robust=(float(robust.bse[0]), float(robust.bse[1])),
         se_bootstrap=se_boot,
         n_obs=int(x.size),
         weighting=weighting,
     )
+
+
+def _weights(mean, weighting: str) -> np.ndarray:
+    if weighting == "uniform":
+        return np.ones_like(mean)
+    return 1.0 / np.maximum(mean, 1e-12 * np.max(np.abs(mean))) ** 2
+
+
+def _least_squares(design, y, weighting: str, iterations: int = 100) -> np.ndarray:
+    """OLS, or for "relative" iteratively reweighted least squares with weights 1/mu^2 from
+    the fitted mean mu (the quasi-likelihood estimator for variance proportional to mu^2; the
+    weights must not come from the observed s, which would bias the fit by ~ -2 x the squared
+    relative scatter)."""
+    params = np.linalg.lstsq(design, y, rcond=None)[0]
+    if weighting == "uniform":
+        return params
+    for _ in range(iterations):
+        sw = np.sqrt(_weights(design @ params, weighting))
+        new = np.linalg.lstsq(design * sw[:, None], y * sw, rcond=None)[0]
+        if np.allclose(new, params, rtol=1e-13, atol=0.0):
+            return new
+        params = new
+    return params
 
 
 def speed(ratio, omega, radius: float = 1.0) -> np.ndarray:

@@ -27,7 +27,11 @@ def require_in_range(
 
 def require_count(name: str, value: int, minimum: int = 1) -> int:
     """Return ``value`` if it is an integer >= ``minimum``, else raise ``ValueError``."""
-    if isinstance(value, bool) or int(value) != value:
+    try:
+        integral = not isinstance(value, bool) and int(value) == value
+    except (TypeError, ValueError, OverflowError):
+        integral = False
+    if not integral:
         raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")
     if value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}; got {value!r}")

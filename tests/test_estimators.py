@@ -22,8 +22,9 @@ two-sided false-alarm probability of one such check is 2 * norm.sf(5) = 5.7e-7
 dispersion, speed ratio 2 + 2), about 8e-6 in all. The standard errors come from the fits
 (sample size N), so the tolerance shrinks like 1/sqrt(N); the seeds are fixed.
 
-Tests marked xfail(strict=True) document bugs found in the modules (the reason says which);
-they turn into failures (XPASS) once the module is fixed, so that the marker is removed.
+Five tests reproduce bugs found while writing them (wrong lobe of the maximiser, 2 pi out of
+range, biased relative speed-ratio weights, NaN in JSON, constant readings accepted); they
+were fixed in the modules and now guard against regressions.
 """
 
 from __future__ import annotations
@@ -292,7 +293,7 @@ def test_direction_to_wall_recovers_unique_maximum_of_abs_tangential_stress(patt
     n = 30
     got = direction_to_wall(fourier_coefficients(synth(c, sensor_angles(n)), modes))
     assert abs(angle_error(got, expected)) < 1e-8
-    assert 0.0 <= got <= 2.0 * np.pi  # [0, 2 pi) documented: see the xfail test below
+    assert 0.0 <= got < 2.0 * np.pi  # [0, 2 pi) documented
 
 
 @PROPERTY
@@ -360,9 +361,6 @@ def test_maximise_trigonometric_simple_cases():
     assert_allclose(theta, [2 * np.pi - 0.2, 2.0], atol=1e-13)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG maximise_trigonometric: the default grid "
-                   "(max(64, 16 K) points) can bracket the wrong lobe, so Newton converges "
-                   "to a non-global local maximum (about 0.35 % of random K = 6 polynomials)")
 def test_maximise_trigonometric_finds_global_maximum():
     b = np.array([0, 0.74 + 0.84j, 0.68 + 0.63j, 0.30 + 0.63j, -0.40 + 1.14j,
                   0.87 + 2.28j, 0.59 - 1.89j])
@@ -370,14 +368,11 @@ def test_maximise_trigonometric_finds_global_maximum():
     g = np.real(np.exp(-1j * np.outer(grid, np.arange(b.size))) @ b)
     theta, value = maximise_trigonometric(b)
     # The dense-grid maximum (3.8742 at 3.9612) is within 2e-11 of the true one; the module
-    # returns 3.8311 at 0.3052.
+    # used to return the other lobe, 3.8311 at 0.3052.
     assert value >= g.max() - 1e-9
     assert abs(angle_error(theta, grid[np.argmax(g)])) < 1e-5
 
 
-@pytest.mark.xfail(strict=True, reason="BUG maximise_trigonometric: np.mod(theta, 2 pi) of a "
-                   "maximiser just below 0 (-8e-18) rounds to 2 pi exactly, outside the "
-                   "documented [0, 2 pi) (also reached by direction_to_wall through rounding)")
 def test_maximiser_range_excludes_two_pi():
     theta, _ = maximise_trigonometric(np.array([0, 1 - 1e-17j, 0.0625]))
     assert 0.0 <= theta < 2.0 * np.pi
@@ -544,10 +539,6 @@ def test_speed_ratio_uniform_weighting_recovers_coefficients():
     within_standard_errors([fit.a, fit.b], [SPEED_A, SPEED_B], fit.se_robust)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG fit_speed_ratio(weighting='relative'): weights "
-                   "1/s^2 use the observed ratio, not the fitted mean, so the fit minimises "
-                   "sum (1 - mu/s)^2 and is biased by about -2 scatter^2 (-2 % at 10 % "
-                   "scatter) whatever N: inconsistent")
 def test_speed_ratio_relative_weighting_recovers_coefficients():
     rp, ratio = speed_ratio_data(20240604)
     fit = fit_speed_ratio(rp, ratio, weighting="relative")
@@ -658,9 +649,6 @@ def test_navigation_estimator_from_json_refuses_wrong_schema_or_kind(estimator):
         NavigationEstimator.from_dict({k: v for k, v in d.items() if k != "kind"})
 
 
-@pytest.mark.xfail(strict=True, reason="BUG NavigationEstimator.to_json: with bootstrap=0 the "
-                   "speed-ratio se_bootstrap is NaN and json.dumps writes the non-standard "
-                   "token NaN, which strict JSON parsers reject")
 def test_navigation_estimator_json_is_strict_json(estimator):
     def refuse(token):
         raise ValueError(f"non-standard JSON token {token}")
@@ -830,9 +818,6 @@ def test_estimator_refuses_malformed_readings(flow, estimator):
             call()
 
 
-@pytest.mark.xfail(strict=True, reason="BUG relative_magnitudes: the 'no pattern' check is "
-                   "norm == 0 exactly, so a constant reading (whose k >= 1 modes are FFT "
-                   "round-off, ~1e-16) yields meaningless magnitudes for n = 13, 31, ...")
 def test_relative_magnitudes_refuse_constant_pattern():
     with pytest.raises(ValueError, match="no mode k >= 1"):
         relative_magnitudes(fourier_coefficients(np.full((2, 13), 3.7), 6))
