@@ -104,50 +104,57 @@ def feature_names(modes: int = DEFAULT_MODES) -> list[str]:
     return [f"m_{s}{k}" for s in "nt" for k in range(1, modes + 1)]
 
 
-def maximise_trigonometric(b, grid: int | None = None, iterations: int = 8):
+def maximise_trigonometric(b, grid: int | None = None, iterations: int = 6):
     """Continuous maximiser of g(theta) = Re sum_{k=0}^K b_k exp(-i k theta) over the circle.
 
     Vectorised over the leading axes of ``b`` (..., K + 1). A degree-K trigonometric
     polynomial has at most K local maxima. Every local maximum of g on a uniform grid of
-    ``grid`` (default max(64, 16 K)) points is refined by Newton's method on g'(theta) = 0
-    (steps limited to one grid spacing, quadratic convergence), and the best refined point
-    wins, so two lobes of nearly equal height are both examined. Returns
-    (theta in [0, 2 pi), g(theta)).
+    ``grid`` (default max(64, 16 K)) points that could still be the global one (grid value
+    within the largest possible grid deficit of the best) is refined by Newton's method on
+    g'(theta) = 0 (steps limited to one grid spacing; from within half a spacing the error
+    squares each step, so 6 steps reach rounding), and the best refined point wins, so two
+    lobes of nearly equal height are both examined. Returns (theta in [0, 2 pi), g(theta)).
     """
     b = np.asarray(b, dtype=complex)
-    k = np.arange(b.shape[-1])
-    degree = max(int(b.shape[-1]) - 1, 1)
-    n_grid = int(grid) if grid is not None else max(64, 16 * degree)
+    shape, width = b.shape[:-1], b.shape[-1]
+    flat = b.reshape(-1, width)
+    k = np.arange(width)
+    n_grid = int(grid) if grid is not None else max(64, 16 * max(width - 1, 1))
     h = 2.0 * np.pi / n_grid
     nodes = h * np.arange(n_grid)
-    g = np.real(b @ np.exp(-1j * np.outer(k, nodes)))  # (..., grid)
+    g = np.real(flat @ np.exp(-1j * np.outer(k, nodes)))  # (B, grid)
     local = (g >= np.roll(g, 1, axis=-1)) & (g >= np.roll(g, -1, axis=-1))
-    ranked = np.argsort(np.where(local, -g, np.inf), axis=-1, kind="stable")
-    idx = ranked[..., : min(degree, n_grid)]  # the (at most K) grid local maxima, best first
-    theta = nodes[idx]  # (..., L)
-    start = theta.copy()
-    bb = b[..., None, :]  # (..., 1, K + 1)
+    # A lobe can beat the best grid value only if its own grid value is within the largest
+    # possible grid deficit, (h/2)^2 / 2 max|g''| <= h^2/8 sum_k k^2 |b_k| (doubled for safety).
+    margin = 0.25 * h**2 * np.sum(k**2 * np.abs(flat), axis=-1, keepdims=True)
+    local &= g >= g.max(axis=-1, keepdims=True) - margin
+    owner, j = np.nonzero(local)  # every batch element owns at least its grid maximum
+    bc = flat[owner]
+    theta = nodes[j]
 
-    def value(th):
-        return np.real(np.sum(bb * np.exp(-1j * k * th[..., None]), axis=-1))
+    def powers(th):  # exp(-i k theta), k = 0..K, by repeated multiplication
+        z = np.empty((th.size, width), dtype=complex)
+        z[:, 0] = 1.0
+        if width > 1:
+            z[:, 1:] = np.exp(-1j * th)[:, None]
+            np.cumprod(z[:, 1:], axis=1, out=z[:, 1:])
+        return z
 
     for _ in range(iterations):
-        e = bb * np.exp(-1j * k * theta[..., None])
-        d1 = np.real(np.sum(-1j * k * e, axis=-1))
-        d2 = np.real(np.sum(-(k**2) * e, axis=-1))
+        e = bc * powers(theta)
+        d1 = np.real(e @ (-1j * k))
+        d2 = np.real(e @ (-(k**2)).astype(complex))
         concave = d2 < 0.0
         step = np.where(concave, -d1 / np.where(concave, d2, -1.0), 0.0)
         theta = theta + np.clip(step, -h, h)
-    # Keep the grid point where Newton did not improve (a flat, degenerate top).
-    refined, grid_value = value(theta), value(start)
-    better = refined >= grid_value
-    theta = np.where(better, theta, start)
-    vals = np.where(better, refined, grid_value)
-    # Only grid local maxima compete (the grid maximum always is one); padding candidates,
-    # when fewer than K exist, could converge to the same peak less accurately.
-    vals = np.where(np.take_along_axis(local, idx, axis=-1), vals, -np.inf)
-    best = np.argmax(vals, axis=-1)[..., None]
-    theta = np.take_along_axis(theta, best, axis=-1)[..., 0]
-    out = np.take_along_axis(vals, best, axis=-1)[..., 0]
-    theta = np.mod(theta, 2.0 * np.pi)
-    return np.where(theta >= 2.0 * np.pi, 0.0, theta), out
+    refined = np.real(np.sum(bc * powers(theta), axis=-1))
+    start = g[owner, j]
+    better = refined >= start  # keep the grid point where Newton did not improve (flat top)
+    theta = np.where(better, theta, nodes[j])
+    vals = np.where(better, refined, start)
+    # best candidate of each batch element: sort by owner, then by value descending
+    order = np.lexsort((-vals, owner))
+    first = order[np.r_[True, owner[order][1:] != owner[order][:-1]]]
+    theta = np.mod(theta[first], 2.0 * np.pi)
+    theta = np.where(theta >= 2.0 * np.pi, 0.0, theta)
+    return theta.reshape(shape), vals[first].reshape(shape)
