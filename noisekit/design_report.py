@@ -212,6 +212,38 @@ def answer(shortest: pd.DataFrame) -> list[dict]:
     return s.to_dict("records")
 
 
+def findings(table: pd.DataFrame, shortest: pd.DataFrame) -> list[str]:
+    """Sentences with the sweep's headline numbers (reference design), computed from it."""
+    out = []
+    for a in answer(shortest):
+        model = MODEL_LABELS[(bool(a["rotation"]), a["variant"])]
+        got = (f"reached at {_fmt_time(a['time'])}" if a["reached"] else
+               f"not reached on the grid; best {a['best']:.3g} at t = {_fmt_time(a['best_time'])}")
+        out.append(f"{a['target']} <= {a['value']:g}, {model}: {got}.")
+    ref = reference_rows(table)
+    at = ref[np.isclose(ref["time"], 5e-3)]
+    if len(at) == 3:
+        def v(rot, var, col):
+            return float(at[(at["rotation"] == rot) & (at["variant"] == var)][col].iloc[0])
+        for col, label in (("rp_rms", "relative-position RMS"),
+                           ("wall_direction_mean_error_deg", "mean wall-direction error (deg)"),
+                           ("rp_rms_floor", "noise-free relative-position RMS")):
+            out.append(
+                f"At t = 5 ms the turn changes the {label} from {v(False, 'snapshot', col):.3g} "
+                f"(no turn) to {v(True, 'snapshot', col):.3g} (paper's estimators) and "
+                f"{v(True, 'rotation-aware', col):.3g} (rotation-aware).")
+    snap = table[(table["variant"] == "snapshot") & ~table["rotation"].astype(bool)]
+    for lo, hi in ((0, 100), (100, 1e3), (1e3, 1e4), (1e4, np.inf)):
+        sel = snap[(snap["snr_analytic"] >= lo) & (snap["snr_analytic"] < hi)]
+        if len(sel):
+            out.append(
+                f"Plausibility flag at analytic SNR_n in [{lo:g}, {hi:g}): fires on "
+                f"{sel['flagged_fraction'].mean():.1%} of estimates (mean over {len(sel)} "
+                f"designs); relative-position RMS {sel['rp_rms'].median():.3g} overall vs "
+                f"{sel['rp_rms_unflagged'].median():.3g} unflagged (medians over designs).")
+    return out
+
+
 def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
                         command: str, seed: int, version: str, seconds: float,
                         stem: str = "design") -> dict:
@@ -244,7 +276,7 @@ def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
     sh = shortest.copy()
     sh["shortest"] = [_fmt_time(t) for t in sh["time"]]
     sh_cols = ["n", "coverage", "shape", "speed_scale", "rotation", "variant", "target",
-               "value", "shortest"]
+               "value", "shortest", "best", "best_time"]
     n_designs = len(table[["n", "coverage", "size", "shape", "time", "speed_scale",
                            "rotation"]].astype(str).drop_duplicates())
     lines = [
@@ -262,8 +294,13 @@ def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
         "Directions are scored at the end of the first window; the *rotation-aware* "
         "estimators are fitted on window-averaged training patterns and advance the "
         "directions by -omega_hat t/2. Floors (`*_floor`) are the same pipeline without "
-        "thermal noise. Angular velocity uses two windows max(5 ms, t) apart, so it aliases "
-        "once |omega| max(5 ms, t) exceeds pi.",
+        "thermal noise. Angular velocity uses two windows 5 ms apart (the paper's interval); "
+        "windows longer than that overlap and share part of their noise (correlation "
+        "1 - 5 ms / t).",
+        "",
+        "## Findings (computed from the table)",
+        "",
+        *[f"- {line}" for line in findings(table, shortest)],
         "",
         "## Reference design: n = 30, coverage 0.5, g = 8 (the paper's SNR design)",
         "",

@@ -58,10 +58,15 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
         "g = 8, the design whose analytic SNR_n the paper gives as about 210 (23 dB) at 5 ms "
         "and 1 Pa), Monte Carlo over the 200 stored test geometries:",
         "",
-        "| target | model | estimators | shortest averaging time |",
-        "|---|---|---|---|",
+        "| target | model | estimators | shortest averaging time | best on the grid (at t) |",
+        "|---|---|---|---|---|",
         *[f"| {a['target']} <= {a['value']:g} | {'turns' if a['rotation'] else 'no turn'} | "
-          f"{a['variant']} | {_fmt(a['time'])} |" for a in ans],
+          f"{a['variant']} | {_fmt(a['time'])} | {a['best']:.3g} ({_fmt(a['best_time'])}) |"
+          for a in ans],
+        "",
+        "'No turn' is the paper's snapshot model (the robot frozen during each average); "
+        "'turns' sweeps the pattern past the sensors at the robot's angular velocity. "
+        "See the findings in the design page.",
         "",
         "## Pages",
         "",

@@ -12,7 +12,11 @@ independent between sensors, axes and (disjoint) windows. ``rotation=False`` rep
 paper's snapshot (omega_r = 0 during the average).
 
 Two windows feed the angular-velocity estimate: the first starts at psi_0, the second
-``interval`` seconds later (default max(5 ms, time), so that windows never overlap).
+``interval`` seconds later (default 5 ms, the paper's, so that |omega| interval < pi: no
+aliasing at the robot speeds of the stored set). Windows longer than the interval overlap,
+and their noise is then correlated: for t >> the relaxation time the integrated noise is
+that of a white force, so the two averages have correlation rho = 1 - interval / t (exact up
+to O(relaxation time / t), below 1e-5 for t >= 5 ms), which the draws reproduce.
 
 ``integrator="em"`` draws the same readings with the numba Euler-Maruyama reference, driving
 each oscillator with the swept stress as a piecewise-linear history on ``em_knots`` knots
@@ -45,7 +49,7 @@ class SensorArray:
     Parameters: ``design`` (the n sites are ``design.count``); ``time`` t, s; ``rotation``
     (model the turn during the average; default True); ``noise`` (False: the T -> 0 limit,
     noise-free readings through the same response); ``integrator`` "exact" (default) or "em";
-    ``interval`` between the starts of the two windows, s (None: max(5 ms, t)).
+    ``interval`` between the starts of the two windows, s (None: 5 ms).
     """
 
     design: SensorDesign
@@ -68,6 +72,9 @@ class SensorArray:
         require_count("em_knots", self.em_knots, 2)
         if self.integrator == "em" and not self.noise:
             raise ValueError("noise=False needs integrator='exact' (EM always has noise)")
+        if self.integrator == "em" and self.window_correlation > 0.0:
+            raise ValueError("integrator='em' simulates the two windows separately: it needs "
+                             "interval >= time (non-overlapping windows)")
 
     @property
     def n(self) -> int:
@@ -76,7 +83,12 @@ class SensorArray:
     @property
     def window_interval(self) -> float:
         """Start-to-start interval of the two windows, s."""
-        return self.interval if self.interval is not None else max(MOTION_INTERVAL, self.time)
+        return self.interval if self.interval is not None else MOTION_INTERVAL
+
+    @property
+    def window_correlation(self) -> float:
+        """Correlation of the noise of the two windows: max(0, 1 - interval / t)."""
+        return max(0.0, 1.0 - self.window_interval / self.time)
 
     def noise_sd(self) -> np.ndarray:
         """Standard deviation of one calibrated reading of each axis (normal, tangential), Pa
@@ -122,6 +134,9 @@ class SensorArray:
         if not self.noise:
             return tuple(np.repeat(m, realizations, axis=1) for m in means)
         z = rng.standard_normal((2, len(psi), realizations, 2, self.n))
+        rho = self.window_correlation
+        if rho > 0.0:  # overlapping windows share part of their noise
+            z[1] = rho * z[0] + np.sqrt(1.0 - rho**2) * z[1]
         z *= self.noise_sd()[:, None]
         return means[0] + z[0], means[1] + z[1]
 

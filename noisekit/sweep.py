@@ -250,8 +250,9 @@ def _run_dask(points, config, scheduler, cache_dir, progress):
 def shortest_times(table: pd.DataFrame, targets: dict | None = None) -> pd.DataFrame:
     """For each (design except time, variant) and target metric <= value: the shortest
     averaging time reaching it, by log-log interpolation between the bracketing grid times
-    (NaN when no grid time reaches it). Columns: n, coverage, size, shape, speed_scale,
-    rotation, variant, target, value, time, reached."""
+    (NaN when no grid time reaches it), and the best value on the grid with its time.
+    Columns: n, coverage, size, shape, speed_scale, rotation, variant, target, value, time,
+    reached, first_reached_at_grid_start, best, best_time."""
     targets = dict(TARGETS if targets is None else targets)
     keys = ["n", "coverage", "size", "shape", "speed_scale", "rotation", "variant"]
     rows = []
@@ -274,7 +275,9 @@ def shortest_times(table: pd.DataFrame, targets: dict | None = None) -> pd.DataF
             rec = dict(zip(keys, key, strict=True))
             rec["coverage"] = None if rec["coverage"] == -1 else rec["coverage"]
             rec["size"] = None if rec["size"] == -1 else rec["size"]
+            best = int(np.nanargmin(y)) if np.any(np.isfinite(y)) else 0
             rec.update(target=metric, value=value, time=time, reached=bool(hit.size),
-                       first_reached_at_grid_start=bool(hit.size and hit[0] == 0))
+                       first_reached_at_grid_start=bool(hit.size and hit[0] == 0),
+                       best=float(y[best]), best_time=float(t[best]))
             rows.append(rec)
     return pd.DataFrame(rows)

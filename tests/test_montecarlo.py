@@ -104,6 +104,23 @@ def test_em_and_exact_readings_have_the_same_distribution(flow):
     assert lo < float(np.sum(resid**2)) < hi
 
 
+def test_overlapping_windows_share_their_noise(flow):
+    """Windows of 20 ms, 5 ms apart: white-noise limit correlation rho = 1 - 5/20 = 0.75.
+    Fisher's z of the sample correlation has SE 1/sqrt(N - 3)."""
+    modes, psi, omega = _one(flow, 2)
+    arr = SensorArray(PAPER_DESIGN, 2e-2)
+    assert arr.window_correlation == pytest.approx(0.75)
+    f0, f1 = arr.readings(modes, psi, omega, 4000, 8)
+    m0 = arr.mean_readings(modes, psi, omega)
+    m1 = arr.mean_readings(modes, psi + omega * arr.window_interval, omega)
+    x, y = (f0 - m0[:, None]).ravel(), (f1 - m1[:, None]).ravel()
+    r = np.corrcoef(x, y)[0, 1]
+    z = (np.arctanh(r) - np.arctanh(0.75)) * np.sqrt(x.size - 3)
+    assert abs(z) < scipy.stats.norm.isf(ALPHA / 2)
+    with pytest.raises(ValueError, match="interval >= time"):
+        SensorArray(PAPER_DESIGN, 2e-2, integrator="em")
+
+
 def test_monte_carlo_snr_agrees_with_analytic_where_equilibrium_holds(flow):
     arr = SensorArray(PAPER_DESIGN, 5e-3, rotation=False)
     modes, psi, omega = (flow.modes[flow.rows(flow.split("test").index[:50])],
