@@ -92,35 +92,48 @@ def _fig_snr(table, path) -> bool:
     return True
 
 
-def _fig_errors_vs_time(table, path, rotation: bool, variant: str) -> bool:
-    t = _select(table[table["size"].isna()], coverage=0.5, shape=8.0, speed_scale=1.0,
-                rotation=rotation, variant=variant)
-    if t["time"].nunique() < 2:
-        return False
+def _metric_panels(draw, title: str, path) -> None:
+    """The six METRICS against averaging time on a 2 x 3 grid; ``draw(ax, col)`` plots."""
     plt = _plt()
     fig, axes = plt.subplots(2, 3, figsize=(12, 6.5))
-    counts = sorted(t["n"].unique())
-    colors = plt.cm.viridis(np.linspace(0, 0.9, len(counts)))
     for ax, (col, label, logy) in zip(axes.ravel(), METRICS, strict=True):
-        for n, c in zip(counts, colors, strict=True):
-            g = t[t["n"] == n].sort_values("time")
-            ax.plot(g["time"], g[col], "o-", ms=3, color=c, label=f"n = {n}")
-            ax.plot(g["time"], g[f"{col}_floor"], ":", color=c, lw=1)
-        target = {"wall_direction_mean_error_deg": TARGETS["wall_direction_mean_error_deg"],
-                  "rp_rms": TARGETS["rp_rms"]}.get(col)
-        if target:
-            ax.axhline(target, color="r", lw=0.8, ls="--")
+        draw(ax, col)
         ax.set_xscale("log")
         if logy:
             ax.set_yscale("log")
         ax.set_xlabel("averaging time t (s)")
         ax.set_title(label, fontsize=9)
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(f"{MODEL_LABELS[(rotation, variant)]}: Monte Carlo (solid) and noise-free "
-                 "floor (dotted); red: default targets", fontsize=10)
+    _finish(fig, title, path)
+
+
+def _finish(fig, title: str, path) -> None:
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _plt().close(fig)
+
+
+def _fig_errors_vs_time(table, path, rotation: bool, variant: str) -> bool:
+    t = _select(table[table["size"].isna()], coverage=0.5, shape=8.0, speed_scale=1.0,
+                rotation=rotation, variant=variant)
+    if t["time"].nunique() < 2:
+        return False
+    counts = sorted(t["n"].unique())
+    colors = _plt().cm.viridis(np.linspace(0, 0.9, len(counts)))
+    targets = {"wall_direction_mean_error_deg": TARGETS["wall_direction_mean_error_deg"],
+               "rp_rms": TARGETS["rp_rms"]}
+
+    def draw(ax, col):
+        for n, c in zip(counts, colors, strict=True):
+            g = t[t["n"] == n].sort_values("time")
+            ax.plot(g["time"], g[col], "o-", ms=3, color=c, label=f"n = {n}")
+            ax.plot(g["time"], g[f"{col}_floor"], ":", color=c, lw=1)
+        if col in targets:
+            ax.axhline(targets[col], color="r", lw=0.8, ls="--")
+
+    _metric_panels(draw, f"{MODEL_LABELS[(rotation, variant)]}: Monte Carlo (solid) and "
+                         "noise-free floor (dotted); red: default targets", path)
     return True
 
 
@@ -128,25 +141,16 @@ def _fig_rotation_cost(table, path) -> bool:
     ref = reference_rows(table)
     if ref["rotation"].nunique() < 2 or ref["time"].nunique() < 2:
         return False
-    plt = _plt()
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5))
-    for ax, (col, label, logy) in zip(axes.ravel(), METRICS, strict=True):
+
+    def draw(ax, col):
         for (rot, var), lab in MODEL_LABELS.items():
             g = ref[(ref["rotation"] == rot) & (ref["variant"] == var)].sort_values("time")
             if len(g):
                 line, = ax.plot(g["time"], g[col], "o-", ms=3, label=lab)
                 ax.plot(g["time"], g[f"{col}_floor"], ":", color=line.get_color(), lw=1)
-        ax.set_xscale("log")
-        if logy:
-            ax.set_yscale("log")
-        ax.set_xlabel("averaging time t (s)")
-        ax.set_title(label, fontsize=9)
-    axes[0, 0].legend(fontsize=7)
-    fig.suptitle("what the turn during the average costs (n = 30, coverage 0.5, g = 8); "
-                 "dotted: noise-free floor", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+
+    _metric_panels(draw, "what the turn during the average costs (n = 30, coverage 0.5, "
+                         "g = 8); dotted: noise-free floor", path)
     return True
 
 
@@ -168,11 +172,7 @@ def _fig_shortest(shortest, path) -> bool:
         ax.set_ylabel("shortest averaging time (s)")
         ax.set_title(f"{target} <= {value:g}", fontsize=8)
     np.atleast_1d(axes)[0].legend(fontsize=7)
-    fig.suptitle("shortest averaging time reaching the target (missing: not reached)",
-                 fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish(fig, "shortest averaging time reaching the target (missing: not reached)", path)
     return True
 
 
@@ -191,11 +191,7 @@ def _fig_plausibility(table, path) -> bool:
     a2.set_xlabel("analytic SNR_n")
     a2.set_ylabel("relative position RMS")
     a2.legend(fontsize=7)
-    fig.suptitle("plausibility flag: p1, p2 beyond the training range (+25 %), no turn",
-                 fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish(fig, "plausibility flag: p1, p2 beyond the training range (+25 %), no turn", path)
     return True
 
 
