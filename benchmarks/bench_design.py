@@ -8,7 +8,8 @@ Measures, for the reference design (n = 30, coverage 0.5, g = 8, robot turning):
     20 us window (EM costs t/dt steps per oscillator, so it is measured where it is feasible
     and its rate reported per reading);
   * Monte Carlo estimates/s (readings to the paper's estimates and errors);
-  * sweep designs/s on 1 and 2 local workers (process pool) for the same 8 designs.
+  * sweep designs/s on 1 and 2 local workers (process pool, spawned: each worker imports
+    noisekit and loads the flow set once) for the same 32 designs.
 
     python3 benchmarks/bench_design.py [--markdown] [--quick]
 """
@@ -71,7 +72,8 @@ def measure(quick=False):
     rows.append(("Monte Carlo (readings -> estimates -> errors), 2 variants",
                  2 * len(psi) * r / t_mc, "estimates/s", float("nan")))
 
-    pts = design_grid(n=(15, 30), time=(1e-3, 1e-2, 0.1, 1.0), rotation=(True,))
+    times = (1e-3, 1e-2, 0.1, 1.0) if quick else (1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0)
+    pts = design_grid(n=(15, 30), time=times, rotation=(True, False))
     cfg = SweepConfig(realizations=r)
     t1 = best_of(lambda: run_sweep(pts, cfg, workers=1, progress=False), repeats=1)
     t2 = best_of(lambda: run_sweep(pts, cfg, workers=2, progress=False), repeats=1)

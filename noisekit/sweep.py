@@ -215,14 +215,29 @@ def _run_local(points, config, workers, cache_dir, progress):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        with ProcessPoolExecutor(max_workers=workers,
-                                 mp_context=mp.get_context("spawn")) as pool:
-            futures = {pool.submit(_run_cached, p, config, cache_dir): i
-                       for i, p in enumerate(points)}
-            for fut in as_completed(futures):
-                results[futures[fut]] = fut.result()
-                bar.update()
+        # One BLAS thread per worker process: the tasks are small matrix products, for which
+        # a multithreaded BLAS on top of process parallelism only oversubscribes the cores
+        # (measured: 2.6x the CPU time for the same work, benchmarks/bench_design.py).
+        saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
+        os.environ.update(dict.fromkeys(_BLAS_THREADS, "1"))
+        try:
+            with ProcessPoolExecutor(max_workers=workers,
+                                     mp_context=mp.get_context("spawn")) as pool:
+                futures = {pool.submit(_run_cached, p, config, cache_dir): i
+                           for i, p in enumerate(points)}
+                for fut in as_completed(futures):
+                    results[futures[fut]] = fut.result()
+                    bar.update()
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
     return results
+
+
+_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def _run_dask(points, config, scheduler, cache_dir, progress):
