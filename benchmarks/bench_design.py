@@ -80,7 +80,41 @@ def measure(quick=False):
     rows += [("sweep, 1 worker (in process)", len(pts) / t1, "designs/s", 1.0),
              ("sweep, 2 worker processes (incl. start-up)", len(pts) / t2, "designs/s",
               t1 / t2)]
+    rows += blas_threads_rows(quick)
     return rows, r
+
+
+_CPU_SCRIPT = """
+import time
+from noisekit.sweep import SweepConfig, design_grid, run_design
+pts = design_grid(n=(15, 30), time={times}, rotation=(True, False))
+cfg = SweepConfig(realizations={r})
+run_design(pts[0], cfg); run_design(pts[-1], cfg)
+c0 = time.process_time()
+for p in pts:
+    run_design(p, cfg)
+print(time.process_time() - c0)
+"""
+
+
+def blas_threads_rows(quick):
+    """CPU time of the same designs in one process with default vs one BLAS thread."""
+    import subprocess
+    import sys
+
+    times = (1e-3, 1e-2, 0.1, 1.0)
+    code = _CPU_SCRIPT.format(times=times, r=20 if quick else 30)
+    out = {}
+    for label, env in (("default", {}), ("1", dict.fromkeys(
+            ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"), "1"))):
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             env={**os.environ, **env}, check=True)
+        out[label] = float(res.stdout.strip().splitlines()[-1])
+    n = 2 * len(times) * 2
+    return [("16 designs in one process, default BLAS threads", n / out["default"],
+             "designs per CPU-s", 1.0),
+            ("16 designs in one process, 1 BLAS thread", n / out["1"], "designs per CPU-s",
+             out["default"] / out["1"])]
 
 
 def main():
