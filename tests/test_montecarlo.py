@@ -100,7 +100,9 @@ def test_em_and_exact_readings_have_the_same_distribution(flow):
     dof = resid.size
     lo, hi = scipy.stats.chi2.ppf([ALPHA / 2, 1 - ALPHA / 2], dof)
     # EM's 1 % stationary-variance bias (default dt) enters the 20 us average only through
-    # the start and O(tau/t) terms: below 0.2 % here, small against the 2 % chi-square band.
+    # its O(tau/t) boundary terms (the zero-frequency gain of the EM recursion is exact).
+    # The band here is +-6.6 % (4.4 SE of 9000 values); larger runs measured a variance
+    # ratio of 0.989 +- 0.006 (R = 1000) and 1.001, 0.987 +- 0.007 (R = 600, two seeds).
     assert lo < float(np.sum(resid**2)) < hi
 
 
