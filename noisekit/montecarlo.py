@@ -48,21 +48,24 @@ def analytic_snr(array: SensorArray, stress: float = 1.0) -> float:
                                 d.fluid.temperature, d.fluid.viscosity)
 
 
-def fit_on_array(flow: FlowSet, array: SensorArray, modes: int = 6) -> NavigationEstimator:
-    """Estimators fitted on the noise-free readings of ``array`` on the training split
-    (cached per flow set, array response and M: the noise settings do not enter)."""
+def fit_on_array(flow: FlowSet, array: SensorArray, modes: int = 6,
+                 speed_scale: float = 1.0) -> NavigationEstimator:
+    """Estimators fitted on the noise-free readings of ``array`` on the training split at
+    the flow speeds times ``speed_scale`` (the turn rate, hence the window average, scales
+    with it). Cached per flow set, array response, M and speed: noise settings do not enter."""
     _FLOWS[id(flow)] = flow
     key = replace(array, noise=True, integrator="exact", em_dt=None)
-    return _fit_on_array(id(flow), key, modes)
+    return _fit_on_array(id(flow), key, modes, float(speed_scale))
 
 
 @lru_cache(maxsize=64)
-def _fit_on_array(flow_id: int, array: SensorArray, modes: int) -> NavigationEstimator:
+def _fit_on_array(flow_id: int, array: SensorArray, modes: int,
+                  speed_scale: float) -> NavigationEstimator:
     flow = _FLOWS[flow_id]
     train = flow.split("train")
     t = truth(train)
     f = array.mean_readings(flow.modes[flow.rows(train.index)], train["psi"].to_numpy(),
-                            train["omega"].to_numpy())
+                            train["omega"].to_numpy(), speed_scale)
     return NavigationEstimator.fit(f, t["relative_position_true"].to_numpy(),
                                    t["diameter_true"].to_numpy(),
                                    t["speed_ratio_true"].to_numpy(), modes=modes)
@@ -154,7 +157,7 @@ def monte_carlo(flow: FlowSet, array: SensorArray, *, realizations: int = 50, se
         if variant == "rotation-aware" and not array.rotation:
             continue
         est = (snapshot_estimator(flow, array.n, modes) if variant == "snapshot"
-               else fit_on_array(flow, array, modes))
+               else fit_on_array(flow, array, modes, speed_scale))
         e = est.estimate(f0.reshape(-1, 2, array.n), f1.reshape(-1, 2, array.n),
                          array.window_interval)
         if variant == "rotation-aware":

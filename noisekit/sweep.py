@@ -12,6 +12,7 @@ inputs, so an interrupted sweep resumes where it stopped.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -121,11 +122,20 @@ def _flow(path):
     return _FLOW_CACHE[path]
 
 
-def task_key(point: DesignPoint, config: SweepConfig) -> str:
-    from . import __version__
+@functools.cache
+def code_digest() -> str:
+    """SHA-256 of the noisekit sources: a cached result is reused only by the same code."""
+    h = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
 
+
+def task_key(point: DesignPoint, config: SweepConfig) -> str:
+    """Cache key of one task: its inputs and the code that computes it."""
     blob = json.dumps({"point": asdict(point), "config": asdict(config),
-                       "version": __version__}, sort_keys=True, default=str)
+                       "code": code_digest()}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
