@@ -217,16 +217,22 @@ def findings(table: pd.DataFrame, shortest: pd.DataFrame) -> list[str]:
                f"not reached on the grid; best {a['best']:.3g} at t = {_fmt_time(a['best_time'])}")
         out.append(f"{a['target']} <= {a['value']:g}, {model}: {got}.")
     ref = reference_rows(table)
-    at = ref[np.isclose(ref["time"], 5e-3)]
-    if len(at) == 3:
-        def v(rot, var, col):
+    for when in (5e-3, 2e-2, 0.1):
+        at = ref[np.isclose(ref["time"], when)]
+        if len(at) != 3:
+            continue
+
+        def v(rot, var, col, at=at):
             return float(at[(at["rotation"] == rot) & (at["variant"] == var)][col].iloc[0])
+
+        turned = float(at["angle_turned_deg"].max())
         for col, label in (("rp_rms", "relative-position RMS"),
-                           ("wall_direction_mean_error_deg", "mean wall-direction error (deg)"),
-                           ("rp_rms_floor", "noise-free relative-position RMS")):
+                           ("rp_rms_floor", "noise-free relative-position RMS"),
+                           ("wall_direction_mean_error_deg", "mean wall-direction error (deg)")):
             out.append(
-                f"At t = 5 ms the turn changes the {label} from {v(False, 'snapshot', col):.3g} "
-                f"(no turn) to {v(True, 'snapshot', col):.3g} (paper's estimators) and "
+                f"At t = {_fmt_time(when)} (mean turn {turned:.3g} deg) the turn changes the "
+                f"{label} from {v(False, 'snapshot', col):.3g} (no turn) to "
+                f"{v(True, 'snapshot', col):.3g} (paper's estimators) and "
                 f"{v(True, 'rotation-aware', col):.3g} (rotation-aware).")
     snap = table[(table["variant"] == "snapshot") & ~table["rotation"].astype(bool)]
     for lo, hi in ((0, 100), (100, 1e3), (1e3, 1e4), (1e4, np.inf)):

@@ -153,7 +153,10 @@ class NavigationEstimator:
         }
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict(), indent=1, allow_nan=False)
+        """Strict JSON (no NaN) with a SHA-256 of the payload, verified by :meth:`from_json`."""
+        d = self.to_dict()
+        d["sha256"] = _payload_digest(d)
+        return json.dumps(d, indent=1, allow_nan=False)
 
     @classmethod
     def from_dict(cls, d: dict) -> NavigationEstimator:
@@ -176,4 +179,18 @@ class NavigationEstimator:
 
     @classmethod
     def from_json(cls, text: str) -> NavigationEstimator:
-        return cls.from_dict(json.loads(text))
+        """Load :meth:`to_json` output; refuses altered text (checksum) or another schema."""
+        try:
+            d = json.loads(text)
+        except ValueError as exc:
+            raise ValueError(f"not valid JSON: {exc}") from None
+        if "sha256" in d and d.pop("sha256") != _payload_digest(d):
+            raise ValueError("checksum mismatch: the serialised estimator was altered")
+        return cls.from_dict(d)
+
+
+def _payload_digest(d: dict) -> str:
+    import hashlib
+
+    payload = {k: v for k, v in d.items() if k != "sha256"}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()

@@ -821,3 +821,26 @@ def test_estimator_refuses_malformed_readings(flow, estimator):
 def test_relative_magnitudes_refuse_constant_pattern():
     with pytest.raises(ValueError, match="no mode k >= 1"):
         relative_magnitudes(fourier_coefficients(np.full((2, 13), 3.7), 6))
+
+
+def test_navigation_estimator_json_refuses_altered_text(estimator):
+    text = estimator.to_json()
+    d = json.loads(text)
+    d["relative_position"]["params"][0] += 1e-9
+    with pytest.raises(ValueError, match="checksum"):
+        NavigationEstimator.from_json(json.dumps(d))
+    with pytest.raises(ValueError, match="not valid JSON"):
+        NavigationEstimator.from_json(text[:-20])
+
+
+def test_relative_magnitudes_match_flowdatas_independent_implementation(flow):
+    # flowdata.fourier is a separate, loop-free direct-sum implementation of the same
+    # equations (DESIGN.md "Fourier features"), written for the flow side.
+    from flowdata.fourier import relative_magnitudes as flow_relative_magnitudes
+
+    ids = flow.split("test").index[:20]
+    f = flow.stresses(ids, 30)
+    ours = relative_magnitudes(fourier_coefficients(f, 6))
+    for i in range(len(ids)):
+        theirs = flow_relative_magnitudes(f[i, 0], f[i, 1], 6)  # (M, 2)
+        assert_allclose(ours[i].T, theirs, rtol=0, atol=1e-13)
