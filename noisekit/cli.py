@@ -165,7 +165,8 @@ def cmd_reproduce(args) -> dict:
     metrics = json.loads(json.dumps(rep.metrics, default=float))
     estimator = Path(args.out) / "navigation-estimator.json"
     _write_atomic(estimator, rep.estimator.to_json())
-    _write_atomic(Path(args.out) / "paper-reproduction.json", json.dumps(metrics, indent=1))
+    _write_atomic(Path(args.out) / "paper-reproduction.json",
+                  json.dumps(_json_safe(metrics), indent=1, allow_nan=False))
     metrics["page"], metrics["estimator"] = str(page), str(estimator)
     return metrics
 
@@ -244,6 +245,19 @@ def cmd_report(args) -> dict:
     return run_report(args.out, realizations=args.realizations, seed=args.seed,
                       workers=args.workers, scheduler=args.scheduler,
                       progress=not args.json, version=__version__)
+
+
+def _json_safe(obj):
+    """Strict-JSON copy: numpy scalars to Python, NaN and inf to null."""
+    if isinstance(obj, dict):
+        return {str(k): _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
 
 
 def _write_atomic(path, text: str) -> None:
@@ -394,7 +408,7 @@ def main(argv=None) -> int:
         print(f"noisekit {args.command}: error: {exc}", file=sys.stderr)
         return 2
     if args.json:
-        print(json.dumps(rec, indent=2))
+        print(json.dumps(_json_safe(rec), indent=2, allow_nan=False))
     elif args.command in ("design", "report"):
         rec = {k: v for k, v in rec.items() if k in ("index", "page", "table", "seconds")
                and not isinstance(v, list)}

@@ -123,6 +123,13 @@ class SensorArray:
         realizations = require_count("realizations", realizations, 1)
         psi = np.asarray(psi, dtype=float)
         omega = np.asarray(omega, dtype=float)
+        shape = np.shape(modes)
+        if len(shape) != 3 or shape[1] != 2 or psi.shape != (shape[0],) or \
+                omega.shape != psi.shape:
+            raise ValueError(f"modes must be (G, 2, K + 1) with psi and omega of shape (G,); "
+                             f"got {shape}, {psi.shape}, {omega.shape}")
+        if not (np.all(np.isfinite(psi)) and np.all(np.isfinite(omega))):
+            raise ValueError("psi and omega must be finite")
         # The robot turns between the windows in either model; rotation=False only freezes it
         # during each average (the paper's snapshot).
         psi1 = psi + speed_scale * omega * self.window_interval

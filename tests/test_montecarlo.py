@@ -265,6 +265,10 @@ def test_sensor_array_refuses_bad_input(flow):
     modes, psi, omega = _one(flow)
     with pytest.raises(ValueError, match="realizations"):
         SensorArray(PAPER_DESIGN, 1e-3).readings(modes, psi, omega, 0, 1)
+    with pytest.raises(ValueError, match="psi and omega"):
+        SensorArray(PAPER_DESIGN, 1e-3).readings(modes, np.r_[psi, psi], omega, 2, 1)
+    with pytest.raises(ValueError, match="finite"):
+        SensorArray(PAPER_DESIGN, 1e-3).readings(modes, psi, omega * np.nan, 2, 1)
 
 
 def _cli(*args):
