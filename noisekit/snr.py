@@ -143,6 +143,6 @@ def snr_from_residuals(residuals, stress: float = 1.0, count: int = 1,
     snr = count * stress**2 / var
     alpha = 1.0 - level
     n = r.size
-    low = snr * scipy.stats.chi2.ppf(alpha / 2.0, n) / n
-    high = snr * scipy.stats.chi2.ppf(1.0 - alpha / 2.0, n) / n
+    low = float(snr * scipy.stats.chi2.ppf(alpha / 2.0, n) / n)
+    high = float(snr * scipy.stats.chi2.ppf(1.0 - alpha / 2.0, n) / n)
     return SNREstimate(snr=snr, low=low, high=high, level=level, samples=n)
