@@ -30,7 +30,7 @@ import pandas as pd
 from .evaluation import errors, summary, truth
 from .flow import FlowSet
 from .navigation import NavigationEstimator
-from .reproduce import fit_on_train
+from .reproduce import fit_on_readings, fit_on_train
 from .sensor_array import SensorArray
 from .snr import SNREstimate, snr_from_residuals, snr_single
 from .validation import require_count, require_in_range, require_positive
@@ -63,12 +63,9 @@ def _fit_on_array(flow_id: int, array: SensorArray, modes: int,
                   speed_scale: float) -> NavigationEstimator:
     flow = _FLOWS[flow_id]
     train = flow.split("train")
-    t = truth(train)
     f = array.mean_readings(flow.modes[flow.rows(train.index)], train["psi"].to_numpy(),
                             train["omega"].to_numpy(), speed_scale)
-    return NavigationEstimator.fit(f, t["relative_position_true"].to_numpy(),
-                                   t["diameter_true"].to_numpy(),
-                                   t["speed_ratio_true"].to_numpy(), modes=modes)
+    return fit_on_readings(train, f, modes)
 
 
 @lru_cache(maxsize=16)

@@ -17,12 +17,14 @@ import pandas as pd
 from .evaluation import errors, summary, truth
 from .flow import FlowSet, load_flow
 from .fourier import DEFAULT_MODES, DEFAULT_SENSORS
-from .navigation import NavigationEstimator
+from .navigation import NavigationEstimator, features
+from .sensor_array import MOTION_INTERVAL
 from .validation import require_count
 
-__all__ = ["Reproduction", "fit_on_train", "evaluate", "reproduce", "MOTION_DT"]
+__all__ = ["Reproduction", "fit_on_readings", "fit_on_train", "evaluate", "reproduce",
+           "MOTION_DT"]
 
-MOTION_DT = 0.005  # s, the paper's interval for the pattern shift
+MOTION_DT = MOTION_INTERVAL  # s, the paper's interval for the pattern shift
 
 
 @dataclass(frozen=True)
@@ -34,12 +36,12 @@ class Reproduction:
     metrics: dict
 
 
-def fit_on_train(flow: FlowSet, n: int = DEFAULT_SENSORS, modes: int = DEFAULT_MODES,
-                 *, bootstrap: int = 1000, seed: int = 0) -> NavigationEstimator:
-    train = flow.split("train")
-    t = truth(train)
+def fit_on_readings(samples: pd.DataFrame, f, modes: int = DEFAULT_MODES, *,
+                    bootstrap: int = 0, seed: int = 0) -> NavigationEstimator:
+    """Estimators fitted on readings ``f`` (N, 2, n) of the stored ``samples`` (their truth)."""
+    t = truth(samples)
     return NavigationEstimator.fit(
-        flow.stresses(train.index, n),
+        f,
         t["relative_position_true"].to_numpy(),
         t["diameter_true"].to_numpy(),
         t["speed_ratio_true"].to_numpy(),
@@ -47,6 +49,14 @@ def fit_on_train(flow: FlowSet, n: int = DEFAULT_SENSORS, modes: int = DEFAULT_M
         bootstrap=bootstrap,
         seed=seed,
     )
+
+
+def fit_on_train(flow: FlowSet, n: int = DEFAULT_SENSORS, modes: int = DEFAULT_MODES,
+                 *, bootstrap: int = 1000, seed: int = 0) -> NavigationEstimator:
+    """The paper's estimators: fitted on noise-free snapshot readings of the training split."""
+    train = flow.split("train")
+    return fit_on_readings(train, flow.stresses(train.index, n), modes, bootstrap=bootstrap,
+                           seed=seed)
 
 
 def evaluate(est: NavigationEstimator, samples: pd.DataFrame, f0, f1, dt: float) -> pd.DataFrame:
@@ -61,7 +71,9 @@ def reproduce(flow: FlowSet | None = None, n: int = DEFAULT_SENSORS,
     """Fit on train, evaluate on test and motion pairs; ``metrics`` has the report's keys."""
     n = require_count("n", n, 3)
     flow = flow if flow is not None else load_flow()
-    est = fit_on_train(flow, n, modes, bootstrap=bootstrap, seed=seed)
+    train = flow.split("train")
+    f_train = flow.stresses(train.index, n)
+    est = fit_on_readings(train, f_train, modes, bootstrap=bootstrap, seed=seed)
     test = flow.split("test")
     f0 = flow.stresses(test.index, n)
     f1 = flow.stresses(test.index, n, test["psi"] + test["omega"] * MOTION_DT)
@@ -71,7 +83,7 @@ def reproduce(flow: FlowSet | None = None, n: int = DEFAULT_SENSORS,
     m0 = flow.stresses(pairs["sample_id"], n)
     m1 = flow.stresses(pairs["sample_id_t1"], n)
     motion_e = evaluate(est, pairs, m0, m1, dt)
-    train_p = est.pca.transform(_train_features(est, flow, n))
+    train_p = est.pca.transform(features(f_train, est.modes)[1])
     metrics = summary(test_e)
     # The paper's "median relative error of the speed ratio" is the fit's own accuracy, at
     # the true relative position; the value at the estimated one is reported beside it.
@@ -79,18 +91,11 @@ def reproduce(flow: FlowSet | None = None, n: int = DEFAULT_SENSORS,
         "speed_ratio_median_rel_error")
     metrics["motion_pairs"] = summary(motion_e)
     metrics.update(_fit_metrics(est, test_e))
-    metrics["speed_ratio_uniform"] = _uniform_speed_ratio(flow, test_e)
+    metrics["speed_ratio_uniform"] = _uniform_speed_ratio(truth(train), test_e)
     metrics["omega_mean_abs_error"] = metrics["motion_pairs"]["omega_mean_abs_error"]
     metrics["omega_min_correlation"] = metrics["motion_pairs"]["omega_min_correlation"]
     metrics["n_sensors"], metrics["modes"], metrics["motion_dt_s"] = n, modes, dt
     return Reproduction(est, test_e, motion_e, train_p, metrics)
-
-
-def _train_features(est: NavigationEstimator, flow: FlowSet, n: int) -> np.ndarray:
-    from .navigation import features
-
-    _, x = features(flow.stresses(flow.split("train").index, n), est.modes)
-    return x
 
 
 def _fit_metrics(est: NavigationEstimator, test_e: pd.DataFrame) -> dict:
@@ -114,11 +119,11 @@ def _fit_metrics(est: NavigationEstimator, test_e: pd.DataFrame) -> dict:
     }
 
 
-def _uniform_speed_ratio(flow: FlowSet, test_e: pd.DataFrame) -> dict:
-    """The unweighted (OLS) speed-ratio fit, for the sensitivity note of the report."""
+def _uniform_speed_ratio(t: pd.DataFrame, test_e: pd.DataFrame) -> dict:
+    """The unweighted (OLS) speed-ratio fit on the training truth ``t``, for the
+    sensitivity note of the report."""
     from .speed import fit_speed_ratio
 
-    t = truth(flow.split("train"))
     fit = fit_speed_ratio(t["relative_position_true"], t["speed_ratio_true"], weighting="uniform")
     true = test_e["speed_ratio_true"].to_numpy()
 
