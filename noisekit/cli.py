@@ -156,6 +156,7 @@ def cmd_finite_time(args) -> dict:
 def cmd_reproduce(args) -> dict:
     from .reproduce import reproduce
     from .reproduction_report import write_reproduction_report
+    from .tables import write_text_atomic
 
     rep = reproduce(n=args.n, modes=args.modes, bootstrap=args.bootstrap, seed=args.seed)
     command = (f"noisekit reproduce --out {args.out} --n {args.n} --modes {args.modes} "
@@ -164,9 +165,9 @@ def cmd_reproduce(args) -> dict:
                                      version=__version__)
     metrics = json.loads(json.dumps(rep.metrics, default=float))
     estimator = Path(args.out) / "navigation-estimator.json"
-    _write_atomic(estimator, rep.estimator.to_json())
-    _write_atomic(Path(args.out) / "paper-reproduction.json",
-                  json.dumps(_json_safe(metrics), indent=1, allow_nan=False))
+    write_text_atomic(estimator, rep.estimator.to_json())
+    write_text_atomic(Path(args.out) / "paper-reproduction.json",
+                      json.dumps(_json_safe(metrics), indent=1, allow_nan=False))
     metrics["page"], metrics["estimator"] = str(page), str(estimator)
     return metrics
 
@@ -258,14 +259,6 @@ def _json_safe(obj):
     if isinstance(obj, float) and not np.isfinite(obj):
         return None
     return obj
-
-
-def _write_atomic(path, text: str) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def _print_table(rec: dict) -> None:

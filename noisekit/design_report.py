@@ -12,7 +12,7 @@ import pandas as pd
 
 from .markdown import markdown_table
 from .sweep import REFERENCE, TARGETS
-from .tables import write_table
+from .tables import write_table, write_text_atomic
 
 __all__ = ["write_design_report", "reference_rows", "MODEL_LABELS"]
 
@@ -195,7 +195,8 @@ def _fig_plausibility(table, path) -> bool:
     return True
 
 
-def _fmt_time(t: float) -> str:
+def format_time(t: float) -> str:
+    """An averaging time for a page: ms below 1 s, "not reached" for NaN."""
     if not math.isfinite(t):
         return "not reached"
     return f"{t * 1e3:.3g} ms" if t < 1 else f"{t:.3g} s"
@@ -213,8 +214,9 @@ def findings(table: pd.DataFrame, shortest: pd.DataFrame) -> list[str]:
     out = []
     for a in answer(shortest):
         model = MODEL_LABELS[(bool(a["rotation"]), a["variant"])]
-        got = (f"reached at {_fmt_time(a['time'])}" if a["reached"] else
-               f"not reached on the grid; best {a['best']:.3g} at t = {_fmt_time(a['best_time'])}")
+        best = f"best {a['best']:.3g} at t = {format_time(a['best_time'])}"
+        got = (f"reached at {format_time(a['time'])}" if a["reached"] else
+               f"not reached on the grid; {best}")
         out.append(f"{a['target']} <= {a['value']:g}, {model}: {got}.")
     ref = reference_rows(table)
     for when in (5e-3, 2e-2, 0.1):
@@ -230,7 +232,7 @@ def findings(table: pd.DataFrame, shortest: pd.DataFrame) -> list[str]:
                            ("rp_rms_floor", "noise-free relative-position RMS"),
                            ("wall_direction_mean_error_deg", "mean wall-direction error (deg)")):
             out.append(
-                f"At t = {_fmt_time(when)} (mean turn {turned:.3g} deg) the turn changes the "
+                f"At t = {format_time(when)} (mean turn {turned:.3g} deg) the turn changes the "
                 f"{label} from {v(False, 'snapshot', col):.3g} (no turn) to "
                 f"{v(True, 'snapshot', col):.3g} (paper's estimators) and "
                 f"{v(True, 'rotation-aware', col):.3g} (rotation-aware).")
@@ -276,7 +278,7 @@ def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
             "omega_mean_abs_error", "speed_mean_rel_error", "flagged_fraction"]
     ref_md = markdown_table(ref[cols].sort_values(["rotation", "variant", "time"]))
     sh = shortest.copy()
-    sh["shortest"] = [_fmt_time(t) for t in sh["time"]]
+    sh["shortest"] = [format_time(t) for t in sh["time"]]
     sh_cols = ["n", "coverage", "shape", "speed_scale", "rotation", "variant", "target",
                "value", "shortest", "best", "best_time"]
     n_designs = len(table[["n", "coverage", "size", "shape", "time", "speed_scale",
@@ -317,9 +319,6 @@ def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
         *[f"![{k}]({v})" for k, v in figs.items()],
         "",
     ]
-    page = out / f"{stem}.md"
-    tmp = page.with_name(f".{page.name}.tmp")
-    tmp.write_text("\n".join(lines))
-    tmp.replace(page)
+    page = write_text_atomic(out / f"{stem}.md", "\n".join(lines))
     paths.update(page=str(page), figures=figs)
     return paths

@@ -77,6 +77,7 @@ def write_finite_time_report(design: SensorDesign, out, command: str, version: s
     from pathlib import Path
 
     from .markdown import markdown_table
+    from .tables import write_text_atomic
 
     table = finite_time_table(design)
     out = Path(out)
@@ -87,8 +88,8 @@ def write_finite_time_report(design: SensorDesign, out, command: str, version: s
     table.to_csv(csv, index=False)
     pick = table[table.t_over_tau.isin(table.t_over_tau.unique()[::8])]
     cols = ["regime", "t_over_tau", "time", "ratio_rest", "ratio_equilibrium", "ratio_asymptotic"]
-    page = out / "finite_time.md"
-    page.write_text(
+    page = write_text_atomic(
+        out / "finite_time.md",
         "# Finite-time correction of the sensor SNR\n\n"
         f"Command: `{command}` (noisekit {version}); deterministic, no seed.\n\n"
         "The paper's SNR (eq. 'signal to noise') uses the equilibrium variance "

@@ -4,24 +4,18 @@ the finite-time note, with ``reports/README.md`` as their index (presentation la
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
 from .design import SensorDesign
-from .design_report import answer, write_design_report
+from .design_report import answer, format_time, write_design_report
 from .finite_time import write_finite_time_report
 from .reproduce import reproduce
 from .reproduction_report import write_reproduction_report
 from .sweep import SweepConfig, default_grid, run_sweep, shortest_times
+from .tables import write_text_atomic
 
 __all__ = ["run_report"]
-
-
-def _fmt(t: float) -> str:
-    if not math.isfinite(t):
-        return "not reached on the grid"
-    return f"{t * 1e3:.3g} ms" if t < 1 else f"{t:.3g} s"
 
 
 def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=None,
@@ -61,7 +55,8 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
         "| target | model | estimators | shortest averaging time | best on the grid (at t) |",
         "|---|---|---|---|---|",
         *[f"| {a['target']} <= {a['value']:g} | {'turns' if a['rotation'] else 'no turn'} | "
-          f"{a['variant']} | {_fmt(a['time'])} | {a['best']:.3g} ({_fmt(a['best_time'])}) |"
+          f"{a['variant']} | {format_time(a['time'])} | "
+          f"{a['best']:.3g} ({format_time(a['best_time'])}) |"
           for a in ans],
         "",
         "'No turn' is the paper's snapshot model (the robot frozen during each average); "
@@ -84,9 +79,6 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
         *[f"![{k}]({v})" for k, v in design["figures"].items()],
         "",
     ]
-    index = out / "README.md"
-    tmp = index.with_name(".README.md.tmp")
-    tmp.write_text("\n".join(lines))
-    tmp.replace(index)
+    index = write_text_atomic(out / "README.md", "\n".join(lines))
     return {"index": str(index), "reproduction": str(page_rep), **design,
             "answer": ans, "seconds": time.perf_counter() - t0}

@@ -21,6 +21,7 @@ from .paper_values import PAPER
 from .patterns import sensor_angles
 from .reproduce import Reproduction
 from .snr import snr_multiple, to_db
+from .tables import write_text_atomic
 
 __all__ = ["example_metrics", "comparison_rows", "write_reproduction_report", "DISCREPANCY"]
 
@@ -330,9 +331,4 @@ def write_reproduction_report(rep: Reproduction, out_dir, *, command: str, seed:
         *[f"![{k}](figures/{v})" for k, v in figs.items()],
         "",
     ]
-    out_dir.mkdir(parents=True, exist_ok=True)
-    page = out_dir / "paper-reproduction.md"
-    tmp = page.with_suffix(".md.tmp")
-    tmp.write_text("\n".join(lines))
-    tmp.replace(page)
-    return page
+    return write_text_atomic(out_dir / "paper-reproduction.md", "\n".join(lines))

@@ -182,11 +182,11 @@ def _run_cached(point: DesignPoint, config: SweepConfig, cache_dir: str | None) 
             return json.loads(path.read_text())["records"]
         except (ValueError, KeyError):
             path.unlink()  # a damaged cache entry is recomputed, never trusted
+    from .tables import write_text_atomic
+
     records = run_design(point, config)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
-    tmp.write_text(json.dumps({"point": asdict(point), "records": records}, default=float))
-    tmp.replace(path)
+    write_text_atomic(path, json.dumps({"point": asdict(point), "records": records},
+                                       default=float))
     return records
 
 
@@ -202,7 +202,7 @@ def run_sweep(points, config: SweepConfig = SweepConfig(), *, workers: int | Non
     if scheduler is not None:
         results = _run_dask(points, config, scheduler, cache_dir, progress)
     else:
-        workers = os.cpu_count() or 1 if workers is None else require_count("workers", workers)
+        workers = (os.cpu_count() or 1) if workers is None else require_count("workers", workers)
         results = _run_local(points, config, workers, cache_dir, progress)
     table = pd.DataFrame([r for res in results for r in res])
     return table

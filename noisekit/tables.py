@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pandas as pd
 
-__all__ = ["TABLE_SCHEMA_VERSION", "TableError", "write_table", "load_table"]
+__all__ = ["TABLE_SCHEMA_VERSION", "TableError", "write_table", "load_table",
+           "write_text_atomic"]
 
 TABLE_SCHEMA_VERSION = 1
 
@@ -34,6 +35,14 @@ def _atomic(path: Path, write) -> None:
     tmp.replace(path)
 
 
+def write_text_atomic(path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file and a rename (never half-written)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _atomic(path, lambda p: p.write_text(text))
+    return path
+
+
 def write_table(frame: pd.DataFrame, path, provenance: dict | None = None) -> Path:
     """Write ``path`` (.parquet), its .csv twin and its .json sidecar; return the parquet path."""
     path = Path(path).with_suffix(".parquet")
@@ -43,7 +52,7 @@ def write_table(frame: pd.DataFrame, path, provenance: dict | None = None) -> Pa
     meta = {"schema_version": TABLE_SCHEMA_VERSION, "sha256": _sha256(path),
             "rows": int(len(frame)), "columns": [str(c) for c in frame.columns],
             "provenance": provenance or {}}
-    _atomic(path.with_suffix(".json"), lambda p: p.write_text(json.dumps(meta, indent=1)))
+    write_text_atomic(path.with_suffix(".json"), json.dumps(meta, indent=1))
     return path
 
 
