@@ -35,11 +35,11 @@ def best_of(fn, repeats=3):
 
 
 def measure(quick=False):
-    from noisekit.design import SensorDesign
-    from noisekit.flow import load_flow
-    from noisekit.montecarlo import monte_carlo
-    from noisekit.sensor_array import SensorArray
-    from noisekit.sweep import SweepConfig, design_grid, run_sweep
+    from noisekit.sensor.design import SensorDesign
+    from noisekit.study.flow import load_flow
+    from noisekit.study.montecarlo import monte_carlo
+    from noisekit.study.sensor_array import SensorArray
+    from noisekit.study.sweep import SweepConfig, design_grid, run_sweep
 
     flow = load_flow()
     test = flow.split("test")
@@ -86,7 +86,7 @@ def measure(quick=False):
 
 _CPU_SCRIPT = """
 import time
-from noisekit.sweep import SweepConfig, design_grid, run_design
+from noisekit.study.sweep import SweepConfig, design_grid, run_design
 pts = design_grid(n=(15, 30), time={times}, rotation=(True, False))
 cfg = SweepConfig(realizations={r})
 run_design(pts[0], cfg); run_design(pts[-1], cfg)

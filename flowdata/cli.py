@@ -92,29 +92,74 @@ def _cmd_plot(a) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="flowdata", description=__doc__.splitlines()[0])
+    from .generate import DEFAULT_SEED
+    from .vessel import PRODUCTION, RADIUS
+
+    p = argparse.ArgumentParser(
+        prog="flowdata",
+        description="2D quasi-static Stokes flow around a free circular robot (radius "
+                    f"{RADIUS:g} um, force- and torque-free) in a straight vessel with "
+                    "Poiseuille flow: single solves, the stored sample set, its check and "
+                    "figures. Units: um, um/s, Pa s (stresses in Pa).")
     sub = p.add_subparsers(dest="command", required=True)
-    s = sub.add_parser("solve", help="solve one geometry (free robot, infinite vessel)")
-    s.add_argument("--diameter", type=float, required=True, help="vessel diameter d (um)")
-    s.add_argument("--yc", type=float, required=True, help="robot centre from the axis (um)")
-    s.add_argument("--u", type=float, required=True, help="signed max Poiseuille speed (um/s)")
-    s.add_argument("--xc", type=float, default=0.0, help="axial position (um)")
-    s.add_argument("--points", type=int, default=360, help="output angles phi")
-    s.add_argument("--fine", action="store_true", help="use the 2x resolution")
-    g = sub.add_parser("generate", help="generate or resume the stored sample set")
-    g.add_argument("--samples", type=int, default=1000)
-    g.add_argument("--motion-pairs", type=int, default=100)
-    g.add_argument("--seed", type=int, default=None)
-    g.add_argument("--workers", type=int, default=2)
-    g.add_argument("--out", default=None, help="parquet path (default: package data)")
-    i = sub.add_parser("info", help="summarise and verify the stored sample set")
-    i.add_argument("--path", default=None)
-    pl = sub.add_parser("plot", help="flow figure of one stored sample")
-    pl.add_argument("sample", type=int)
-    pl.add_argument("--out", required=True)
-    pl.add_argument("--path", default=None)
+    s = sub.add_parser(
+        "solve", help="solve one geometry (free robot, infinite vessel)",
+        description="Solve the flow for one robot position and print its velocity, angular "
+                    "velocity and the surface tractions f_n, f_t (Pa) on --points angles phi "
+                    "(counterclockwise from the vessel axis +x). Viscosity 1e-3 Pa s.")
+    s.add_argument("--diameter", type=float, required=True,
+                   help=f"vessel diameter d, um; must exceed the robot diameter {2 * RADIUS:g} "
+                        "um (required)")
+    s.add_argument("--yc", type=float, required=True,
+                   help="robot centre from the vessel axis y_c, um; |y_c| < d/2 - r "
+                        "(required)")
+    s.add_argument("--u", type=float, required=True,
+                   help="maximum Poiseuille speed on the axis u, um/s; signed, positive flows "
+                        "to +x (required)")
+    s.add_argument("--xc", type=float, default=0.0,
+                   help="axial position of the robot centre x_c, um (default 0; the infinite "
+                        "vessel makes the answer independent of it)")
+    s.add_argument("--points", type=int, default=360,
+                   help="number of output angles phi_j = 2 pi j / points, an integer >= 4 "
+                        "(default 360); >= 13 adds the relative magnitudes of modes 1..6")
+    s.add_argument("--fine", action="store_true",
+                   help=f"use twice the production resolution (default: production, "
+                        f"{PRODUCTION.n_robot} robot nodes)")
+    g = sub.add_parser(
+        "generate", help="generate or resume the stored sample set",
+        description="Solve random geometries (the paper's sampling: d, y_c, u) and write the "
+                    "sample set (parquet + JSON sidecar with schema version and SHA-256). "
+                    "Finished solves are kept beside --out, so an interrupted run resumes.")
+    g.add_argument("--samples", type=int, default=1000,
+                   help="number of random geometries, an integer >= 1 (default 1000: 800 "
+                        "train, 200 test)")
+    g.add_argument("--motion-pairs", type=int, default=100,
+                   help="geometries also solved after 5 ms of quasi-static motion, an "
+                        "integer >= 0 (default 100)")
+    g.add_argument("--seed", type=int, default=None,
+                   help=f"random seed, an integer >= 0 (default {DEFAULT_SEED}, the stored "
+                        "set's)")
+    g.add_argument("--workers", type=int, default=2,
+                   help="worker processes, an integer >= 1 (default 2); the output does not "
+                        "depend on it")
+    g.add_argument("--out", default=None,
+                   help="output parquet path (default: the package's stored set, "
+                        "flowdata/data/samples.parquet)")
+    i = sub.add_parser("info", help="summarise and verify the stored sample set",
+                       description="Verify the schema version and SHA-256 of a sample set "
+                                   "and print its splits and parameter ranges.")
+    i.add_argument("--path", default=None,
+                   help="parquet path (default: the package's stored set)")
+    pl = sub.add_parser("plot", help="flow figure of one stored sample",
+                        description="Re-solve one stored sample and draw its streamlines and "
+                                    "surface tractions as a PNG figure.")
+    pl.add_argument("sample", type=int, help="sample id of the stored set")
+    pl.add_argument("--out", required=True, help="PNG file to write (required)")
+    pl.add_argument("--path", default=None,
+                    help="parquet path of the sample set (default: the package's stored set)")
     for sp in (s, g, i, pl):
-        sp.add_argument("--json", action="store_true", help="machine-readable output")
+        sp.add_argument("--json", action="store_true",
+                        help="print machine-readable JSON (errors as {\"error\": ...})")
     return p
 
 

@@ -118,7 +118,7 @@ def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED
             "max_torque_residual": float(df["torque_residual"].max()),
             "max_spectral_tail": float(df["spectral_tail"].max()),
             "self_convergence_note": "production vs 2x resolution: relative changes of v, "
-                                     "omega, max|f| below 1e-10 (tests/test_flow_solver.py)",
+                                     "omega, max|f| below 1e-10 (tests/flowdata/test_solver.py)",
         },
         "mean_solve_seconds": mean_solve, "wall_seconds_this_run": elapsed,
         "workers_this_run": workers,

@@ -1,28 +1,33 @@
 """noisekit: thermal-noise design of the stress sensors of microscopic robots.
 
-Layers, bottom up:
+Layers, bottom up (a module never imports one of a higher layer; ``tests/test_layers.py``
+enforces it):
 
-* physics and numerics: ``design``, ``propagator``, ``theory``, ``snr``, ``response``,
-  ``patterns``; integrators ``euler_maruyama``, ``exact``; the sensor array
-  ``sensor_array``;
-* estimation: ``fourier``, ``orientation``, ``pca``, ``regression``, ``angular_velocity``,
-  ``speed``, ``navigation`` (the fitted ``NavigationEstimator``), ``evaluation``;
-* pipelines: ``flow`` (the stored flow set, via ``flowdata.load``), ``reproduce``,
-  ``montecarlo``, ``sweep``, ``tables``;
-* presentation: ``reproduction_report``, ``design_report``, ``main_report``, ``cli``.
+* foundation: ``validation`` (checks at the public boundary), ``storage`` (atomic writes,
+  checksums);
+* ``noisekit.sensor``: one sensor's physics (design, oscillator, exact path, Euler-Maruyama,
+  finite-time theory, SNR, response);
+* ``noisekit.estimation``: Fourier features and the paper's estimators, the fitted
+  ``NavigationEstimator``;
+* ``noisekit.study``: the flow set, the sensor array on a turning robot, Monte Carlo, design
+  sweeps, the paper reproduction;
+* ``noisekit.report``: pages, figures and table files, the main job;
+* ``noisekit.cli`` on top.
 
-See ``../shared/DESIGN.md`` for conventions. SI units in the sensor model; the flow side
-(stresses in Pa, lengths in um, speeds in um/s) keeps flowdata's units.
+``flowdata`` (flow solver and stored solutions) sits beside ``noisekit.sensor``: it knows
+nothing of noise and never imports noisekit. See ``../shared/DESIGN.md`` for conventions. SI
+units in the sensor model; the flow side (stresses in Pa, lengths in um, speeds in um/s) keeps
+flowdata's units.
 """
 
-from .design import Fluid, Oscillator, SensorDesign
-from .euler_maruyama import simulate_em
-from .exact import simulate_exact
-from .navigation import NavigationEstimator
-from .readings import Readings
-from .sensor_array import SensorArray
-from .snr import snr_exact, snr_monte_carlo, snr_multiple, snr_single
-from .theory import reading_mean, reading_variance
+from .estimation.navigation import NavigationEstimator
+from .sensor.design import Fluid, Oscillator, SensorDesign
+from .sensor.euler_maruyama import simulate_em
+from .sensor.exact import simulate_exact
+from .sensor.readings import Readings
+from .sensor.snr import snr_exact, snr_monte_carlo, snr_multiple, snr_single
+from .sensor.theory import reading_mean, reading_variance
+from .study.sensor_array import SensorArray
 
 __version__ = "0.1.0"
 

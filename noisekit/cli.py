@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .design import Fluid, SensorDesign
-from .euler_maruyama import simulate_em
-from .exact import simulate_exact
-from .snr import snr_exact, snr_monte_carlo, snr_multiple, snr_single, to_db
-from .theory import finite_time_correction, reading_mean, reading_variance
+from .sensor.design import Fluid, SensorDesign
+from .sensor.euler_maruyama import simulate_em
+from .sensor.exact import simulate_exact
+from .sensor.snr import snr_exact, snr_monte_carlo, snr_multiple, snr_single, to_db
+from .sensor.theory import finite_time_correction, reading_mean, reading_variance
 
 
 def _shape(text: str):
@@ -147,23 +147,31 @@ def cmd_simulate(args) -> dict:
 
 
 def cmd_finite_time(args) -> dict:
-    from .finite_time import write_finite_time_report
+    design = _design(args)
+    if args.out is None:  # a query: the table, no files
+        from .sensor.finite_time import finite_time_table
 
-    return write_finite_time_report(_design(args), args.out,
+        table = finite_time_table(design)
+        return {"rows": len(table), "table": json.loads(table.to_json(orient="records"))}
+    from .report.finite_time_report import write_finite_time_report
+
+    return write_finite_time_report(design, args.out,
                                     f"noisekit finite-time --out {args.out}", __version__)
 
 
 def cmd_reproduce(args) -> dict:
-    from .reproduce import reproduce
-    from .reproduction_report import write_reproduction_report
-    from .tables import write_text_atomic
+    from .report.reproduction_report import write_reproduction_report
+    from .storage import write_text_atomic
+    from .study.reproduce import reproduce
 
     rep = reproduce(n=args.n, modes=args.modes, bootstrap=args.bootstrap, seed=args.seed)
+    metrics = json.loads(json.dumps(rep.metrics, default=float))
+    if args.out is None:  # a query: the metrics, no files
+        return metrics
     command = (f"noisekit reproduce --out {args.out} --n {args.n} --modes {args.modes} "
                f"--seed {args.seed} --bootstrap {args.bootstrap}")
     page = write_reproduction_report(rep, args.out, command=command, seed=args.seed,
                                      version=__version__)
-    metrics = json.loads(json.dumps(rep.metrics, default=float))
     estimator = Path(args.out) / "navigation-estimator.json"
     write_text_atomic(estimator, rep.estimator.to_json())
     write_text_atomic(Path(args.out) / "paper-reproduction.json",
@@ -191,7 +199,7 @@ def _ints(text: str) -> tuple[int, ...]:
 
 
 def _shapes(text: str) -> tuple[float, ...]:
-    from .design import shape_factor
+    from .sensor.design import shape_factor
 
     return tuple(shape_factor(_shape(v.strip())) for v in text.split(",") if v.strip())
 
@@ -208,25 +216,27 @@ DESIGN_JSON_KEYS = ("n", "coverage", "size", "shape", "time", "speed_scale", "ro
 def cmd_design(args) -> dict:
     import time as wall
 
-    from .design_report import write_design_report
-    from .sweep import SweepConfig, design_grid, run_sweep, shortest_times
+    from .report.design_report import write_design_report
+    from .study.sweep import SweepConfig, design_grid, run_sweep, shortest_times
 
+    if not args.stem or args.stem in (".", "..") or any(c in args.stem for c in "/\\"):
+        raise ValueError(f"--stem must be a plain file-name stem (no folder); got {args.stem!r}")
     rotation = {"on": (True,), "off": (False,), "both": (True, False)}[args.rotation]
     points = design_grid(n=args.n, time=args.time, coverage=args.coverage, size=args.size,
                          shape=args.shape, speed_scale=args.speed_scale, rotation=rotation)
     config = SweepConfig(realizations=args.realizations, seed=args.seed,
                          max_samples=args.max_samples)
     t0 = wall.perf_counter()
+    cache = None if args.no_cache or args.out is None else str(Path(args.out) / ".cache" /
+                                                               "sweep")
     table = run_sweep(points, config, workers=args.workers, scheduler=args.scheduler,
-                      cache_dir=None if args.no_cache else str(Path(args.out) / ".cache" /
-                                                               "sweep"),
-                      progress=not args.json and not args.quiet)
+                      cache_dir=cache, progress=not args.json and not args.quiet)
     targets = {"wall_direction_mean_error_deg": args.target_wall_deg,
                "rp_rms": args.target_rp}
     shortest = shortest_times(table, targets)
-    paths = write_design_report(table, shortest, args.out, command=" ".join(sys.argv),
-                                seed=args.seed, version=__version__,
-                                seconds=wall.perf_counter() - t0, stem=args.stem)
+    paths = {} if args.out is None else write_design_report(
+        table, shortest, args.out, command=" ".join(sys.argv), seed=args.seed,
+        version=__version__, seconds=wall.perf_counter() - t0, stem=args.stem)
     records = table.rename(columns={"wall_direction_mean_error_deg":
                                     "wall_direction_error_deg",
                                     "wall_direction_mean_error_deg_floor":
@@ -241,7 +251,7 @@ def cmd_design(args) -> dict:
 
 
 def cmd_report(args) -> dict:
-    from .main_report import run_report
+    from .report.main_report import run_report
 
     return run_report(args.out, realizations=args.realizations, seed=args.seed,
                       workers=args.workers, scheduler=args.scheduler,
@@ -303,18 +313,23 @@ def build_parser() -> argparse.ArgumentParser:
     f = sub.add_parser("finite-time", help="where the equilibrium SNR formula is off",
                        description="Tabulate and plot the exact finite-time reading variance "
                                    "against the paper's equilibrium formula, for three damping "
-                                   "regimes and both initial states.")
-    f.add_argument("--out", default="reports", help="output folder (default reports)")
+                                   "regimes and both initial states (files only with --out).")
+    f.add_argument("--out", default=None,
+                   help="folder for finite_time.md, finite_time.csv and figures/ (default: "
+                        "none, print the table only)")
     _design_options(f)
     f.set_defaults(func=cmd_finite_time)
 
     r = sub.add_parser("reproduce", help="fit the paper's estimators and compare with the paper",
                        description="Fit every estimator of the paper on the stored training "
                                    "split (noise-free stresses), evaluate it on the test split "
-                                   "and the motion pairs, and write paper-reproduction.md "
-                                   "(paper vs ours, figures), paper-reproduction.json and the "
-                                   "fitted navigation-estimator.json under --out.")
-    r.add_argument("--out", default="reports", help="output folder (default reports)")
+                                   "and the motion pairs; with --out, write "
+                                   "paper-reproduction.md (paper vs ours, figures), "
+                                   "paper-reproduction.json and the fitted "
+                                   "navigation-estimator.json there.")
+    r.add_argument("--out", default=None,
+                   help="folder for the page, figures, metrics JSON and the fitted estimator "
+                        "(default: none, print the metrics only)")
     r.add_argument("--n", type=int, default=30, help="number of sensors n (default 30)")
     r.add_argument("--modes", type=int, default=6, help="Fourier modes M < n/2 (default 6)")
     r.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")
@@ -328,8 +343,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="For every combination of the grid options: noisy readings of the 200 "
                     "stored test geometries (exact path), the paper's estimators and the "
                     "rotation-aware ones, errors beside their noise-free floor, analytic and "
-                    "Monte Carlo SNR_n. Writes <stem>_table and <stem>_shortest_time "
-                    "(parquet, CSV, JSON sidecar), <stem>.md and figures under --out. "
+                    "Monte Carlo SNR_n. With --out, writes <stem>_table and <stem>_shortest_time "
+                    "(parquet, CSV, JSON sidecar), <stem>.md and figures there; without it, "
+                    "writes nothing. "
                     "Lists are comma-separated, e.g. --n 15,30,60 --time 1e-3,1e-2,1e-1.")
     g = d.add_argument_group("grid (comma-separated lists)")
     g.add_argument("--n", type=_ints, default=(30,), help="sensor counts (default 30)")
@@ -357,8 +373,11 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     _parallel_options(d)
     d.add_argument("--no-cache", action="store_true",
-                   help="recompute every design (default: resume from <out>/.cache/sweep)")
-    d.add_argument("--out", default="reports", help="output folder (default reports)")
+                   help="recompute every design (default with --out: resume from "
+                        "<out>/.cache/sweep)")
+    d.add_argument("--out", default=None,
+                   help="folder for the tables, page, figures and the resumable cache "
+                        "(default: none, print the results only and write nothing)")
     d.add_argument("--stem", default="design-custom",
                    help="file-name stem of the outputs (default design-custom)")
     d.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -7,9 +7,9 @@ import sys
 import numpy as np
 import pytest
 import scipy.stats
-from _stats import ALPHA
 
 from noisekit.cli import main
+from tests._stats import ALPHA
 
 
 def run_json(capsys, *argv):
@@ -95,3 +95,25 @@ def test_finite_time_report(tmp_path, capsys):
     assert np.all(np.abs(late.ratio_equilibrium - late.ratio_asymptotic) < 1e-6)
     assert np.all(np.abs(late.ratio_rest - 1.0) < 1e-2)
     assert "| regime |" in (tmp_path / "finite_time.md").read_text()
+
+
+@pytest.mark.parametrize("argv", [
+    ["design", "--n", "15", "--time", "1e-2", "--realizations", "1", "--max-samples", "3",
+     "--workers", "1", "--rotation", "off", "--json"],
+    ["finite-time", "--json"],
+])
+def test_a_query_without_out_writes_nothing(tmp_path, argv):
+    """Files are written only where --out says: run in an empty folder, it stays empty."""
+    r = subprocess.run([sys.executable, "-m", "noisekit.cli", *argv], cwd=tmp_path,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("stem", ["../x", "a/b", "..", ""])
+def test_design_stem_may_not_leave_out(tmp_path, capsys, stem):
+    out = tmp_path / "out"
+    assert main(["design", "--stem", stem, "--out", str(out), "--workers", "1"]) == 2
+    assert "--stem must be a plain file-name stem" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

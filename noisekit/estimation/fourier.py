@@ -1,0 +1,160 @@
+"""Fourier features of stress readings (paper, appendix "Fourier Coefficients").
+
+Stress arrays have shape (..., 2, n): axis -2 is the component s (0: normal, 1: tangential),
+axis -1 the sensor j at theta_j = 2 pi j / n from the robot's front (DESIGN.md conventions).
+Any leading axes are a batch. Stresses are in Pa (or any consistent unit: the relative
+magnitudes are dimensionless).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..validation import require_count, require_stress_array
+
+__all__ = [
+    "DEFAULT_MODES",
+    "DEFAULT_SENSORS",
+    "fourier_coefficients",
+    "interpolate",
+    "interpolate_derivative",
+    "relative_magnitudes",
+    "feature_vector",
+    "feature_names",
+    "maximise_trigonometric",
+]
+
+DEFAULT_SENSORS = 30
+DEFAULT_MODES = 6
+
+
+def fourier_coefficients(f, modes: int = DEFAULT_MODES) -> np.ndarray:
+    """c_{k,s} = (1/n) sum_j f_{j,s} exp(+2 pi i j k / n), k = 0..M (equation "Fourier").
+
+    ``f``: stresses of shape (..., 2, n); ``modes`` = M with 1 <= M < n/2.
+    Returns complex coefficients of shape (..., 2, M + 1), in the units of ``f``.
+    """
+    modes = require_count("modes", modes, 1)
+    arr = require_stress_array("f", f, n_min=2 * modes + 1)
+    # numpy's inverse FFT is exactly (1/n) sum_j f_j exp(+2 pi i j k / n).
+    return np.fft.ifft(arr, axis=-1)[..., : modes + 1]
+
+
+def _check_coefficients(c) -> np.ndarray:
+    c = np.asarray(c)
+    if c.ndim < 2 or c.shape[-2] != 2 or c.shape[-1] < 2:
+        raise ValueError(f"c must have shape (..., 2, M + 1) with M >= 1; got shape {c.shape}")
+    if not np.all(np.isfinite(c)):
+        raise ValueError("c must be finite (no NaN or inf)")
+    return c
+
+
+def interpolate(c, theta) -> np.ndarray:
+    """f_s(theta) = Re(c_0 + 2 sum_{k=1}^M c_k exp(-i k theta)) (equation "interpolation").
+
+    ``c``: coefficients (..., 2, M + 1); ``theta``: angles from the front (rad), either a 1-D
+    array shared by the batch or an array broadcastable to (..., 2, len). Returns (..., 2, L).
+    """
+    return _interpolate(c, theta, derivative=0)
+
+
+def interpolate_derivative(c, theta, order: int = 1) -> np.ndarray:
+    """d^order f_s / d theta^order of the interpolation, in units of f per rad^order."""
+    return _interpolate(c, theta, derivative=require_count("order", order, 1))
+
+
+def _interpolate(c, theta, derivative: int) -> np.ndarray:
+    c = _check_coefficients(c)
+    theta = np.asarray(theta, dtype=float)
+    k = np.arange(c.shape[-1])
+    # d/dtheta of exp(-i k theta) is (-i k) exp(-i k theta).
+    weights = np.where(k == 0, 1.0, 2.0) * (-1j * k) ** derivative
+    phase = np.exp(-1j * k * theta[..., None])  # (..., L, M + 1)
+    if theta.ndim == 1:
+        return np.real(np.einsum("...sk,lk->...sl", c * weights, phase))
+    return np.real(np.einsum("...k,...lk->...l", c * weights, phase))
+
+
+def relative_magnitudes(c) -> np.ndarray:
+    """m_{k,s} = |c_{k,s}| / C, C = sqrt(sum_{k=1}^M sum_s |c_{k,s}|^2) (eq. "normalized Fourier").
+
+    C is the root-sum-square over k = 1..M and both components (DESIGN.md note: the formula,
+    not the "root-mean-square" of the text). Returns shape (..., 2, M), dimensionless, with
+    sum of squares 1. Raises ``ValueError`` when all modes k >= 1 vanish (no pattern).
+    """
+    c = _check_coefficients(c)
+    mag = np.abs(c[..., 1:])
+    norm = np.sqrt(np.sum(mag**2, axis=(-2, -1), keepdims=True))
+    # A constant reading leaves only FFT round-off (~1e-16 of |c_0|) in the modes k >= 1.
+    scale = np.max(np.abs(c), axis=(-2, -1), keepdims=True)
+    if np.any(norm <= 1e-12 * scale) or np.any(norm == 0.0):
+        raise ValueError("c: relative magnitudes are undefined for a pattern with no mode "
+                         "k >= 1 (a constant or zero reading)")
+    return mag / norm
+
+
+def feature_vector(m) -> np.ndarray:
+    """Flatten relative magnitudes (..., 2, M) to (..., 2M): normal k=1..M, then tangential."""
+    m = np.asarray(m, dtype=float)
+    return m.reshape(*m.shape[:-2], -1)
+
+
+def feature_names(modes: int = DEFAULT_MODES) -> list[str]:
+    """Names matching ``feature_vector``: m_n1 .. m_nM, m_t1 .. m_tM."""
+    return [f"m_{s}{k}" for s in "nt" for k in range(1, modes + 1)]
+
+
+def maximise_trigonometric(b, grid: int | None = None, iterations: int = 6):
+    """Continuous maximiser of g(theta) = Re sum_{k=0}^K b_k exp(-i k theta) over the circle.
+
+    Vectorised over the leading axes of ``b`` (..., K + 1). A degree-K trigonometric
+    polynomial has at most K local maxima. Every local maximum of g on a uniform grid of
+    ``grid`` (default max(64, 16 K)) points that could still be the global one (grid value
+    within the largest possible grid deficit of the best) is refined by Newton's method on
+    g'(theta) = 0 (steps limited to one grid spacing; from within half a spacing the error
+    squares each step, so 6 steps reach rounding), and the best refined point wins, so two
+    lobes of nearly equal height are both examined. Returns (theta in [0, 2 pi), g(theta)).
+    """
+    b = np.asarray(b, dtype=complex)
+    shape, width = b.shape[:-1], b.shape[-1]
+    flat = b.reshape(-1, width)
+    k = np.arange(width)
+    n_grid = int(grid) if grid is not None else max(64, 16 * max(width - 1, 1))
+    h = 2.0 * np.pi / n_grid
+    nodes = h * np.arange(n_grid)
+    g = np.real(flat @ np.exp(-1j * np.outer(k, nodes)))  # (B, grid)
+    local = (g >= np.roll(g, 1, axis=-1)) & (g >= np.roll(g, -1, axis=-1))
+    # A lobe can beat the best grid value only if its own grid value is within the largest
+    # possible grid deficit, (h/2)^2 / 2 max|g''| <= h^2/8 sum_k k^2 |b_k| (doubled for safety).
+    margin = 0.25 * h**2 * np.sum(k**2 * np.abs(flat), axis=-1, keepdims=True)
+    local &= g >= g.max(axis=-1, keepdims=True) - margin
+    owner, j = np.nonzero(local)  # every batch element owns at least its grid maximum
+    bc = flat[owner]
+    theta = nodes[j]
+
+    def powers(th):  # exp(-i k theta), k = 0..K, by repeated multiplication
+        z = np.empty((th.size, width), dtype=complex)
+        z[:, 0] = 1.0
+        if width > 1:
+            z[:, 1:] = np.exp(-1j * th)[:, None]
+            np.cumprod(z[:, 1:], axis=1, out=z[:, 1:])
+        return z
+
+    for _ in range(iterations):
+        e = bc * powers(theta)
+        d1 = np.real(e @ (-1j * k))
+        d2 = np.real(e @ (-(k**2)).astype(complex))
+        concave = d2 < 0.0
+        step = np.where(concave, -d1 / np.where(concave, d2, -1.0), 0.0)
+        theta = theta + np.clip(step, -h, h)
+    refined = np.real(np.sum(bc * powers(theta), axis=-1))
+    start = g[owner, j]
+    better = refined >= start  # keep the grid point where Newton did not improve (flat top)
+    theta = np.where(better, theta, nodes[j])
+    vals = np.where(better, refined, start)
+    # best candidate of each batch element: sort by owner, then by value descending
+    order = np.lexsort((-vals, owner))
+    first = order[np.r_[True, owner[order][1:] != owner[order][:-1]]]
+    theta = np.mod(theta[first], 2.0 * np.pi)
+    theta = np.where(theta >= 2.0 * np.pi, 0.0, theta)
+    return theta.reshape(shape), vals[first].reshape(shape)

@@ -1,0 +1,196 @@
+"""The fitted navigation estimator: every estimator of the paper in one serialisable object.
+
+From the readings of n sensors (stresses (..., 2, n), Pa) it estimates, in the paper's order:
+direction to the wall and of motion (rad from the front), the principal components p1, p2,
+relative position (logit GLM), vessel diameter (gamma GLM, um), distance from the robot's
+centre to the wall d/2 - rp (d/2 - r) (um); and, given a second reading dt seconds later,
+the angular velocity (rad/s) with its maximal correlations, the speed ratio and the speed
+(um/s).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..validation import require_positive, require_stress_array
+from .angular_velocity import angular_velocity
+from .fourier import DEFAULT_MODES, feature_vector, fourier_coefficients, relative_magnitudes
+from .orientation import direction_of_motion, direction_to_wall
+from .pca import PrincipalComponents, fit_principal_components
+from .regression import GLMFit, fit_diameter, fit_relative_position
+from .speed import SpeedRatioFit, fit_speed_ratio, speed
+
+__all__ = ["NavigationEstimator", "features", "SCHEMA_VERSION"]
+
+SCHEMA_VERSION = 1
+ROBOT_RADIUS_UM = 1.0
+
+
+def features(f, modes: int = DEFAULT_MODES):
+    """(Fourier coefficients (..., 2, M + 1), feature vectors (..., 2M)) of readings f."""
+    c = fourier_coefficients(f, modes)
+    return c, feature_vector(relative_magnitudes(c))
+
+
+@dataclass(frozen=True)
+class NavigationEstimator:
+    """Fitted parameters of all estimators; see :meth:`fit` and :meth:`estimate`.
+
+    ``p_range``: (2, 2) array of the training minimum and maximum of p1, p2 (the paper's
+    plausibility rule: components far outside it mark an estimate unreliable).
+    """
+
+    modes: int
+    n_sensors: int
+    radius: float
+    pca: PrincipalComponents
+    relative_position: GLMFit
+    diameter: GLMFit
+    speed_ratio: SpeedRatioFit
+    p_range: np.ndarray
+
+    @classmethod
+    def fit(
+        cls,
+        f,
+        relative_position,
+        diameter,
+        ratio,
+        *,
+        modes: int = DEFAULT_MODES,
+        radius: float = ROBOT_RADIUS_UM,
+        bootstrap: int = 0,
+        seed=None,
+    ) -> NavigationEstimator:
+        """Fit on training readings ``f`` (N, 2, n) with their true relative positions,
+        diameters (um) and speed ratios |v / (omega r)|; the speed-ratio fit uses the true
+        relative positions (``bootstrap`` replicates for its bootstrap standard errors)."""
+        f = require_stress_array("f", f, n_min=2 * modes + 1)
+        if f.ndim != 3:
+            raise ValueError(f"training readings must have shape (N, 2, n); got {f.shape}")
+        _, x = features(f, modes)
+        pca = fit_principal_components(x, 2)
+        p = pca.transform(x)
+        rp = np.asarray(relative_position, dtype=float)
+        return cls(
+            modes=int(modes),
+            n_sensors=int(f.shape[-1]),
+            radius=require_positive("radius", radius),
+            pca=pca,
+            relative_position=fit_relative_position(p, rp),
+            diameter=fit_diameter(p, diameter),
+            speed_ratio=fit_speed_ratio(rp, ratio, bootstrap=bootstrap, seed=seed),
+            p_range=np.stack([p.min(axis=0), p.max(axis=0)], axis=-1),
+        )
+
+    def estimate(self, f, f_next=None, dt: float | None = None) -> dict[str, np.ndarray]:
+        """Estimates from readings ``f`` (2, n) or (..., 2, n); ``f_next`` ``dt`` s later
+        adds angular velocity, correlations, speed ratio and speed. Returns arrays of the
+        batch shape keyed by: theta_wall, theta_motion (rad), p1, p2, relative_position,
+        diameter (um), distance_to_wall (um) [, omega (rad/s), correlation_n, correlation_t,
+        speed_ratio, speed (um/s)]."""
+        f = require_stress_array("f", f, n_min=2 * self.modes + 1)
+        if f.shape[-1] != self.n_sensors:
+            raise ValueError(f"f must hold readings of n = {self.n_sensors} sensors (the "
+                             f"training count); got n = {f.shape[-1]}")
+        c, x = features(f, self.modes)
+        p = self.pca.transform(x)
+        theta_wall = direction_to_wall(c)
+        rp = self.relative_position.predict(p)
+        d = self.diameter.predict(p)
+        out = {
+            "theta_wall": theta_wall,
+            "theta_motion": direction_of_motion(c, theta_wall),
+            "p1": p[..., 0],
+            "p2": p[..., 1],
+            "relative_position": rp,
+            "diameter": d,
+            "distance_to_wall": d / 2.0 - rp * (d / 2.0 - self.radius),
+        }
+        if f_next is None:
+            return out
+        if dt is None:
+            raise ValueError("dt (s) is required with f_next")
+        f_next = require_stress_array("f_next", f_next, n_min=2 * self.modes + 1)
+        if f_next.shape != f.shape:
+            raise ValueError(f"f_next must have the shape of f {f.shape}; got {f_next.shape}")
+        c_next, _ = features(f_next, self.modes)
+        omega, corr = angular_velocity(c, c_next, dt)
+        ratio = self.speed_ratio.predict(rp)
+        out.update(
+            omega=omega,
+            correlation_n=corr[..., 0],
+            correlation_t=corr[..., 1],
+            speed_ratio=ratio,
+            speed=speed(ratio, omega, self.radius),
+        )
+        return out
+
+    def outside_training_range(self, p, margin: float = 0.5) -> np.ndarray:
+        """True where (p1, p2) lies beyond the training range widened by ``margin`` times its
+        width on each side (the paper's plausibility rule, made quantitative)."""
+        p = np.asarray(p, dtype=float)
+        lo, hi = self.p_range[:, 0], self.p_range[:, 1]
+        pad = margin * (hi - lo)
+        return np.any((p < lo - pad) | (p > hi + pad), axis=-1)
+
+    # -- serialisation ------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return {
+            "schema_version": SCHEMA_VERSION,
+            "kind": "noisekit.NavigationEstimator",
+            "modes": self.modes,
+            "n_sensors": self.n_sensors,
+            "radius_um": self.radius,
+            "pca": self.pca.to_dict(),
+            "relative_position": self.relative_position.to_dict(),
+            "diameter": self.diameter.to_dict(),
+            "speed_ratio": self.speed_ratio.to_dict(),
+            "p_range": self.p_range.tolist(),
+        }
+
+    def to_json(self) -> str:
+        """Strict JSON (no NaN) with a SHA-256 of the payload, verified by :meth:`from_json`."""
+        d = self.to_dict()
+        d["sha256"] = _payload_digest(d)
+        return json.dumps(d, indent=1, allow_nan=False)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> NavigationEstimator:
+        if d.get("kind") != "noisekit.NavigationEstimator":
+            raise ValueError("not a serialised NavigationEstimator (missing kind)")
+        if d.get("schema_version") != SCHEMA_VERSION:
+            raise ValueError(
+                f"schema_version must be {SCHEMA_VERSION}; got {d.get('schema_version')!r}"
+            )
+        return cls(
+            modes=int(d["modes"]),
+            n_sensors=int(d["n_sensors"]),
+            radius=float(d["radius_um"]),
+            pca=PrincipalComponents.from_dict(d["pca"]),
+            relative_position=GLMFit.from_dict(d["relative_position"]),
+            diameter=GLMFit.from_dict(d["diameter"]),
+            speed_ratio=SpeedRatioFit.from_dict(d["speed_ratio"]),
+            p_range=np.asarray(d["p_range"], dtype=float),
+        )
+
+    @classmethod
+    def from_json(cls, text: str) -> NavigationEstimator:
+        """Load :meth:`to_json` output; refuses altered text (checksum) or another schema."""
+        try:
+            d = json.loads(text)
+        except ValueError as exc:
+            raise ValueError(f"not valid JSON: {exc}") from None
+        if "sha256" in d and d.pop("sha256") != _payload_digest(d):
+            raise ValueError("checksum mismatch: the serialised estimator was altered")
+        return cls.from_dict(d)
+
+
+def _payload_digest(d: dict) -> str:
+    import hashlib
+
+    payload = {k: v for k, v in d.items() if k != "sha256"}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()

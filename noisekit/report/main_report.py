@@ -1,0 +1,84 @@
+"""The main job, ``noisekit report``: the paper reproduction, the default design sweep and
+the finite-time note, with ``reports/README.md`` as their index (presentation layer).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from ..sensor.design import SensorDesign
+from ..storage import write_text_atomic
+from ..study.reproduce import reproduce
+from ..study.sweep import SweepConfig, default_grid, run_sweep, shortest_times
+from .design_report import answer, format_time, write_design_report
+from .finite_time_report import write_finite_time_report
+from .reproduction_report import write_reproduction_report
+
+__all__ = ["run_report"]
+
+
+def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=None,
+               scheduler=None, progress: bool = True, version: str = "") -> dict:
+    """Run everything and write the index; returns the paths and the headline answer."""
+    out = Path(out)
+    t0 = time.perf_counter()
+    rep = reproduce(seed=seed)
+    page_rep = write_reproduction_report(rep, out, command=f"noisekit report --out {out}",
+                                         seed=seed, version=version)
+    config = SweepConfig(realizations=realizations, seed=seed)
+    t1 = time.perf_counter()
+    table = run_sweep(default_grid(), config, workers=workers, scheduler=scheduler,
+                      cache_dir=str(out / ".cache" / "sweep"), progress=progress)
+    shortest = shortest_times(table)
+    sweep_s = time.perf_counter() - t1
+    design = write_design_report(table, shortest, out,
+                                 command=f"noisekit report --out {out} --realizations "
+                                         f"{realizations} --seed {seed}",
+                                 seed=seed, version=version, seconds=sweep_s)
+    write_finite_time_report(SensorDesign.from_coverage(30, 0.5, 1e-6), out,
+                             f"noisekit report --out {out}", version)
+
+    ans = answer(shortest)
+    lines = [
+        "# noisekit reports",
+        "",
+        f"Written by `noisekit report --out {out}` (noisekit {version}, seed {seed}) in "
+        f"{time.perf_counter() - t0:.0f} s. Every page states the command that made it.",
+        "",
+        "## The design question",
+        "",
+        "Shortest averaging time for the reference design (n = 30 sensors, coverage 0.5, "
+        "g = 8, the design whose analytic SNR_n the paper gives as about 210 (23 dB) at 5 ms "
+        "and 1 Pa), Monte Carlo over the 200 stored test geometries:",
+        "",
+        "| target | model | estimators | shortest averaging time | best on the grid (at t) |",
+        "|---|---|---|---|---|",
+        *[f"| {a['target']} <= {a['value']:g} | {'turns' if a['rotation'] else 'no turn'} | "
+          f"{a['variant']} | {format_time(a['time'])} | "
+          f"{a['best']:.3g} ({format_time(a['best_time'])}) |"
+          for a in ans],
+        "",
+        "'No turn' is the paper's snapshot model (the robot frozen during each average); "
+        "'turns' sweeps the pattern past the sensors at the robot's angular velocity. "
+        "See the findings in the design page.",
+        "",
+        "## Pages",
+        "",
+        f"- [Paper reproduction]({page_rep.name}): every number of the paper beside ours "
+        "(noise-free estimators), with figures.",
+        f"- [Design tables]({Path(design['page']).name}): SNR and end-to-end errors over sensor "
+        "count, size, shape, averaging time and flow speed; shortest times; rotation cost; "
+        "plausibility flag.",
+        "- [Finite-time SNR correction](finite_time.md) and "
+        "[finite_time.csv](finite_time.csv).",
+        "- [Benchmarks](benchmarks.md).",
+        "",
+        "## Figures",
+        "",
+        *[f"![{k}]({v})" for k, v in design["figures"].items()],
+        "",
+    ]
+    index = write_text_atomic(out / "README.md", "\n".join(lines))
+    return {"index": str(index), "reproduction": str(page_rep), **design,
+            "answer": ans, "seconds": time.perf_counter() - t0}

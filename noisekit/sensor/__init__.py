@@ -1,0 +1,10 @@
+"""Layer 1, one sensor's physics and its readings (SI units).
+
+``design`` (Fluid, SensorDesign, Oscillator: fluctuation-dissipation parameters),
+``constants``, ``propagator`` (exact Gaussian transition), ``exact`` (exact path),
+``euler_maruyama`` (numba reference integrator), ``stress_history``, ``readings``,
+``theory`` (finite-time mean and variance), ``finite_time`` (its table), ``snr`` (closed
+forms and Monte Carlo SNR), ``response`` (mean reading under a periodic drive).
+
+Imports only the foundation modules ``noisekit.validation`` and ``noisekit.storage``.
+"""

@@ -1,0 +1,229 @@
+"""Euler-Maruyama integration of the sensor SDE: the reference integrator (paper eq. "noise").
+
+Scheme (Ito, explicit, step dt, stress sampled at the left end of each step):
+
+    V_{n+1} = V_n + (-gamma V_n - omega^2 X_n + alpha(t_n)) dt + sigma sqrt(dt) xi_n
+    X_{n+1} = X_n + V_n dt,        A_{n+1} = A_n + X_n dt,        xi_n ~ N(0, 1).
+
+Step control. The scheme's amplification matrix M = I + J dt must have spectral radius < 1
+(stability; roughly gamma dt < 2 and omega^2 dt < gamma). Its stationary covariance P_dt
+solves P = M P M^T + diag(sigma^2 dt, 0); to first order in dt (derived by expanding that
+equation around the equilibrium covariance),
+
+    Var_dt[X] = (kB T / k) (1 + dt omega^2 / gamma),
+    Var_dt[V] = (kB T / m) (1 + dt (gamma / 2 + omega^2 / gamma)),
+
+so the relative bias is first order, b(dt) = dt (gamma / 2 + omega^2 / gamma) for the
+velocity. A step with b(dt) > ``max_bias`` is refused as inaccurate; ``dt=None`` picks
+b(dt) = 0.01. (The reading A(t)/t is more forgiving: summing the V update shows
+omega^2 A_N = -(V_N - V_0) - gamma (X_N - X_0) + sum alpha_n dt + sigma W_N exactly, so the
+bias of the reading variance is O(dt / t).)
+
+Parallelism and reproducibility. Oscillators are grouped in fixed blocks of
+``BLOCK_SIZE``; block b draws from its own ``numpy.random.Generator`` spawned from the seed
+(``SeedSequence.spawn``). Blocks run in parallel under numba's ``prange``, each block
+sequentially on one thread, so the readings depend on the seed alone, never on the thread
+count.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+import scipy.linalg
+from tqdm import tqdm
+
+from ..validation import require_positive
+from .design import Oscillator
+from .readings import Readings
+from .stress_history import stress_history
+from .theory import check_start
+
+#: Oscillators per random stream. Fixed: changing it changes the readings for a seed.
+BLOCK_SIZE = 64
+
+#: Relative bias of the stationary variance that the default step aims at.
+DEFAULT_BIAS = 0.01
+
+
+def variance_bias(osc: Oscillator, dt: float) -> float:
+    """First-order relative bias of the EM stationary variance of V: dt (gamma/2 + w^2/gamma)."""
+    return dt * (osc.gamma / 2.0 + osc.omega2 / osc.gamma)
+
+
+def amplification_matrix(osc: Oscillator, dt: float) -> np.ndarray:
+    """The EM update M = I + J dt of the (V, X) system."""
+    return np.array([[1.0 - osc.gamma * dt, -osc.omega2 * dt], [dt, 1.0]])
+
+
+def spectral_radius(osc: Oscillator, dt: float) -> float:
+    """Spectral radius of the EM amplification matrix (stability needs < 1)."""
+    return float(np.max(np.abs(np.linalg.eigvals(amplification_matrix(osc, dt)))))
+
+
+def stationary_covariance_em(osc: Oscillator, dt: float) -> np.ndarray:
+    """Exact stationary covariance of (V, X) under EM: P = M P M^T + diag(sigma^2 dt, 0)."""
+    scale = np.sqrt(np.diag(osc.stationary_covariance))  # solve in equilibrium units
+    m = amplification_matrix(osc, dt) * scale[None, :] / scale[:, None]
+    q = np.diag([osc.sigma**2 * dt / scale[0] ** 2, 0.0])
+    return scipy.linalg.solve_discrete_lyapunov(m, q) * np.outer(scale, scale)
+
+
+def default_dt(osc: Oscillator) -> float:
+    """A safe step: relative stationary-variance bias ``DEFAULT_BIAS`` (1 %), s."""
+    return DEFAULT_BIAS / variance_bias(osc, 1.0)
+
+
+def check_dt(osc: Oscillator, dt: float, max_bias: float = 0.05) -> float:
+    """Refuse a step that makes the scheme unstable or biased by more than ``max_bias``."""
+    dt = require_positive("dt", dt)
+    gdt, wdt = osc.gamma * dt, osc.omega * dt
+    safe = default_dt(osc)
+    if spectral_radius(osc, dt) >= 1.0:
+        raise ValueError(
+            f"dt={dt:.3g} s makes Euler-Maruyama unstable (gamma*dt={gdt:.3g}, "
+            f"omega*dt={wdt:.3g}; stability needs gamma*dt < 2 and omega^2*dt < gamma); "
+            f"use dt <= {safe:.3g} s"
+        )
+    bias = variance_bias(osc, dt)
+    if bias > max_bias:
+        raise ValueError(
+            f"dt={dt:.3g} s is too coarse: gamma*dt={gdt:.3g}, omega*dt={wdt:.3g} give a "
+            f"relative variance bias of {bias:.3g} > max_bias={max_bias:g}; "
+            f"use dt <= {max_bias / bias * dt:.3g} s (default {safe:.3g} s)"
+        )
+    return dt
+
+
+@numba.njit(nogil=True, cache=True)
+def _integrate(rng, alpha, times, n_steps, dt, gamma, w2, noise, v_sd, x_sd, from_eq, out):
+    """EM over one block: alpha (nb, K) on times (K+1 if K == 1 else K,).
+
+    Writes the final (A, V, X) of oscillator i to out[i, 0:3].
+    """
+    nb, k = alpha.shape
+    for i in range(nb):
+        a = alpha[i, 0]
+        if from_eq:
+            v = v_sd * rng.standard_normal()
+            x = a / w2 + x_sd * rng.standard_normal()
+        else:
+            v = 0.0
+            x = 0.0
+        acc = 0.0
+        if k == 1:
+            for _ in range(n_steps):
+                dv = (a - gamma * v - w2 * x) * dt + noise * rng.standard_normal()
+                acc += x * dt
+                x += v * dt
+                v += dv
+        else:
+            j = 0
+            slope = (alpha[i, 1] - alpha[i, 0]) / (times[1] - times[0])
+            for n in range(n_steps):
+                t = n * dt
+                while j < k - 2 and t >= times[j + 1]:
+                    j += 1
+                    slope = (alpha[i, j + 1] - alpha[i, j]) / (times[j + 1] - times[j])
+                a = alpha[i, j] + slope * (t - times[j])
+                dv = (a - gamma * v - w2 * x) * dt + noise * rng.standard_normal()
+                acc += x * dt
+                x += v * dt
+                v += dv
+        out[i, 0] = acc
+        out[i, 1] = v
+        out[i, 2] = x
+
+
+@numba.njit(parallel=True, cache=True)
+def _integrate_blocks(rngs, alpha, times, n_steps, dt, gamma, w2, noise, v_sd, x_sd, from_eq,
+                      block, out):
+    n_blocks = len(rngs)
+    for ib in numba.prange(n_blocks):
+        b = np.int64(ib)  # prange indices are unsigned; typed-list indexing wants int64
+        lo = b * block
+        hi = min(lo + block, alpha.shape[0])
+        _integrate(rngs[b], alpha[lo:hi], times, n_steps, dt, gamma, w2, noise, v_sd, x_sd,
+                   from_eq, out[lo:hi])
+
+
+def block_generators(seed, n_blocks: int) -> list[np.random.Generator]:
+    """One independent Generator per block, spawned from ``seed`` (int, SeedSequence or None)."""
+    seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    return [np.random.Generator(np.random.PCG64(s)) for s in seq.spawn(n_blocks)]
+
+
+def simulate_em(
+    osc: Oscillator,
+    stress,
+    time: float,
+    *,
+    times=None,
+    dt: float | None = None,
+    start: str = "rest",
+    seed=None,
+    max_bias: float = 0.05,
+    threads: int | None = None,
+    progress: bool = False,
+) -> Readings:
+    """Readings of a batch of sensor axes by Euler-Maruyama (reference integrator).
+
+    Parameters
+    ----------
+    osc : Oscillator
+        One axis of a sensor design (``SensorDesign.oscillator``).
+    stress : array_like
+        Applied stress in Pa: shape (batch,) constant in time, or (batch, K) on ``times``.
+    time : float
+        Averaging time t, s.
+    times : array_like, optional
+        Time grid (K,) from 0 to ``time`` for a stress history (piecewise linear).
+    dt : float, optional
+        Step, s; rounded down so that a whole number of steps spans ``time``. ``None``
+        picks :func:`default_dt`. Refused when unstable or biased beyond ``max_bias``.
+    start : {"rest", "equilibrium"}
+        Initial state: at rest, or drawn from equilibrium for the initial stress.
+    seed : int, SeedSequence or None
+        Seed of the random streams; the result depends on it alone.
+    threads : int, optional
+        Number of numba threads (default: numba's current setting).
+    progress : bool
+        Show a progress bar over blocks of oscillators (does not change the readings).
+    """
+    check_start(start)
+    most = numba.config.NUMBA_NUM_THREADS
+    if threads is not None and (isinstance(threads, bool) or int(threads) != threads
+                                or not 1 <= threads <= most):
+        raise ValueError(f"threads must be an integer in [1, {most}]; got {threads!r}")
+    history = stress_history(stress, time, times)
+    dt = default_dt(osc) if dt is None else check_dt(osc, dt, max_bias)
+    n_steps = max(1, math.ceil(history.duration / dt - 1e-9))
+    dt = history.duration / n_steps
+    alpha = np.ascontiguousarray(osc.alpha(history.values))
+    n_blocks = -(-history.batch // BLOCK_SIZE)
+    generators = block_generators(seed, n_blocks)
+    out = np.empty((history.batch, 3))
+    v_sd, x_sd = np.sqrt(np.diag(osc.stationary_covariance))
+    previous = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(int(threads))
+    args = (history.times, n_steps, dt, osc.gamma, osc.omega2, osc.sigma * math.sqrt(dt),
+            v_sd, x_sd, start == "equilibrium", BLOCK_SIZE)
+    try:
+        # Chunks of whole blocks only serve the progress bar: each block keeps its stream.
+        chunk = n_blocks if not progress else max(numba.get_num_threads(), -(-n_blocks // 100))
+        with tqdm(total=history.batch, unit="osc", disable=not progress, leave=False) as bar:
+            for first in range(0, n_blocks, chunk):
+                last = min(first + chunk, n_blocks)
+                lo, hi = first * BLOCK_SIZE, min(last * BLOCK_SIZE, history.batch)
+                streams = numba.typed.List(generators[first:last])
+                _integrate_blocks(streams, alpha[lo:hi], *args, out[lo:hi])
+                bar.update(hi - lo)
+    finally:
+        numba.set_num_threads(previous)
+    displacement = out[:, 0] / history.duration
+    return Readings(displacement=displacement, stress=osc.calibration * displacement,
+                    time=history.duration, dt=dt, steps=n_steps, velocity=out[:, 1].copy(),
+                    position=out[:, 2].copy())

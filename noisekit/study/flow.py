@@ -1,0 +1,57 @@
+"""The stored flow solutions as noisekit sees them (read only through ``flowdata.load``).
+
+``FlowSet`` holds the scalar columns of every stored state and its vessel-frame Fourier modes
+(:mod:`noisekit.study.patterns`), indexed by sample id, so that readings for any sensor count,
+orientation and averaging window are cheap to form.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .patterns import sensor_stresses, vessel_modes
+
+__all__ = ["FlowSet", "load_flow"]
+
+
+@dataclass(frozen=True)
+class FlowSet:
+    samples: pd.DataFrame  # flowdata scalar columns, indexed by sample_id
+    modes: np.ndarray  # (rows, 2, K + 1), row order of ``samples``
+    meta: dict
+
+    def split(self, name: str) -> pd.DataFrame:
+        names = sorted(self.samples["split"].unique())
+        if name not in names:
+            raise ValueError(f"split must be one of {names}; got {name!r}")
+        return self.samples[self.samples["split"] == name]
+
+    def motion_pairs(self) -> pd.DataFrame:
+        a, b = self.split("motion_t0"), self.split("motion_t1")
+        return a.merge(b, on="pair_id", suffixes=("", "_t1"), validate="one_to_one")
+
+    def rows(self, sample_ids) -> np.ndarray:
+        return self.samples.index.get_indexer(np.asarray(sample_ids))
+
+    def stresses(self, sample_ids, n: int, psi=None, *, omega=None, time: float = 0.0):
+        """Noise-free readings (len(ids), 2, n) in Pa; psi defaults to the stored one."""
+        rows = self.rows(sample_ids)
+        if np.any(rows < 0):
+            raise ValueError("sample_ids must be stored sample ids")
+        if psi is None:
+            psi = self.samples["psi"].to_numpy()[rows]
+        return sensor_stresses(self.modes[rows], psi, n, omega=omega, time=time)
+
+
+def load_flow(path=None) -> FlowSet:
+    """Load and validate the stored set (``flowdata.load``) and precompute its modes."""
+    import flowdata
+
+    s = flowdata.load(path)
+    t = s.table
+    modes = vessel_modes(np.stack(t["fn"].to_numpy()), np.stack(t["ft"].to_numpy()))
+    samples = t.drop(columns=["fn", "ft"]).set_index("sample_id", drop=False)
+    return FlowSet(samples=samples, modes=modes, meta=dict(s.meta))

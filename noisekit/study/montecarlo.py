@@ -1,0 +1,170 @@
+"""Monte Carlo of the navigation estimators on noisy readings: geometries x noise
+realizations for one sensor array.
+
+Two estimator variants are run on the same readings:
+
+* ``snapshot``: the paper's estimators, fitted on noise-free snapshot patterns (the
+  reproduction); directions are read off the averaged pattern as they are;
+* ``rotation-aware`` (only when the array models the turn): fitted on the noise-free readings
+  of the same array (window-averaged training patterns), and the directions advanced from the
+  middle of the window to its end by -omega_hat t / 2 with the estimated angular velocity.
+
+Truth. Directions are scored at the end of the first window, when the estimate becomes
+available (orientation psi_0 + omega t when the robot turns during the average, psi_0 in the
+paper's snapshot model). ``speed_scale`` multiplies the stored flow speeds (stresses, omega
+and speed scale with it; the geometry does not).
+
+Randomness: the standard normals come from ``SeedSequence(seed, spawn_key=(n,))``, common to
+all designs with the same sensor count (common random numbers make error curves over time,
+size and shape smooth); results depend on the seed alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from functools import lru_cache
+
+import numpy as np
+import pandas as pd
+
+from ..estimation.evaluation import errors, summary, truth
+from ..estimation.fitting import fit_on_readings
+from ..estimation.navigation import NavigationEstimator
+from ..sensor.snr import SNREstimate, snr_from_residuals, snr_single
+from ..validation import require_count, require_in_range, require_positive
+from .flow import FlowSet
+from .reproduce import fit_on_train
+from .sensor_array import SensorArray
+
+__all__ = ["MonteCarloResult", "monte_carlo", "fit_on_array", "VARIANTS", "analytic_snr"]
+
+VARIANTS = ("snapshot", "rotation-aware")
+FLAG_MARGIN = 0.25  # plausibility: p beyond the training range widened by 25 % of its width
+
+
+def analytic_snr(array: SensorArray, stress: float = 1.0) -> float:
+    """SNR_n = n p^2 s^3 t / (2 kB T g eta) (eqs. "signal to noise 2" and "... multiple")."""
+    d = array.design
+    return d.count * snr_single(stress, d.size, array.time, d.shape_normal,
+                                d.fluid.temperature, d.fluid.viscosity)
+
+
+def fit_on_array(flow: FlowSet, array: SensorArray, modes: int = 6,
+                 speed_scale: float = 1.0) -> NavigationEstimator:
+    """Estimators fitted on the noise-free readings of ``array`` on the training split at
+    the flow speeds times ``speed_scale`` (the turn rate, hence the window average, scales
+    with it). Cached per flow set, array response, M and speed: noise settings do not enter."""
+    _FLOWS[id(flow)] = flow
+    key = replace(array, noise=True, integrator="exact", em_dt=None)
+    return _fit_on_array(id(flow), key, modes, float(speed_scale))
+
+
+@lru_cache(maxsize=64)
+def _fit_on_array(flow_id: int, array: SensorArray, modes: int,
+                  speed_scale: float) -> NavigationEstimator:
+    flow = _FLOWS[flow_id]
+    train = flow.split("train")
+    f = array.mean_readings(flow.modes[flow.rows(train.index)], train["psi"].to_numpy(),
+                            train["omega"].to_numpy(), speed_scale)
+    return fit_on_readings(train, f, modes)
+
+
+@lru_cache(maxsize=16)
+def _snapshot_estimator(flow_id: int, n: int, modes: int) -> NavigationEstimator:
+    return fit_on_train(_FLOWS[flow_id], n, modes, bootstrap=0)
+
+
+_FLOWS: dict[int, FlowSet] = {}
+
+
+def snapshot_estimator(flow: FlowSet, n: int, modes: int = 6) -> NavigationEstimator:
+    """The paper's estimators for n sensors (cached per flow set, n and M)."""
+    _FLOWS[id(flow)] = flow
+    return _snapshot_estimator(id(flow), n, modes)
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    array: SensorArray
+    speed_scale: float
+    estimates: pd.DataFrame  # one row per (variant, sample, realization)
+    snr: SNREstimate  # Monte Carlo SNR_n at 1 Pa from the normal-axis residuals
+
+    def summary(self) -> pd.DataFrame:
+        """One row per variant: the paper's metrics (``evaluation.summary``) flattened, the
+        plausibility flag rate and the errors of unflagged estimates."""
+        rows = []
+        for variant, e in self.estimates.groupby("variant", sort=False):
+            s = _flatten(summary(e))
+            ok = e[~e["flagged"]]
+            s.update(variant=variant, flagged_fraction=float(e["flagged"].mean()),
+                     rp_rms_unflagged=float(np.sqrt(np.mean(ok["rp_error"] ** 2)))
+                     if len(ok) else float("nan"),
+                     wall_direction_error_deg_unflagged=float(
+                         ok["wall_direction_error_deg"].mean()) if len(ok) else float("nan"))
+            rows.append(s)
+        return pd.DataFrame(rows)
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + ":"))
+        else:
+            out[key] = v
+    return out
+
+
+def monte_carlo(flow: FlowSet, array: SensorArray, *, realizations: int = 50, seed: int = 0,
+                speed_scale: float = 1.0, split: str = "test", modes: int = 6,
+                variants=VARIANTS, max_samples: int | None = None) -> MonteCarloResult:
+    """Estimates and errors for every sample of ``split`` x ``realizations`` noise draws."""
+    realizations = require_count("realizations", realizations, 1)
+    speed_scale = require_positive("speed_scale", speed_scale)
+    require_in_range("seed", seed, 0, 2**63, low_open=False)
+    for v in variants:
+        if v not in VARIANTS:
+            raise ValueError(f"variants must be a subset of {VARIANTS}; got {v!r}")
+    samples = flow.split(split)
+    if max_samples is not None:
+        samples = samples.iloc[: require_count("max_samples", max_samples, 1)]
+    g = len(samples)
+    modes_vessel = flow.modes[flow.rows(samples.index)]
+    psi0, omega = samples["psi"].to_numpy(), samples["omega"].to_numpy()
+    rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(array.n,)))
+    f0, f1 = array.readings(modes_vessel, psi0, omega, realizations, rng, speed_scale)
+
+    residual = f0[:, :, 0, :] - array.mean_readings(modes_vessel, psi0, omega,
+                                                     speed_scale)[:, None, 0, :]
+    snr = (snr_from_residuals(residual, 1.0, array.n) if array.noise
+           else SNREstimate(np.inf, np.inf, np.inf, 0.95, residual.size))
+
+    scored = samples.copy()
+    for col in ("vx", "vy", "omega"):
+        scored[col] = scored[col] * speed_scale
+    if array.rotation:
+        scored["psi"] = psi0 + speed_scale * omega * array.time
+    t = truth(scored)
+    t = t.loc[t.index.repeat(realizations)].reset_index(drop=True)
+    t.insert(1, "realization", np.tile(np.arange(realizations), g))
+
+    frames = []
+    for variant in variants:
+        if variant == "rotation-aware" and not array.rotation:
+            continue
+        est = (snapshot_estimator(flow, array.n, modes) if variant == "snapshot"
+               else fit_on_array(flow, array, modes, speed_scale))
+        e = est.estimate(f0.reshape(-1, 2, array.n), f1.reshape(-1, 2, array.n),
+                         array.window_interval)
+        if variant == "rotation-aware":
+            lead = -0.5 * e["omega"] * array.time
+            e["theta_wall"] = np.mod(e["theta_wall"] + lead, 2 * np.pi)
+            e["theta_motion"] = np.mod(e["theta_motion"] + lead, 2 * np.pi)
+        frame = pd.concat([t, pd.DataFrame(e)], axis=1)
+        frame.insert(0, "variant", variant)
+        frame["flagged"] = est.outside_training_range(
+            np.column_stack([e["p1"], e["p2"]]), FLAG_MARGIN)
+        frames.append(errors(frame))
+    return MonteCarloResult(array, speed_scale, pd.concat(frames, ignore_index=True), snr)

@@ -1,0 +1,168 @@
+"""The sensor array: noisy time-averaged readings of n sensors on a turning robot.
+
+Sensor j (theta_j = 2 pi j / n from the front) measures the normal and the tangential stress
+with two independent oscillators of a :class:`~noisekit.sensor.design.SensorDesign` (DESIGN.md,
+"Sensor noise"). While it averages over a window of ``time`` seconds the robot turns at its
+angular velocity omega_r, so sensor j sees the vessel-frame pattern sweep past:
+p_j(tau) = F(psi_0 + omega_r tau + theta_j). Mode k of F is then a drive at nu = k omega_r,
+and the exact mean reading is the mode times chi(nu) exp(i nu t/2) sinc(nu t/2)
+(:mod:`noisekit.sensor.response`; the sensor in the periodic steady state of its mean). The thermal
+noise, additive, has the exact finite-time variance of a thermal-equilibrium start and is
+independent between sensors, axes and (disjoint) windows. ``rotation=False`` reproduces the
+paper's snapshot (omega_r = 0 during the average).
+
+Two windows feed the angular-velocity estimate: the first starts at psi_0, the second
+``interval`` seconds later (default 5 ms, the paper's, so that |omega| interval < pi: no
+aliasing at the robot speeds of the stored set). Windows longer than the interval overlap,
+and their noise is then correlated: for t >> the relaxation time the integrated noise is
+that of a white force, so the two averages have correlation rho = 1 - interval / t (exact up
+to O(relaxation time / t), below 1e-5 for t >= 5 ms), which the draws reproduce.
+
+``integrator="em"`` draws the same readings with the numba Euler-Maruyama reference, driving
+each oscillator with the swept stress as a piecewise-linear history on ``em_knots`` knots
+(start: static deflection under the initial stress, thermal covariance). It costs
+time / dt steps per oscillator and is meant for cross-checks at short windows.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..sensor.design import AXES, SensorDesign
+from ..sensor.response import mean_reading_factor
+from ..sensor.theory import reading_variance
+from ..validation import require_count, require_positive
+from .patterns import evaluate_modes
+
+__all__ = ["SensorArray", "MOTION_INTERVAL"]
+
+MOTION_INTERVAL = 0.005  # s, the paper's interval between the two patterns
+
+
+@dataclass(frozen=True)
+class SensorArray:
+    """A sensor design operated with an averaging window.
+
+    Parameters: ``design`` (the n sites are ``design.count``); ``time`` t, s; ``rotation``
+    (model the turn during the average; default True); ``noise`` (False: the T -> 0 limit,
+    noise-free readings through the same response); ``integrator`` "exact" (default) or "em";
+    ``interval`` between the starts of the two windows, s (None: 5 ms).
+    """
+
+    design: SensorDesign
+    time: float
+    rotation: bool = True
+    noise: bool = True
+    integrator: str = "exact"
+    interval: float | None = None
+    em_dt: float | None = None
+    em_knots: int = 257
+
+    def __post_init__(self):
+        require_positive("time", self.time)
+        if not isinstance(self.design, SensorDesign):
+            raise ValueError(f"design must be a SensorDesign; got {type(self.design).__name__}")
+        if self.integrator not in ("exact", "em"):
+            raise ValueError(f"integrator must be 'exact' or 'em'; got {self.integrator!r}")
+        if self.interval is not None:
+            require_positive("interval", self.interval)
+        require_count("em_knots", self.em_knots, 2)
+        if self.integrator == "em" and not self.noise:
+            raise ValueError("noise=False needs integrator='exact' (EM always has noise)")
+        if self.integrator == "em" and self.window_correlation > 0.0:
+            raise ValueError("integrator='em' simulates the two windows separately: it needs "
+                             "interval >= time (non-overlapping windows)")
+
+    @property
+    def n(self) -> int:
+        return self.design.count
+
+    @property
+    def window_interval(self) -> float:
+        """Start-to-start interval of the two windows, s."""
+        return self.interval if self.interval is not None else MOTION_INTERVAL
+
+    @property
+    def window_correlation(self) -> float:
+        """Correlation of the noise of the two windows: max(0, 1 - interval / t)."""
+        return max(0.0, 1.0 - self.window_interval / self.time)
+
+    def noise_sd(self) -> np.ndarray:
+        """Standard deviation of one calibrated reading of each axis (normal, tangential), Pa
+        (exact finite-time value, thermal-equilibrium start)."""
+        return np.array([math.sqrt(reading_variance(self.design.oscillator(a), self.time))
+                         for a in AXES])
+
+    def mean_readings(self, modes, psi, omega, speed_scale: float = 1.0) -> np.ndarray:
+        """Noise-free readings (..., 2, n), Pa, of windows starting at orientation ``psi``.
+
+        ``modes``: vessel-frame modes (..., 2, K + 1) (:mod:`noisekit.study.patterns`), Pa at the
+        stored flow speed; ``omega``: the robot's angular velocity at that speed, rad/s;
+        ``speed_scale`` multiplies the flow speed (stresses and omega scale with it).
+        """
+        speed_scale = require_positive("speed_scale", speed_scale)
+        modes = np.asarray(modes) * speed_scale
+        if not self.rotation:
+            return evaluate_modes(modes, psi, self.n)
+        k = np.arange(modes.shape[-1])
+        nu = k * (speed_scale * np.asarray(omega, dtype=float))[..., None]  # (..., K + 1)
+        factor = np.stack([mean_reading_factor(self.design.oscillator(a), nu, self.time)
+                           for a in AXES], axis=-2)  # (..., 2, K + 1)
+        return evaluate_modes(modes, psi, self.n, factor=factor)
+
+    def readings(self, modes, psi, omega, realizations: int, rng, speed_scale: float = 1.0):
+        """Noisy readings of both windows: two arrays (G, R, 2, n), Pa.
+
+        ``modes`` (G, 2, K + 1), ``psi`` and ``omega`` (G,) at the stored speed; ``rng``: a
+        numpy Generator (or seed). The standard normals are drawn in one block of shape
+        (2 windows, G, R, 2, n), so a result depends on the seed alone.
+        """
+        realizations = require_count("realizations", realizations, 1)
+        psi = np.asarray(psi, dtype=float)
+        omega = np.asarray(omega, dtype=float)
+        shape = np.shape(modes)
+        if len(shape) != 3 or shape[1] != 2 or psi.shape != (shape[0],) or \
+                omega.shape != psi.shape:
+            raise ValueError(f"modes must be (G, 2, K + 1) with psi and omega of shape (G,); "
+                             f"got {shape}, {psi.shape}, {omega.shape}")
+        if not (np.all(np.isfinite(psi)) and np.all(np.isfinite(omega))):
+            raise ValueError("psi and omega must be finite")
+        # The robot turns between the windows in either model; rotation=False only freezes it
+        # during each average (the paper's snapshot).
+        psi1 = psi + speed_scale * omega * self.window_interval
+        rng = np.random.default_rng(rng)
+        if self.integrator == "em":
+            return tuple(self._em_readings(modes, p, omega, realizations, rng, speed_scale)
+                         for p in (psi, psi1))
+        means = [self.mean_readings(modes, p, omega, speed_scale)[:, None] for p in (psi, psi1)]
+        if not self.noise:
+            return tuple(np.repeat(m, realizations, axis=1) for m in means)
+        z = rng.standard_normal((2, len(psi), realizations, 2, self.n))
+        rho = self.window_correlation
+        if rho > 0.0:  # overlapping windows share part of their noise
+            z[1] = rho * z[0] + np.sqrt(1.0 - rho**2) * z[1]
+        z *= self.noise_sd()[:, None]
+        return means[0] + z[0], means[1] + z[1]
+
+    def _em_readings(self, modes, psi, omega, realizations, rng, speed_scale):
+        from ..sensor.euler_maruyama import simulate_em
+
+        g = len(psi)
+        knots = np.linspace(0.0, self.time, self.em_knots)
+        turn = speed_scale * omega[:, None] * knots if self.rotation else 0.0 * knots
+        # stress at every knot: the snapshot pattern at psi + omega tau, (G, Q, 2, n)
+        hist = evaluate_modes(np.asarray(modes)[:, None] * speed_scale,
+                              psi[:, None] + turn, self.n)
+        out = np.empty((g, realizations, 2, self.n))
+        for s, axis in enumerate(AXES):
+            osc = self.design.oscillator(axis)
+            stress = np.moveaxis(hist[:, :, s, :], 1, -1)  # (G, n, Q)
+            stress = np.repeat(stress[:, None], realizations, axis=1).reshape(-1, knots.size)
+            seed = rng.integers(0, 2**63)
+            r = simulate_em(osc, stress, self.time, times=knots, dt=self.em_dt,
+                            start="equilibrium", seed=int(seed))
+            out[:, :, s, :] = r.stress.reshape(g, realizations, self.n)
+        return out

@@ -1,0 +1,309 @@
+"""Design sweeps: Monte Carlo over a grid of sensor designs, in parallel, resumable.
+
+Each grid point (n, coverage or size, shape factor g, averaging time t, flow-speed scale,
+rotation) becomes one task: the Monte Carlo of :mod:`noisekit.study.montecarlo` on the test split
+and its noise-free floor (the same array with ``noise=False``), summarised to one row per
+estimator variant. Tasks run on a local process pool (default) or on a Dask distributed
+cluster (``scheduler="tcp://..."``, or a ``distributed.Client``). The noise of a task depends
+only on the seed and n, never on the worker, the order or the grid, so every back end gives
+identical tables. A ``cache_dir`` keeps each finished task as JSON, keyed by a hash of its
+inputs, so an interrupted sweep resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..sensor.design import Fluid, SensorDesign
+from ..storage import write_text_atomic
+from ..validation import require_count, require_in_range, require_positive
+
+__all__ = ["DesignPoint", "SweepConfig", "design_grid", "default_grid", "run_design", "run_sweep",
+           "shortest_times", "FLOOR_METRICS", "TARGETS"]
+
+FLOOR_METRICS = ("wall_direction_mean_error_deg", "motion_direction_correct_fraction",
+                 "rp_rms", "diameter_rms", "distance_rms", "omega_mean_abs_error",
+                 "speed_mean_rel_error")
+TARGETS = {"wall_direction_mean_error_deg": 1.0, "rp_rms": 0.05,
+           "wall_direction_mean_error_deg_by_group:rp>=0.5": 1.0}
+ROBOT_RADIUS = 1e-6  # m
+
+
+@dataclass(frozen=True)
+class DesignPoint:
+    """One sensor design and operating point (SI units; ``size`` overrides ``coverage``)."""
+
+    n: int
+    time: float
+    coverage: float | None = 0.5
+    size: float | None = None
+    shape: float = 8.0
+    speed_scale: float = 1.0
+    rotation: bool = True
+
+    def __post_init__(self):
+        require_count("n", self.n, 3)
+        require_positive("time", self.time)
+        require_positive("shape", self.shape)
+        require_positive("speed_scale", self.speed_scale)
+        if self.size is None:
+            if self.coverage is None:
+                raise ValueError("give coverage in (0, 1] or an explicit size (m)")
+            require_in_range("coverage", self.coverage, 0.0, 1.0)
+        else:
+            require_positive("size", self.size)
+
+    def sensor_design(self, fluid: Fluid | None = None) -> SensorDesign:
+        kw = dict(shape_normal=self.shape, shape_tangential=self.shape, fluid=fluid or Fluid())
+        if self.size is not None:
+            return SensorDesign(size=self.size, count=self.n, **kw)
+        return SensorDesign.from_coverage(self.n, self.coverage, ROBOT_RADIUS, **kw)
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    realizations: int = 50
+    seed: int = 0
+    modes: int = 6
+    flow_path: str | None = None
+    max_samples: int | None = None
+    fluid: Fluid = field(default_factory=Fluid)
+
+    def __post_init__(self):
+        require_count("realizations", self.realizations, 1)
+        require_in_range("seed", self.seed, 0, 2**63, low_open=False)
+
+
+DEFAULT_TIMES = (1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0,
+                 50.0)
+DEFAULT_COUNTS = (15, 20, 30, 45, 60, 90)
+REFERENCE = dict(n=30, coverage=0.5, shape=8.0, speed_scale=1.0)  # the paper's SNR design
+
+
+def default_grid(times=DEFAULT_TIMES) -> list[DesignPoint]:
+    """The main job's sweep, every part with and without the turn during the average:
+    sensor count n (coverage 0.5, g = 8); coverage and shape factor at n = 30; flow-speed
+    scale at the reference design; all over ``times``."""
+    rot = (True, False)
+    pts = design_grid(n=DEFAULT_COUNTS, time=times, rotation=rot)
+    pts += design_grid(n=(30,), coverage=(0.1, 0.25, 1.0), time=times, rotation=rot)
+    pts += design_grid(n=(30,), shape=(16.0 / 3.0, 3.0 * math.pi), time=times, rotation=rot)
+    pts += design_grid(n=(30,), speed_scale=(0.5, 2.0, 5.0), time=times, rotation=rot)
+    return pts
+
+
+def design_grid(n=(30,), time=(5e-3,), coverage=(0.5,), shape=(8.0,), speed_scale=(1.0,),
+                rotation=(True,), size=None) -> list[DesignPoint]:
+    """All combinations (``size`` values, if given, replace the coverages)."""
+    sizes = [None] if size is None else list(size)
+    covers = list(coverage) if size is None else [None]
+    return [DesignPoint(n=int(nn), time=float(t), coverage=c, size=s, shape=float(g),
+                        speed_scale=float(u), rotation=bool(r))
+            for nn in n for c in covers for s in sizes for g in shape for t in time
+            for u in speed_scale for r in rotation]
+
+
+_FLOW_CACHE: dict = {}
+
+
+def _flow(path):
+    from .flow import load_flow
+
+    if path not in _FLOW_CACHE:
+        _FLOW_CACHE[path] = load_flow(path)
+    return _FLOW_CACHE[path]
+
+
+@functools.cache
+def code_digest() -> str:
+    """SHA-256 of the noisekit sources: a cached result is reused only by the same code."""
+    package = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        h.update(path.relative_to(package).as_posix().encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def task_key(point: DesignPoint, config: SweepConfig) -> str:
+    """Cache key of one task: its inputs and the code that computes it."""
+    blob = json.dumps({"point": asdict(point), "config": asdict(config),
+                       "code": code_digest()}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def run_design(point: DesignPoint, config: SweepConfig) -> list[dict]:
+    """Monte Carlo and noise-free floor of one design: one record per estimator variant."""
+    from ..sensor.snr import to_db
+    from .montecarlo import analytic_snr, monte_carlo
+    from .sensor_array import SensorArray
+
+    flow = _flow(config.flow_path)
+    design = point.sensor_design(config.fluid)
+    array = SensorArray(design, point.time, rotation=point.rotation)
+    kw = dict(seed=config.seed, speed_scale=point.speed_scale, modes=config.modes,
+              max_samples=config.max_samples)
+    noisy = monte_carlo(flow, array, realizations=config.realizations, **kw)
+    floor = monte_carlo(flow, SensorArray(design, point.time, rotation=point.rotation,
+                                          noise=False), realizations=1, **kw)
+    floor_rows = {r["variant"]: r for r in floor.summary().to_dict("records")}
+    test = noisy.estimates.drop_duplicates("sample_id")
+    snr_a = analytic_snr(array)
+    records = []
+    for row in noisy.summary().to_dict("records"):
+        rec = {**asdict(point), "sensor_size": design.size, "variant": row.pop("variant"),
+               "realizations": config.realizations, "seed": config.seed,
+               "snr_analytic": snr_a, "snr_analytic_db": to_db(snr_a),
+               "snr_mc": noisy.snr.snr, "snr_mc_low": noisy.snr.low,
+               "snr_mc_high": noisy.snr.high,
+               "distance_travelled_um": float(test["speed_true"].mean() * point.time),
+               "angle_turned_deg": float(np.degrees(np.abs(test["omega_true"]).mean()
+                                                    * point.time)) if point.rotation else 0.0}
+        rec.update(row)
+        fl = floor_rows[rec["variant"]]
+        rec.update({f"{m}_floor": fl[m] for m in FLOOR_METRICS})
+        records.append(rec)
+    return records
+
+
+def _run_cached(point: DesignPoint, config: SweepConfig, cache_dir: str | None) -> list[dict]:
+    if cache_dir is None:
+        return run_design(point, config)
+    path = Path(cache_dir) / f"{task_key(point, config)}.json"
+    if path.exists():
+        try:
+            return json.loads(path.read_text())["records"]
+        except (ValueError, KeyError):
+            path.unlink()  # a damaged cache entry is recomputed, never trusted
+
+    records = run_design(point, config)
+    write_text_atomic(path, json.dumps({"point": asdict(point), "records": records},
+                                       default=float))
+    return records
+
+
+def run_sweep(points, config: SweepConfig = SweepConfig(), *, workers: int | None = None,
+              scheduler=None, cache_dir: str | None = None, progress: bool = True
+              ) -> pd.DataFrame:
+    """Run every design of ``points``; the table has one row per (design, variant), in the
+    order of ``points``. ``workers``: local processes (default: CPU count; 1 runs in this
+    process); ``scheduler``: a Dask scheduler address or ``distributed.Client``."""
+    points = list(points)
+    if not points:
+        raise ValueError("points must hold at least one DesignPoint")
+    if scheduler is not None:
+        results = _run_dask(points, config, scheduler, cache_dir, progress)
+    else:
+        workers = (os.cpu_count() or 1) if workers is None else require_count("workers", workers)
+        results = _run_local(points, config, workers, cache_dir, progress)
+    table = pd.DataFrame([r for res in results for r in res])
+    return table
+
+
+def _bar(total: int, progress: bool, desc: str):
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, disable=not progress, desc=desc, unit="design")
+
+
+def _run_local(points, config, workers, cache_dir, progress):
+    results = [None] * len(points)
+    with _bar(len(points), progress, "design sweep") as bar:
+        if workers == 1:
+            for i, p in enumerate(points):
+                results[i] = _run_cached(p, config, cache_dir)
+                bar.update()
+            return results
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # One BLAS thread per worker process: the tasks are small matrix products, for which
+        # a multithreaded BLAS on top of process parallelism only oversubscribes the cores
+        # (measured: 2.6x the CPU time for the same work, benchmarks/bench_design.py).
+        saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
+        os.environ.update(dict.fromkeys(_BLAS_THREADS, "1"))
+        try:
+            with ProcessPoolExecutor(max_workers=workers,
+                                     mp_context=mp.get_context("spawn")) as pool:
+                futures = {pool.submit(_run_cached, p, config, cache_dir): i
+                           for i, p in enumerate(points)}
+                for fut in as_completed(futures):
+                    results[futures[fut]] = fut.result()
+                    bar.update()
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+    return results
+
+
+_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _run_dask(points, config, scheduler, cache_dir, progress):
+    try:
+        from distributed import Client, as_completed
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ValueError("scheduler needs the optional dependency dask[distributed] "
+                         "(pip install 'noisekit[cluster]')") from exc
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    try:
+        futures = client.map(_run_cached, points, config=config, cache_dir=cache_dir,
+                             pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        results = [None] * len(points)
+        with _bar(len(points), progress, "design sweep (dask)") as bar:
+            for fut in as_completed(futures):
+                results[index[fut.key]] = fut.result()
+                bar.update()
+        return results
+    finally:
+        if client is not scheduler:
+            client.close()
+
+
+def shortest_times(table: pd.DataFrame, targets: dict | None = None) -> pd.DataFrame:
+    """For each (design except time, variant) and target metric <= value: the shortest
+    averaging time reaching it, by log-log interpolation between the bracketing grid times
+    (NaN when no grid time reaches it), and the best value on the grid with its time.
+    Columns: n, coverage, size, shape, speed_scale, rotation, variant, target, value, time,
+    reached, first_reached_at_grid_start, best, best_time."""
+    targets = dict(TARGETS if targets is None else targets)
+    keys = ["n", "coverage", "size", "shape", "speed_scale", "rotation", "variant"]
+    rows = []
+    grouped = table.assign(coverage=table["coverage"].fillna(-1), size=table["size"].fillna(-1))
+    for key, g in grouped.groupby(keys, sort=False):
+        g = g.sort_values("time")
+        t = g["time"].to_numpy()
+        for metric, value in targets.items():
+            y = g[metric].to_numpy()
+            hit = np.flatnonzero(y <= value)
+            time = math.nan
+            if hit.size:
+                i = int(hit[0])
+                if i == 0:
+                    time = float(t[0])
+                else:  # log-log interpolation between t[i-1] (above) and t[i] (at/below)
+                    ly0, ly1 = math.log(y[i - 1]), math.log(max(y[i], 1e-300))
+                    frac = (ly0 - math.log(value)) / (ly0 - ly1) if ly0 != ly1 else 1.0
+                    time = float(math.exp(math.log(t[i - 1]) + frac * math.log(t[i] / t[i - 1])))
+            rec = dict(zip(keys, key, strict=True))
+            rec["coverage"] = None if rec["coverage"] == -1 else rec["coverage"]
+            rec["size"] = None if rec["size"] == -1 else rec["size"]
+            best = int(np.nanargmin(y)) if np.any(np.isfinite(y)) else 0
+            rec.update(target=metric, value=value, time=time, reached=bool(hit.size),
+                       first_reached_at_grid_start=bool(hit.size and hit[0] == 0),
+                       best=float(y[best]), best_time=float(t[best]))
+            rows.append(rec)
+    return pd.DataFrame(rows)

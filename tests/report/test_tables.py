@@ -1,0 +1,29 @@
+"""Stored result tables: round trip, and refusal of altered or other-schema files."""
+
+import json
+
+import pandas as pd
+import pytest
+
+from noisekit.report.tables import TableError, load_table, write_table
+
+
+def test_tables_round_trip_and_refuse_altered_files(tmp_path):
+    df = pd.DataFrame({"n": [15, 30], "x": [0.1, 0.2]})
+    p = write_table(df, tmp_path / "t", {"seed": 1})
+    back, meta = load_table(p)
+    pd.testing.assert_frame_equal(back, df)
+    assert meta["provenance"]["seed"] == 1
+    assert (tmp_path / "t.csv").exists()
+    data = p.read_bytes()
+    p.write_bytes(data[:-10])
+    with pytest.raises(TableError, match="checksum"):
+        load_table(p)
+    p.write_bytes(data)
+    side = json.loads(p.with_suffix(".json").read_text())
+    side["schema_version"] = 99
+    p.with_suffix(".json").write_text(json.dumps(side))
+    with pytest.raises(TableError, match="schema_version"):
+        load_table(p)
+
+

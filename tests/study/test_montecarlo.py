@@ -1,0 +1,191 @@
+"""Noisy sensing end to end: the sensor array on a turning robot and the Monte Carlo.
+
+Statistical checks have false-alarm probability ALPHA = 1e-5 each (tests/_stats.py), with
+tolerances from the sample size; deterministic checks compare with an independent method.
+"""
+
+
+import numpy as np
+import pytest
+import scipy.stats
+
+from noisekit.sensor.design import SensorDesign
+from noisekit.sensor.exact import mean_response
+from noisekit.sensor.snr import snr_from_residuals
+from noisekit.sensor.stress_history import stress_history
+from noisekit.study.montecarlo import analytic_snr, monte_carlo
+from noisekit.study.patterns import evaluate_modes
+from noisekit.study.reproduce import reproduce
+from noisekit.study.sensor_array import SensorArray
+from tests._stats import ALPHA
+
+PAPER_DESIGN = SensorDesign.from_coverage(30, 0.5, 1e-6)
+
+
+def _one(flow, k=0):
+    s = flow.split("test").iloc[[k]]
+    return flow.modes[flow.rows(s.index)], s["psi"].to_numpy(), s["omega"].to_numpy()
+
+
+def test_rotating_mean_matches_propagated_history(flow):
+    """Closed-form susceptibility x window average vs the exact propagator driven by the
+    swept stress as a fine piecewise-linear history (an independent method). The robot's
+    turn is boosted to 0.4 rad in 20 us so that both the sweep and the lag matter."""
+    modes, psi, _ = _one(flow)
+    t, omega = 2e-5, np.array([2e4])
+    arr = SensorArray(PAPER_DESIGN, t)
+    closed = arr.mean_readings(modes, psi, omega)[0]  # (2, n)
+    knots = np.linspace(0.0, t, 4097)
+    hist = evaluate_modes(modes[:, None], psi[:, None] + omega[:, None] * knots, arr.n)[0]
+    for s, axis in enumerate(("normal", "tangential")):
+        osc = PAPER_DESIGN.oscillator(axis)
+        h = stress_history(hist[:, s, :].T, t, knots)  # (n, Q)
+        prop = osc.calibration * mean_response(osc, h, "equilibrium") / t
+        # Piecewise-linear error <= (omega h)^2 k^2 / 8 |c_k|: < 1e-7 Pa here. The propagator
+        # starts from the static deflection, the closed form from the periodic steady state;
+        # the start-up transient differs by (4 nu / gamma) (gamma / omega^2) / t ~ 2e-5 k of
+        # mode k. Tolerance 1e-4 of the pattern; the lag itself (4 nu / gamma ~ 2e-3 k) is
+        # 10x larger, so the check resolves the susceptibility.
+        scale = np.abs(closed).max()
+        np.testing.assert_allclose(prop, closed[s], atol=1e-4 * scale)
+    no_lag = flow_window_average(modes, psi, omega, t, arr.n)
+    assert np.abs(no_lag - closed).max() > 1e-3 * scale
+
+
+def flow_window_average(modes, psi, omega, t, n):
+    """The ideal sensor (chi = 1): the pattern averaged over the window, no lag."""
+    from noisekit.study.patterns import sensor_stresses
+
+    return sensor_stresses(modes, psi, n, omega=omega, time=t)[0]
+
+
+def test_no_rotation_is_the_snapshot_and_turning_is_the_window_average(flow):
+    modes, psi, omega = _one(flow, 3)
+    snap = SensorArray(PAPER_DESIGN, 5e-3, rotation=False).mean_readings(modes, psi, omega)
+    np.testing.assert_allclose(snap, flow.stresses(flow.split("test").index[[3]], 30),
+                               atol=1e-13)
+    turn = SensorArray(PAPER_DESIGN, 5e-3).mean_readings(modes, psi, omega)
+    ideal = flow.stresses(flow.split("test").index[[3]], 30, omega=omega, time=5e-3)
+    # chi(nu) - 1 ~ i gamma nu / omega^2: a lag of 4/gamma = 0.1 us, i.e. < 1e-3 of the pattern
+    np.testing.assert_allclose(turn, ideal, atol=1e-3 * np.abs(ideal).max())
+
+
+def test_em_and_exact_readings_have_the_same_distribution(flow):
+    """Same design, same boosted turn, 20 us windows: per-axis means (chi-square of 60
+    z-scores) and the pooled variance (chi-square) agree with the exact path."""
+    modes, psi, _ = _one(flow, 1)
+    omega = np.array([2e4])
+    r = 150
+    em = SensorArray(PAPER_DESIGN, 2e-5, integrator="em")
+    f_em, _ = em.readings(modes, psi, omega, r, 11)
+    ex = SensorArray(PAPER_DESIGN, 2e-5)
+    mean = ex.mean_readings(modes, psi, omega)[0]  # (2, n)
+    sd = ex.noise_sd()[:, None]
+    z = (f_em[0].mean(axis=0) - mean) / (sd / np.sqrt(r))
+    stat = float(np.sum(z**2))
+    assert stat < scipy.stats.chi2.isf(ALPHA, z.size), f"chi2 of mean z-scores {stat:.1f}"
+    resid = (f_em[0] - mean) / sd  # known mean: chi-square with r * 60 dof
+    dof = resid.size
+    lo, hi = scipy.stats.chi2.ppf([ALPHA / 2, 1 - ALPHA / 2], dof)
+    # EM's 1 % stationary-variance bias (default dt) enters the 20 us average only through
+    # its O(tau/t) boundary terms (the zero-frequency gain of the EM recursion is exact).
+    # The band here is +-6.6 % (4.4 SE of 9000 values); larger runs measured a variance
+    # ratio of 0.989 +- 0.006 (R = 1000) and 1.001, 0.987 +- 0.007 (R = 600, two seeds).
+    assert lo < float(np.sum(resid**2)) < hi
+
+
+def test_overlapping_windows_share_their_noise(flow):
+    """Windows of 20 ms, 5 ms apart: white-noise limit correlation rho = 1 - 5/20 = 0.75.
+    Fisher's z of the sample correlation has SE 1/sqrt(N - 3)."""
+    modes, psi, omega = _one(flow, 2)
+    arr = SensorArray(PAPER_DESIGN, 2e-2)
+    assert arr.window_correlation == pytest.approx(0.75)
+    f0, f1 = arr.readings(modes, psi, omega, 4000, 8)
+    m0 = arr.mean_readings(modes, psi, omega)
+    m1 = arr.mean_readings(modes, psi + omega * arr.window_interval, omega)
+    x, y = (f0 - m0[:, None]).ravel(), (f1 - m1[:, None]).ravel()
+    r = np.corrcoef(x, y)[0, 1]
+    z = (np.arctanh(r) - np.arctanh(0.75)) * np.sqrt(x.size - 3)
+    assert abs(z) < scipy.stats.norm.isf(ALPHA / 2)
+    with pytest.raises(ValueError, match="interval >= time"):
+        SensorArray(PAPER_DESIGN, 2e-2, integrator="em")
+
+
+def test_monte_carlo_snr_agrees_with_analytic_where_equilibrium_holds(flow):
+    arr = SensorArray(PAPER_DESIGN, 5e-3, rotation=False)
+    modes, psi, omega = (flow.modes[flow.rows(flow.split("test").index[:50])],
+                         flow.split("test")["psi"].to_numpy()[:50],
+                         flow.split("test")["omega"].to_numpy()[:50])
+    f0, _ = arr.readings(modes, psi, omega, 40, 5)
+    resid = f0[:, :, 0, :] - arr.mean_readings(modes, psi, omega)[:, None, 0, :]
+    est = snr_from_residuals(resid, 1.0, 30, level=1 - ALPHA)
+    assert est.low < analytic_snr(arr) < est.high
+    assert abs(analytic_snr(arr) / 209.95 - 1) < 1e-3  # the paper's ~210 (23 dB)
+    # at t = 2 relaxation times the equilibrium formula is off by far more than the interval
+    short = SensorArray(PAPER_DESIGN, 2 * PAPER_DESIGN.relaxation_time(), rotation=False)
+    f0, _ = short.readings(modes, psi, omega, 40, 5)
+    resid = f0[:, :, 0, :] - short.mean_readings(modes, psi, omega)[:, None, 0, :]
+    est = snr_from_residuals(resid, 1.0, 30, level=1 - ALPHA)
+    assert not est.low < analytic_snr(short) < est.high
+
+
+def test_zero_temperature_reproduces_the_noise_free_errors_exactly(flow):
+    rep = reproduce(flow, bootstrap=0)
+    mc = monte_carlo(flow, SensorArray(PAPER_DESIGN, 5e-3, rotation=False, noise=False),
+                     realizations=2)
+    e = mc.estimates[mc.estimates["realization"] == 1].reset_index(drop=True)
+    for col in ("relative_position", "diameter", "distance_to_wall", "theta_wall", "omega",
+                "speed"):
+        np.testing.assert_allclose(e[col], rep.test[col], rtol=1e-12, atol=1e-12)
+    s = mc.summary().iloc[0]
+    assert s["rp_rms"] == pytest.approx(rep.metrics["rp_rms"], rel=1e-12)
+    assert s["diameter_rms"] == pytest.approx(rep.metrics["diameter_rms"], rel=1e-12)
+
+
+def test_errors_fall_with_averaging_time_at_the_snr_rate(flow):
+    """Noise-dominated regime (no turn; the noise-free wall-direction error is ~1e-9 deg):
+    the reading noise scales as t^(-1/2) and the draws are common to all times (same seed
+    and n), so where the estimate is linear in the noise the wall-direction error scales
+    exactly as t^(-1/2): 16x longer averaging divides it by 4, up to the second-order term,
+    of relative size of the error in rad (< 0.02 here). Robots with rp >= 0.2 are in that
+    regime (no estimate there picks the opposite wall); near the axis a few flips to the
+    other wall (~180 deg, nonlinear) remain and are excluded."""
+    errs = {}
+    for t in (5.0, 80.0):
+        mc = monte_carlo(flow, SensorArray(PAPER_DESIGN, t, rotation=False), realizations=20,
+                         max_samples=100, variants=("snapshot",))
+        e = mc.estimates[mc.estimates["relative_position_true"] >= 0.2]
+        assert e["wall_direction_error_deg"].max() < 90.0
+        errs[t] = e["wall_direction_error_deg"].mean()
+    assert np.radians(errs[5.0]) < 0.02
+    assert errs[5.0] / errs[80.0] == pytest.approx(4.0, rel=0.03)
+
+
+def test_rotation_aware_estimators_remove_the_turn_bias_of_the_direction(flow):
+    """With the turn, the paper's estimators read the direction at mid-window: their noise-
+    free error is |omega| t / 2 on average; the rotation-aware ones advance it."""
+    arr = SensorArray(PAPER_DESIGN, 2e-3, noise=False)
+    mc = monte_carlo(flow, arr, realizations=1)
+    s = mc.summary().set_index("variant")
+    half_turn = np.degrees(np.abs(flow.split("test")["omega"]).mean() * 1e-3)
+    assert s.loc["snapshot", "wall_direction_mean_error_deg"] == pytest.approx(half_turn,
+                                                                                 rel=1e-3)
+    assert s.loc["rotation-aware", "wall_direction_mean_error_deg"] < 1e-3 * half_turn
+
+
+def test_sensor_array_refuses_bad_input(flow):
+    with pytest.raises(ValueError, match="integrator"):
+        SensorArray(PAPER_DESIGN, 1e-3, integrator="rk4")
+    with pytest.raises(ValueError, match="time must"):
+        SensorArray(PAPER_DESIGN, 0.0)
+    with pytest.raises(ValueError, match="noise=False"):
+        SensorArray(PAPER_DESIGN, 1e-3, integrator="em", noise=False)
+    modes, psi, omega = _one(flow)
+    with pytest.raises(ValueError, match="realizations"):
+        SensorArray(PAPER_DESIGN, 1e-3).readings(modes, psi, omega, 0, 1)
+    with pytest.raises(ValueError, match="psi and omega"):
+        SensorArray(PAPER_DESIGN, 1e-3).readings(modes, np.r_[psi, psi], omega, 2, 1)
+    with pytest.raises(ValueError, match="finite"):
+        SensorArray(PAPER_DESIGN, 1e-3).readings(modes, psi, omega * np.nan, 2, 1)
+
+

@@ -1,0 +1,97 @@
+"""Design sweeps: identical tables for any worker count, order or back end; the shortest-time
+interpolation; refused grid points; the `noisekit design` command.
+"""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from noisekit.report.tables import load_table
+from noisekit.study.sweep import DesignPoint, SweepConfig, design_grid, run_sweep, shortest_times
+
+
+def test_sweep_is_independent_of_workers_order_and_backend(tmp_path):
+    pts = design_grid(n=(15, 30), time=(1e-2, 1.0), rotation=(True,))
+    cfg = SweepConfig(realizations=3, max_samples=20, seed=4)
+    one = run_sweep(pts, cfg, workers=1, progress=False)
+    two = run_sweep(pts, cfg, workers=2, progress=False)
+    pd.testing.assert_frame_equal(one, two)
+    rev = run_sweep(pts[::-1], cfg, workers=1, progress=False)
+    key = ["n", "time", "variant"]
+    pd.testing.assert_frame_equal(one.sort_values(key).reset_index(drop=True),
+                                  rev.sort_values(key).reset_index(drop=True))
+    cached = run_sweep(pts, cfg, workers=1, progress=False, cache_dir=str(tmp_path))
+    again = run_sweep(pts, cfg, workers=1, progress=False, cache_dir=str(tmp_path))
+    pd.testing.assert_frame_equal(one, cached)
+    pd.testing.assert_frame_equal(one, again)
+
+
+def test_sweep_on_a_dask_local_cluster_matches_the_local_run():
+    distributed = pytest.importorskip("distributed")
+    pts = design_grid(n=(15,), time=(1e-2, 0.1), rotation=(False,))
+    cfg = SweepConfig(realizations=3, max_samples=20, seed=2)
+    local = run_sweep(pts, cfg, workers=1, progress=False)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            remote = run_sweep(pts, cfg, scheduler=client, progress=False)
+    pd.testing.assert_frame_equal(local, remote)
+
+
+def test_shortest_time_interpolates_in_log_log():
+    t = np.array([1e-2, 1e-1, 1.0, 10.0, 1e3])
+    table = pd.DataFrame({"n": 30, "coverage": 0.5, "size": None, "shape": 8.0,
+                          "speed_scale": 1.0, "rotation": False, "variant": "snapshot",
+                          "time": t, "wall_direction_mean_error_deg": 10 * t**-0.5,
+                          "rp_rms": np.full(t.size, 0.2)})
+    s = shortest_times(table, {"wall_direction_mean_error_deg": 1.0, "rp_rms": 0.05})
+    wall = s[s["target"] == "wall_direction_mean_error_deg"].iloc[0]
+    assert wall["time"] == pytest.approx(100.0, rel=1e-12)  # 10 t^-1/2 = 1
+    assert not s[s["target"] == "rp_rms"].iloc[0]["reached"]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(n=2, time=1e-3), "n must"),
+    (dict(n=30, time=-1.0), "time must"),
+    (dict(n=30, time=1e-3, coverage=1.5), "coverage must"),
+    (dict(n=30, time=1e-3, speed_scale=0.0), "speed_scale must"),
+])
+def test_design_point_refuses_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        DesignPoint(**kwargs)
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "noisekit.cli", *args], capture_output=True,
+                          text=True)
+
+
+def test_cli_design_json(tmp_path):
+    r = _cli("design", "--n", "15,30", "--time", "1e-2,1", "--realizations", "2",
+             "--max-samples", "10", "--workers", "1", "--rotation", "off", "--out",
+             str(tmp_path), "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    need = {"n", "coverage", "shape", "time", "snr_analytic", "snr_mc",
+            "wall_direction_error_deg", "rp_rms", "diameter_rms", "omega_mean_abs_error",
+            "speed_mean_rel_error"}
+    assert len(out["table"]) == 4 and need <= set(out["table"][0])
+    assert {"n", "target", "time"} <= set(out["shortest_time"][0])
+    assert (tmp_path / "design-custom.md").exists()
+    load_table(tmp_path / "design-custom_table.parquet")
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--n", "2"], "n must"),
+    (["--coverage", "1.5"], "coverage must"),
+    (["--time", "-1"], "time must"),
+    (["--realizations", "0"], "realizations must"),
+])
+def test_cli_design_refuses_bad_input(tmp_path, args, match):
+    r = _cli("design", *args, "--out", str(tmp_path), "--workers", "1")
+    assert r.returncode == 2
+    assert match in r.stderr

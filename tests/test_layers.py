@@ -1,0 +1,116 @@
+"""The import direction of the layers (README "Architecture", DESIGN.md "Data flow").
+
+Every import in ``noisekit`` and ``flowdata`` (top level, inside functions, relative or
+absolute) is resolved to the module it names and checked against the layer table below: a
+module may import its own layer and the ones below it, never a higher one, and ``flowdata``
+imports nothing of ``noisekit``. The checker is a plain function of a source tree, so the
+second test plants violations in a copy of the tree and sees each of them reported.
+"""
+
+from __future__ import annotations
+
+import ast
+import shutil
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: Layers, bottom up. ``flowdata`` is a separate package that noisekit's studies read.
+LAYERS = ("foundation", "sensor", "estimation", "study", "report", "top")
+FOUNDATION = {"noisekit.validation", "noisekit.storage"}
+#: What each layer may import besides the layers below it and itself.
+EXTRA = {"study": {"flowdata"}, "report": {"flowdata"}, "top": {"flowdata"}}
+
+
+def layer_of(module: str) -> str | None:
+    """The layer of a noisekit module name, "flowdata" for flowdata, None for others."""
+    parts = module.split(".")
+    if parts[0] == "flowdata":
+        return "flowdata"
+    if parts[0] != "noisekit":
+        return None
+    if any(module == f or module.startswith(f + ".") for f in FOUNDATION):
+        return "foundation"
+    if len(parts) >= 2 and parts[1] in LAYERS[1:5]:
+        return parts[1]
+    return "top"  # noisekit itself (the facade), noisekit.cli
+
+
+def imported_modules(path: Path, module: str, is_package: bool):
+    """(line, module name) of every import statement in the file, relative ones resolved."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    package = module.split(".") if is_package else module.split(".")[:-1]
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                yield node.lineno, alias.name
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - (node.level - 1)]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module
+            yield node.lineno, target
+            for alias in node.names:  # "from . import x" may name a submodule x
+                yield node.lineno, f"{target}.{alias.name}"
+
+
+def violations(root: Path) -> list[str]:
+    """Every import in ``root``/noisekit and ``root``/flowdata that breaks the layer table."""
+    found = []
+    for path in sorted((root / "noisekit").rglob("*.py")) + sorted(
+            (root / "flowdata").rglob("*.py")):
+        rel = path.relative_to(root).with_suffix("")
+        parts = list(rel.parts)
+        is_package = parts[-1] == "__init__"
+        module = ".".join(parts[:-1] if is_package else parts)
+        own = layer_of(module)
+        reported = set()  # one report per import statement
+        for line, target in imported_modules(path, module, is_package):
+            other = layer_of(target)
+            if other is None or other == own or line in reported:
+                continue
+            if own == "flowdata":
+                ok = False  # flowdata imports nothing of noisekit
+            elif other == "flowdata":
+                ok = "flowdata" in EXTRA.get(own, set())
+            else:
+                ok = LAYERS.index(other) <= LAYERS.index(own)
+            if not ok:
+                reported.add(line)
+                found.append(f"{rel}.py:{line}: {module} ({own}) imports {target} ({other})")
+    return found
+
+
+def test_no_module_imports_a_higher_layer():
+    assert violations(ROOT) == []
+
+
+def test_every_layer_is_a_package_and_holds_modules():
+    for layer in LAYERS[1:5]:
+        pkg = ROOT / "noisekit" / layer
+        assert (pkg / "__init__.py").exists()
+        assert len(list(pkg.glob("*.py"))) >= 3
+    loose = {p.stem for p in (ROOT / "noisekit").glob("*.py")}
+    assert loose == {"__init__", "cli"} | {m.split(".")[1] for m in FOUNDATION}
+
+
+@pytest.mark.parametrize("where, line, layer", [
+    ("noisekit/sensor/theory.py", "from ..study.sweep import run_sweep", "study"),
+    ("noisekit/estimation/fourier.py", "from noisekit.report import tables", "report"),
+    ("noisekit/study/montecarlo.py", "from ..cli import main", "top"),
+    ("noisekit/sensor/design.py", "import flowdata", "flowdata"),
+    ("noisekit/validation.py", "from .sensor import design", "sensor"),
+    ("flowdata/solver.py", "from noisekit.sensor.design import Fluid", "sensor"),
+])
+def test_a_planted_violation_is_reported(tmp_path, where, line, layer):
+    for package in ("noisekit", "flowdata"):
+        shutil.copytree(ROOT / package, tmp_path / package,
+                        ignore=shutil.ignore_patterns("__pycache__", "data"))
+    target = tmp_path / where
+    # inside a function, where a deferred import hides from a glance at the top of the file
+    target.write_text(target.read_text() + f"\n\ndef _planted():\n    {line}\n")
+    found = violations(tmp_path)
+    assert len(found) == 1 and where in found[0] and f"({layer})" in found[0], found
