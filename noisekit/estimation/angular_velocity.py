@@ -18,18 +18,26 @@ from __future__ import annotations
 import numpy as np
 
 from ..validation import require_positive
-from .fourier import _check_coefficients, maximise_trigonometric
+from .fourier import check_coefficients, maximise_trigonometric
 from .orientation import angle_error
 
 __all__ = ["pattern_shift", "angular_velocity"]
 
 
-def pattern_shift(c0, c1):
-    """(Delta_s, R_s(Delta_s)) per component: shapes (..., 2), Delta in [-pi, pi) rad."""
-    c0 = _check_coefficients(c0)
-    c1 = _check_coefficients(c1)
+def _check_pair(c0, c1):
+    c0 = check_coefficients(c0)
+    c1 = check_coefficients(c1)
     if c0.shape != c1.shape:
         raise ValueError(f"c0 and c1 must have the same shape; got {c0.shape} and {c1.shape}")
+    return c0, c1
+
+
+def pattern_shift(c0, c1):
+    """(Delta_s, R_s(Delta_s)) per component: shapes (..., 2), Delta in [-pi, pi) rad."""
+    return _pattern_shift(*_check_pair(c0, c1))
+
+
+def _pattern_shift(c0: np.ndarray, c1: np.ndarray):
     a, b = c0[..., 1:], c1[..., 1:]
     norm = np.sqrt(np.sum(np.abs(a) ** 2, axis=-1) * np.sum(np.abs(b) ** 2, axis=-1))
     if np.any(norm == 0):
@@ -47,6 +55,10 @@ def angular_velocity(c0, c1, dt: float):
     circle so that shifts straddling +-pi combine correctly.
     """
     dt = require_positive("dt", dt)
-    shift, corr = pattern_shift(c0, c1)
+    return _angular_velocity(*_check_pair(c0, c1), dt)
+
+
+def _angular_velocity(c0: np.ndarray, c1: np.ndarray, dt: float):
+    shift, corr = _pattern_shift(c0, c1)
     mean_shift = shift[..., 0] + 0.5 * angle_error(shift[..., 1], shift[..., 0])
     return -angle_error(mean_shift, 0.0) / dt, corr

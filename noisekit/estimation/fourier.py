@@ -22,6 +22,7 @@ __all__ = [
     "feature_vector",
     "feature_names",
     "maximise_trigonometric",
+    "check_coefficients",
 ]
 
 DEFAULT_SENSORS = 30
@@ -35,12 +36,17 @@ def fourier_coefficients(f, modes: int = DEFAULT_MODES) -> np.ndarray:
     Returns complex coefficients of shape (..., 2, M + 1), in the units of ``f``.
     """
     modes = require_count("modes", modes, 1)
-    arr = require_stress_array("f", f, n_min=2 * modes + 1)
+    return _coefficients(require_stress_array("f", f, n_min=2 * modes + 1), modes)
+
+
+def _coefficients(f: np.ndarray, modes: int) -> np.ndarray:
+    """:func:`fourier_coefficients` of a checked float array (internal callers)."""
     # numpy's inverse FFT is exactly (1/n) sum_j f_j exp(+2 pi i j k / n).
-    return np.fft.ifft(arr, axis=-1)[..., : modes + 1]
+    return np.fft.ifft(f, axis=-1)[..., : modes + 1]
 
 
-def _check_coefficients(c) -> np.ndarray:
+def check_coefficients(c) -> np.ndarray:
+    """Return ``c`` as an array if it has shape (..., 2, M + 1), M >= 1, and is finite."""
     c = np.asarray(c)
     if c.ndim < 2 or c.shape[-2] != 2 or c.shape[-1] < 2:
         raise ValueError(f"c must have shape (..., 2, M + 1) with M >= 1; got shape {c.shape}")
@@ -55,16 +61,16 @@ def interpolate(c, theta) -> np.ndarray:
     ``c``: coefficients (..., 2, M + 1); ``theta``: angles from the front (rad), either a 1-D
     array shared by the batch or an array broadcastable to (..., 2, len). Returns (..., 2, L).
     """
-    return _interpolate(c, theta, derivative=0)
+    return _interpolate(check_coefficients(c), theta, derivative=0)
 
 
 def interpolate_derivative(c, theta, order: int = 1) -> np.ndarray:
     """d^order f_s / d theta^order of the interpolation, in units of f per rad^order."""
-    return _interpolate(c, theta, derivative=require_count("order", order, 1))
+    order = require_count("order", order, 1)
+    return _interpolate(check_coefficients(c), theta, derivative=order)
 
 
-def _interpolate(c, theta, derivative: int) -> np.ndarray:
-    c = _check_coefficients(c)
+def _interpolate(c: np.ndarray, theta, derivative: int) -> np.ndarray:
     theta = np.asarray(theta, dtype=float)
     k = np.arange(c.shape[-1])
     # d/dtheta of exp(-i k theta) is (-i k) exp(-i k theta).
@@ -82,7 +88,10 @@ def relative_magnitudes(c) -> np.ndarray:
     not the "root-mean-square" of the text). Returns shape (..., 2, M), dimensionless, with
     sum of squares 1. Raises ``ValueError`` when all modes k >= 1 vanish (no pattern).
     """
-    c = _check_coefficients(c)
+    return _relative_magnitudes(check_coefficients(c))
+
+
+def _relative_magnitudes(c: np.ndarray) -> np.ndarray:
     mag = np.abs(c[..., 1:])
     norm = np.sqrt(np.sum(mag**2, axis=(-2, -1), keepdims=True))
     # A constant reading leaves only FFT round-off (~1e-16 of |c_0|) in the modes k >= 1.

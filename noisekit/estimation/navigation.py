@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..validation import require_positive, require_stress_array
-from .angular_velocity import angular_velocity
-from .fourier import DEFAULT_MODES, feature_vector, fourier_coefficients, relative_magnitudes
-from .orientation import direction_of_motion, direction_to_wall
+from ..validation import require_count, require_positive, require_stress_array
+from .angular_velocity import _angular_velocity
+from .fourier import DEFAULT_MODES, _coefficients, _relative_magnitudes, feature_vector
+from .orientation import _direction_of_motion, _direction_to_wall
 from .pca import PrincipalComponents, fit_principal_components
 from .regression import GLMFit, fit_diameter, fit_relative_position
 from .speed import SpeedRatioFit, fit_speed_ratio, speed
@@ -31,8 +31,13 @@ ROBOT_RADIUS_UM = 1.0
 
 def features(f, modes: int = DEFAULT_MODES):
     """(Fourier coefficients (..., 2, M + 1), feature vectors (..., 2M)) of readings f."""
-    c = fourier_coefficients(f, modes)
-    return c, feature_vector(relative_magnitudes(c))
+    modes = require_count("modes", modes, 1)
+    return _features(require_stress_array("f", f, n_min=2 * modes + 1), modes)
+
+
+def _features(f: np.ndarray, modes: int):
+    c = _coefficients(f, modes)
+    return c, feature_vector(_relative_magnitudes(c))
 
 
 @dataclass(frozen=True)
@@ -68,10 +73,11 @@ class NavigationEstimator:
         """Fit on training readings ``f`` (N, 2, n) with their true relative positions,
         diameters (um) and speed ratios |v / (omega r)|; the speed-ratio fit uses the true
         relative positions (``bootstrap`` replicates for its bootstrap standard errors)."""
+        modes = require_count("modes", modes, 1)
         f = require_stress_array("f", f, n_min=2 * modes + 1)
         if f.ndim != 3:
             raise ValueError(f"training readings must have shape (N, 2, n); got {f.shape}")
-        _, x = features(f, modes)
+        _, x = _features(f, modes)
         pca = fit_principal_components(x, 2)
         p = pca.transform(x)
         rp = np.asarray(relative_position, dtype=float)
@@ -92,18 +98,35 @@ class NavigationEstimator:
         batch shape keyed by: theta_wall, theta_motion (rad), p1, p2, relative_position,
         diameter (um), distance_to_wall (um) [, omega (rad/s), correlation_n, correlation_t,
         speed_ratio, speed (um/s)]."""
-        f = require_stress_array("f", f, n_min=2 * self.modes + 1)
+        f = self._check_readings("f", f)
+        if f_next is not None:
+            if dt is None:
+                raise ValueError("dt (s) is required with f_next")
+            dt = require_positive("dt", dt)
+            f_next = self._check_readings("f_next", f_next)
+            if f_next.shape != f.shape:
+                raise ValueError(f"f_next must have the shape of f {f.shape}; "
+                                 f"got {f_next.shape}")
+        return self._estimate(f, f_next, dt)
+
+    def _check_readings(self, name: str, f) -> np.ndarray:
+        f = require_stress_array(name, f, n_min=2 * self.modes + 1)
         if f.shape[-1] != self.n_sensors:
-            raise ValueError(f"f must hold readings of n = {self.n_sensors} sensors (the "
+            raise ValueError(f"{name} must hold readings of n = {self.n_sensors} sensors (the "
                              f"training count); got n = {f.shape[-1]}")
-        c, x = features(f, self.modes)
+        return f
+
+    def _estimate(self, f: np.ndarray, f_next: np.ndarray | None = None,
+                  dt: float | None = None) -> dict[str, np.ndarray]:
+        """:meth:`estimate` on checked readings (internal callers: the Monte Carlo)."""
+        c, x = _features(f, self.modes)
         p = self.pca.transform(x)
-        theta_wall = direction_to_wall(c)
+        theta_wall = _direction_to_wall(c)
         rp = self.relative_position.predict(p)
         d = self.diameter.predict(p)
         out = {
             "theta_wall": theta_wall,
-            "theta_motion": direction_of_motion(c, theta_wall),
+            "theta_motion": _direction_of_motion(c, theta_wall),
             "p1": p[..., 0],
             "p2": p[..., 1],
             "relative_position": rp,
@@ -112,13 +135,8 @@ class NavigationEstimator:
         }
         if f_next is None:
             return out
-        if dt is None:
-            raise ValueError("dt (s) is required with f_next")
-        f_next = require_stress_array("f_next", f_next, n_min=2 * self.modes + 1)
-        if f_next.shape != f.shape:
-            raise ValueError(f"f_next must have the shape of f {f.shape}; got {f_next.shape}")
-        c_next, _ = features(f_next, self.modes)
-        omega, corr = angular_velocity(c, c_next, dt)
+        c_next = _coefficients(f_next, self.modes)
+        omega, corr = _angular_velocity(c, c_next, dt)
         ratio = self.speed_ratio.predict(rp)
         out.update(
             omega=omega,

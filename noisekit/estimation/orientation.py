@@ -8,14 +8,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fourier import _check_coefficients, interpolate_derivative, maximise_trigonometric
+from .fourier import _interpolate, check_coefficients, maximise_trigonometric
 
 __all__ = ["direction_to_wall", "direction_of_motion", "angle_error"]
 
 
-def _component_polynomial(c, s: int) -> np.ndarray:
+def _component_polynomial(c: np.ndarray, s: int) -> np.ndarray:
     """b_k of f_s(theta) = Re sum_k b_k exp(-i k theta): b_0 = c_0, b_k = 2 c_k."""
-    c = _check_coefficients(c)[..., s, :]
+    c = c[..., s, :]
     return np.concatenate([c[..., :1], 2.0 * c[..., 1:]], axis=-1)
 
 
@@ -26,6 +26,10 @@ def direction_to_wall(c) -> np.ndarray:
     ``c``: Fourier coefficients (..., 2, M + 1). For a circular robot the surface normal there
     points at the nearest wall. Returns rad in [0, 2 pi), shape (...).
     """
+    return _direction_to_wall(check_coefficients(c))
+
+
+def _direction_to_wall(c: np.ndarray) -> np.ndarray:
     b = _component_polynomial(c, 1)
     theta_max, f_max = maximise_trigonometric(b)
     theta_min, f_min = maximise_trigonometric(-b)  # the most negative f_t
@@ -38,10 +42,14 @@ def direction_of_motion(c, theta_wall=None) -> np.ndarray:
 
     Returns rad in [0, 2 pi), shape (...).
     """
+    c = check_coefficients(c)
     if theta_wall is None:
-        theta_wall = direction_to_wall(c)
-    theta_wall = np.asarray(theta_wall, dtype=float)
-    slope = interpolate_derivative(c, theta_wall[..., None, None])[..., 0, 0]
+        theta_wall = _direction_to_wall(c)
+    return _direction_of_motion(c, np.asarray(theta_wall, dtype=float))
+
+
+def _direction_of_motion(c: np.ndarray, theta_wall: np.ndarray) -> np.ndarray:
+    slope = _interpolate(c, theta_wall[..., None, None], derivative=1)[..., 0, 0]
     return np.mod(theta_wall - np.sign(slope) * (np.pi / 2.0), 2.0 * np.pi)
 
 

@@ -64,8 +64,8 @@ def _fit_on_array(flow_id: int, array: SensorArray, modes: int,
                   speed_scale: float) -> NavigationEstimator:
     flow = _FLOWS[flow_id]
     train = flow.split("train")
-    f = array.mean_readings(flow.modes[flow.rows(train.index)], train["psi"].to_numpy(),
-                            train["omega"].to_numpy(), speed_scale)
+    f = array._mean_readings(flow.modes[flow.rows(train.index)], train["psi"].to_numpy(),
+                             train["omega"].to_numpy(), speed_scale)
     return fit_on_readings(train, f, modes)
 
 
@@ -134,10 +134,12 @@ def monte_carlo(flow: FlowSet, array: SensorArray, *, realizations: int = 50, se
     modes_vessel = flow.modes[flow.rows(samples.index)]
     psi0, omega = samples["psi"].to_numpy(), samples["omega"].to_numpy()
     rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(array.n,)))
-    f0, f1 = array.readings(modes_vessel, psi0, omega, realizations, rng, speed_scale)
+    # The stored set is validated on load and the arguments above: the array's trusted
+    # internals skip the checks of its public methods.
+    f0, f1 = array._readings(modes_vessel, psi0, omega, realizations, rng, speed_scale)
 
-    residual = f0[:, :, 0, :] - array.mean_readings(modes_vessel, psi0, omega,
-                                                     speed_scale)[:, None, 0, :]
+    residual = f0[:, :, 0, :] - array._mean_readings(modes_vessel, psi0, omega,
+                                                      speed_scale)[:, None, 0, :]
     snr = (snr_from_residuals(residual, 1.0, array.n) if array.noise
            else SNREstimate(np.inf, np.inf, np.inf, 0.95, residual.size))
 
@@ -156,8 +158,8 @@ def monte_carlo(flow: FlowSet, array: SensorArray, *, realizations: int = 50, se
             continue
         est = (snapshot_estimator(flow, array.n, modes) if variant == "snapshot"
                else fit_on_array(flow, array, modes, speed_scale))
-        e = est.estimate(f0.reshape(-1, 2, array.n), f1.reshape(-1, 2, array.n),
-                         array.window_interval)
+        e = est._estimate(f0.reshape(-1, 2, array.n), f1.reshape(-1, 2, array.n),
+                          array.window_interval)
         if variant == "rotation-aware":
             lead = -0.5 * e["omega"] * array.time
             e["theta_wall"] = np.mod(e["theta_wall"] + lead, 2 * np.pi)

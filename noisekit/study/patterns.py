@@ -41,7 +41,10 @@ def vessel_modes(fn, ft, modes: int = VESSEL_MODES) -> np.ndarray:
 
 def sensor_angles(n: int) -> np.ndarray:
     """theta_j = 2 pi j / n, j = 0..n-1 (rad from the robot's front)."""
-    n = require_count("n", n, 1)
+    return _sensor_angles(require_count("n", n, 1))
+
+
+def _sensor_angles(n: int) -> np.ndarray:
     return 2.0 * np.pi * np.arange(n) / n
 
 
@@ -53,11 +56,13 @@ def sensor_stresses(modes, psi, n: int, *, omega=None, time: float = 0.0) -> np.
     rotation during the average (None or time = 0: a snapshot at psi). An ideal sensor:
     see :mod:`noisekit.study.sensor_array` for the oscillator's own response.
     """
+    modes, psi = _check_modes(modes, psi)
+    n = require_count("n", n, 1)
     if omega is None or not time:
-        return evaluate_modes(modes, psi, n)
-    k = np.arange(np.shape(modes)[-1])
+        return _evaluate_modes(modes, psi, n)
+    k = np.arange(modes.shape[-1])
     nu = k * np.asarray(omega, dtype=float)[..., None, None]  # (..., 1, K + 1)
-    return evaluate_modes(modes, psi, n, factor=window_average(nu, float(time)))
+    return _evaluate_modes(modes, psi, n, factor=window_average(nu, float(time)))
 
 
 def evaluate_modes(modes, psi, n: int, factor=None) -> np.ndarray:
@@ -66,12 +71,22 @@ def evaluate_modes(modes, psi, n: int, factor=None) -> np.ndarray:
     ``factor`` F_k (broadcastable to ``modes``, complex; default 1) is the response of the
     reading to mode k (a window average, a susceptibility).
     """
+    d, psi = _check_modes(modes, psi)
+    return _evaluate_modes(d, psi, require_count("n", n, 1), factor)
+
+
+def _check_modes(modes, psi) -> tuple[np.ndarray, np.ndarray]:
     d = np.asarray(modes)
     if d.ndim < 2 or d.shape[-2] != 2:
         raise ValueError(f"modes must have shape (..., 2, K + 1); got {d.shape}")
     psi = np.asarray(psi, dtype=float)
     if not np.all(np.isfinite(psi)):
         raise ValueError("psi must be finite (rad)")
+    return d, psi
+
+
+def _evaluate_modes(d: np.ndarray, psi: np.ndarray, n: int, factor=None) -> np.ndarray:
+    """:func:`evaluate_modes` on checked input (internal callers)."""
     k = np.arange(d.shape[-1])
     coeff = d * np.where(k == 0, 1.0, 2.0)
     if factor is not None:
@@ -79,4 +94,4 @@ def evaluate_modes(modes, psi, n: int, factor=None) -> np.ndarray:
     # exp(i k (psi + theta_j)) = exp(i k psi) exp(i k theta_j): one phase per mode and sample,
     # then a fixed (K + 1, n) matrix product.
     coeff = coeff * np.exp(1j * k * psi[..., None, None])
-    return np.real(coeff @ np.exp(1j * np.outer(k, sensor_angles(n))))
+    return np.real(coeff @ np.exp(1j * np.outer(k, _sensor_angles(n))))

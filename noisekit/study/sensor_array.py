@@ -35,7 +35,7 @@ from ..sensor.design import AXES, SensorDesign
 from ..sensor.response import mean_reading_factor
 from ..sensor.theory import reading_variance
 from ..validation import require_count, require_positive
-from .patterns import evaluate_modes
+from .patterns import _evaluate_modes
 
 __all__ = ["SensorArray", "MOTION_INTERVAL"]
 
@@ -104,14 +104,22 @@ class SensorArray:
         ``speed_scale`` multiplies the flow speed (stresses and omega scale with it).
         """
         speed_scale = require_positive("speed_scale", speed_scale)
-        modes = np.asarray(modes) * speed_scale
+        modes = np.asarray(modes)
+        if modes.ndim < 2 or modes.shape[-2] != 2:
+            raise ValueError(f"modes must have shape (..., 2, K + 1); got {modes.shape}")
+        return self._mean_readings(modes, *_finite_motion(psi, omega), speed_scale)
+
+    def _mean_readings(self, modes: np.ndarray, psi: np.ndarray, omega: np.ndarray,
+                       speed_scale: float) -> np.ndarray:
+        """:meth:`mean_readings` on checked input (internal callers)."""
+        modes = modes * speed_scale
         if not self.rotation:
-            return evaluate_modes(modes, psi, self.n)
+            return _evaluate_modes(modes, psi, self.n)
         k = np.arange(modes.shape[-1])
-        nu = k * (speed_scale * np.asarray(omega, dtype=float))[..., None]  # (..., K + 1)
+        nu = k * (speed_scale * omega)[..., None]  # (..., K + 1)
         factor = np.stack([mean_reading_factor(self.design.oscillator(a), nu, self.time)
                            for a in AXES], axis=-2)  # (..., 2, K + 1)
-        return evaluate_modes(modes, psi, self.n, factor=factor)
+        return _evaluate_modes(modes, psi, self.n, factor=factor)
 
     def readings(self, modes, psi, omega, realizations: int, rng, speed_scale: float = 1.0):
         """Noisy readings of both windows: two arrays (G, R, 2, n), Pa.
@@ -121,23 +129,26 @@ class SensorArray:
         (2 windows, G, R, 2, n), so a result depends on the seed alone.
         """
         realizations = require_count("realizations", realizations, 1)
-        psi = np.asarray(psi, dtype=float)
-        omega = np.asarray(omega, dtype=float)
+        psi, omega = _finite_motion(psi, omega)
         shape = np.shape(modes)
         if len(shape) != 3 or shape[1] != 2 or psi.shape != (shape[0],) or \
                 omega.shape != psi.shape:
             raise ValueError(f"modes must be (G, 2, K + 1) with psi and omega of shape (G,); "
                              f"got {shape}, {psi.shape}, {omega.shape}")
-        if not (np.all(np.isfinite(psi)) and np.all(np.isfinite(omega))):
-            raise ValueError("psi and omega must be finite")
+        speed_scale = require_positive("speed_scale", speed_scale)
+        return self._readings(np.asarray(modes), psi, omega, realizations,
+                              np.random.default_rng(rng), speed_scale)
+
+    def _readings(self, modes: np.ndarray, psi: np.ndarray, omega: np.ndarray,
+                  realizations: int, rng: np.random.Generator, speed_scale: float):
+        """:meth:`readings` on checked input (internal callers: the Monte Carlo)."""
         # The robot turns between the windows in either model; rotation=False only freezes it
         # during each average (the paper's snapshot).
         psi1 = psi + speed_scale * omega * self.window_interval
-        rng = np.random.default_rng(rng)
         if self.integrator == "em":
             return tuple(self._em_readings(modes, p, omega, realizations, rng, speed_scale)
                          for p in (psi, psi1))
-        means = [self.mean_readings(modes, p, omega, speed_scale)[:, None] for p in (psi, psi1)]
+        means = [self._mean_readings(modes, p, omega, speed_scale)[:, None] for p in (psi, psi1)]
         if not self.noise:
             return tuple(np.repeat(m, realizations, axis=1) for m in means)
         z = rng.standard_normal((2, len(psi), realizations, 2, self.n))
@@ -154,7 +165,7 @@ class SensorArray:
         knots = np.linspace(0.0, self.time, self.em_knots)
         turn = speed_scale * omega[:, None] * knots if self.rotation else 0.0 * knots
         # stress at every knot: the snapshot pattern at psi + omega tau, (G, Q, 2, n)
-        hist = evaluate_modes(np.asarray(modes)[:, None] * speed_scale,
+        hist = _evaluate_modes(modes[:, None] * speed_scale,
                               psi[:, None] + turn, self.n)
         out = np.empty((g, realizations, 2, self.n))
         for s, axis in enumerate(AXES):
@@ -166,3 +177,12 @@ class SensorArray:
                             start="equilibrium", seed=int(seed))
             out[:, :, s, :] = r.stress.reshape(g, realizations, self.n)
         return out
+
+
+def _finite_motion(psi, omega) -> tuple[np.ndarray, np.ndarray]:
+    """psi (rad) and omega (rad/s) as float arrays, refused unless finite."""
+    psi = np.asarray(psi, dtype=float)
+    omega = np.asarray(omega, dtype=float)
+    if not (np.all(np.isfinite(psi)) and np.all(np.isfinite(omega))):
+        raise ValueError("psi and omega must be finite")
+    return psi, omega
