@@ -1,6 +1,52 @@
-"""Checks at the public boundary: a clear ``ValueError`` naming the parameter and its range."""
+"""Checks at the public boundary: a clear ``ValueError`` naming the parameter and its range.
+
+Foundation module (imports nothing of noisekit). ``PHYSICAL_RANGES`` states the values that
+the sensor model accepts (SI units): outside them a number is refused as non-physical or as
+beyond what double precision represents faithfully in the formulas (e.g. a 1e-30 m sensor or
+a 1e300 s average), never passed on to give NaN.
+"""
 
 import math
+
+#: Accepted closed interval of each physical quantity, SI units.
+PHYSICAL_RANGES = {
+    "time": (1e-12, 1e6),  # s: averaging time, from 1 ps to about 12 days
+    "temperature": (1e-3, 1e4),  # K
+    "viscosity": (1e-6, 1e3),  # Pa s: from a dilute gas to a heavy syrup
+    "size": (1e-10, 1e-2),  # m: sensor size s
+    "robot_radius": (1e-9, 1e-2),  # m
+    "density": (1.0, 1e5),  # kg/m^3
+    "stiffness": (1e-12, 1e6),  # N/m
+    "stress": (-1e9, 1e9),  # Pa: applied stress p (signed)
+    "interval": (1e-12, 1e6),  # s: between window starts
+}
+
+
+def require_physical(name: str, value: float, quantity: str | None = None) -> float:
+    """Return ``value`` as a float if it lies in ``PHYSICAL_RANGES[quantity or name]``."""
+    low, high = PHYSICAL_RANGES[quantity or name]
+    value = _as_float(name, value)
+    if not low <= value <= high:
+        raise ValueError(f"{name} must lie in [{low:g}, {high:g}] (physical range); "
+                         f"got {value!r}")
+    return value
+
+
+def require_bool(name: str, value) -> bool:
+    """Return ``value`` if it is a bool (numpy bools too); strings and numbers are refused."""
+    if isinstance(value, bool):
+        return value
+    if type(value).__name__ == "bool_":  # numpy.bool_ without importing numpy here
+        return bool(value)
+    raise ValueError(f"{name} must be True or False; got {value!r}")
+
+
+def require_seed(name: str, value) -> int:
+    """Return ``value`` if it is an integer seed in [0, 2**63)."""
+    value = require_count(name, value, 0)
+    if value >= 2**63:
+        raise ValueError(f"{name} must be an integer in [0, 2**63); got {value!r}")
+    return value
 
 
 def require_positive(name: str, value: float) -> float:
@@ -28,7 +74,7 @@ def require_in_range(
 def require_count(name: str, value: int, minimum: int = 1) -> int:
     """Return ``value`` if it is an integer >= ``minimum``, else raise ``ValueError``."""
     try:
-        integral = not isinstance(value, bool) and int(value) == value
+        integral = (not isinstance(value, (bool, str, bytes)) and int(value) == value)
     except (TypeError, ValueError, OverflowError):
         integral = False
     if not integral:
@@ -39,6 +85,8 @@ def require_count(name: str, value: int, minimum: int = 1) -> int:
 
 
 def _as_float(name: str, value: float) -> float:
+    if isinstance(value, (str, bytes, bool)) or value is None:
+        raise ValueError(f"{name} must be a real number; got {value!r}")
     try:
         value = float(value)
     except (TypeError, ValueError):

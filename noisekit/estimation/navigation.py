@@ -15,13 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..validation import require_count, require_positive, require_stress_array
+from ..validation import require_count, require_in_range, require_positive, require_stress_array
 from .angular_velocity import _angular_velocity
 from .fourier import DEFAULT_MODES, _coefficients, _relative_magnitudes, feature_vector
 from .orientation import _direction_of_motion, _direction_to_wall
 from .pca import PrincipalComponents, fit_principal_components
 from .regression import GLMFit, fit_diameter, fit_relative_position
-from .speed import SpeedRatioFit, fit_speed_ratio, speed
+from .speed import WEIGHTINGS, SpeedRatioFit, fit_speed_ratio, speed
 
 __all__ = ["NavigationEstimator", "features", "SCHEMA_VERSION"]
 
@@ -178,33 +178,76 @@ class NavigationEstimator:
 
     @classmethod
     def from_dict(cls, d: dict) -> NavigationEstimator:
-        if d.get("kind") != "noisekit.NavigationEstimator":
+        """Rebuild from :meth:`to_dict`; every field is checked (shape, range, finiteness)."""
+        if not isinstance(d, dict) or d.get("kind") != "noisekit.NavigationEstimator":
             raise ValueError("not a serialised NavigationEstimator (missing kind)")
         if d.get("schema_version") != SCHEMA_VERSION:
             raise ValueError(
                 f"schema_version must be {SCHEMA_VERSION}; got {d.get('schema_version')!r}"
             )
-        return cls(
-            modes=int(d["modes"]),
-            n_sensors=int(d["n_sensors"]),
-            radius=float(d["radius_um"]),
-            pca=PrincipalComponents.from_dict(d["pca"]),
-            relative_position=GLMFit.from_dict(d["relative_position"]),
-            diameter=GLMFit.from_dict(d["diameter"]),
-            speed_ratio=SpeedRatioFit.from_dict(d["speed_ratio"]),
-            p_range=np.asarray(d["p_range"], dtype=float),
-        )
+        missing = [k for k in _FIELDS if k not in d]
+        if missing:
+            raise ValueError(f"serialised NavigationEstimator lacks the fields {missing}")
+        modes = require_count("modes", d["modes"], 1)
+        try:
+            est = cls(
+                modes=modes,
+                n_sensors=require_count("n_sensors", d["n_sensors"], 2 * modes + 1),
+                radius=require_in_range("radius_um", d["radius_um"], 0.0, 1e4),
+                pca=PrincipalComponents.from_dict(d["pca"]),
+                relative_position=GLMFit.from_dict(d["relative_position"]),
+                diameter=GLMFit.from_dict(d["diameter"]),
+                speed_ratio=SpeedRatioFit.from_dict(d["speed_ratio"]),
+                p_range=np.asarray(d["p_range"], dtype=float),
+            )
+        except (KeyError, TypeError, AttributeError) as exc:
+            raise ValueError(f"malformed serialised NavigationEstimator: {exc!r}") from None
+        est._check_fields()
+        return est
+
+    def _check_fields(self) -> None:
+        """Refuse parameters that no fit produces: wrong shapes, NaN, an empty range."""
+        f = 2 * self.modes
+        pca = self.pca
+        shapes = {"pca.mean": (pca.mean, (f,)), "pca.weights": (pca.weights, (2, f)),
+                  "pca.explained_variance": (pca.explained_variance, (2,)),
+                  "pca.explained_variance_ratio": (pca.explained_variance_ratio, (2,)),
+                  "p_range": (self.p_range, (2, 2))}
+        for name, (value, shape) in shapes.items():
+            if value.shape != shape:
+                raise ValueError(f"{name} must have shape {shape} for modes = {self.modes}; "
+                                 f"got {value.shape}")
+        numbers = [pca.mean, pca.weights, pca.explained_variance, self.p_range,
+                   self.relative_position.params, self.diameter.params,
+                   np.array([pca.total_variance, self.speed_ratio.a, self.speed_ratio.b])]
+        if not all(np.all(np.isfinite(v)) for v in numbers):
+            raise ValueError("the serialised estimator's parameters must be finite")
+        if np.any(self.p_range[:, 0] > self.p_range[:, 1]):
+            raise ValueError("p_range must hold (minimum, maximum) pairs with minimum <= maximum")
+        if self.speed_ratio.weighting not in WEIGHTINGS:
+            raise ValueError(f"speed_ratio.weighting must be one of {WEIGHTINGS}; "
+                             f"got {self.speed_ratio.weighting!r}")
 
     @classmethod
     def from_json(cls, text: str) -> NavigationEstimator:
-        """Load :meth:`to_json` output; refuses altered text (checksum) or another schema."""
+        """Load :meth:`to_json` output; refuses text without its checksum, altered text, another
+        schema, or any field out of shape or range."""
+        if not isinstance(text, (str, bytes)):
+            raise ValueError(f"text must be a JSON string; got {type(text).__name__}")
         try:
             d = json.loads(text)
         except ValueError as exc:
             raise ValueError(f"not valid JSON: {exc}") from None
-        if "sha256" in d and d.pop("sha256") != _payload_digest(d):
+        if not isinstance(d, dict) or "sha256" not in d:
+            raise ValueError("the serialised estimator has no sha256 checksum: refused "
+                             "(write it with NavigationEstimator.to_json)")
+        if d.pop("sha256") != _payload_digest(d):
             raise ValueError("checksum mismatch: the serialised estimator was altered")
         return cls.from_dict(d)
+
+
+_FIELDS = ("modes", "n_sensors", "radius_um", "pca", "relative_position", "diameter",
+           "speed_ratio", "p_range")
 
 
 def _payload_digest(d: dict) -> str:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..validation import require_count, require_in_range, require_positive
+from ..validation import require_count, require_in_range, require_physical, require_positive
 from .constants import BOLTZMANN, SHAPE_FACTORS, WATER_DENSITY
 
 AXES = ("normal", "tangential")
@@ -37,8 +37,8 @@ class Fluid:
     viscosity: float = 1.0e-3
 
     def __post_init__(self):
-        require_positive("temperature", self.temperature)
-        require_positive("viscosity", self.viscosity)
+        require_physical("temperature", self.temperature)
+        require_physical("viscosity", self.viscosity)
 
     @property
     def thermal_energy(self) -> float:
@@ -142,13 +142,13 @@ class SensorDesign:
     fluid: Fluid = field(default_factory=Fluid)
 
     def __post_init__(self):
-        require_positive("size", self.size)
+        require_physical("size", self.size)
         require_count("count", self.count, 1)
         object.__setattr__(self, "shape_normal", shape_factor(self.shape_normal))
         object.__setattr__(self, "shape_tangential", shape_factor(self.shape_tangential))
-        require_positive("density", self.density)
+        require_physical("density", self.density)
         if self.stiffness is not None:
-            require_positive("stiffness", self.stiffness)
+            require_physical("stiffness", self.stiffness)
         if not isinstance(self.fluid, Fluid):
             raise ValueError(f"fluid must be a Fluid; got {type(self.fluid).__name__}")
 
@@ -159,7 +159,7 @@ class SensorDesign:
         """n sensors covering a fraction lambda of a robot of radius r: s^2 = 4 pi r^2 lambda/n."""
         count = require_count("count", count, 1)
         coverage = require_in_range("coverage", coverage, 0.0, 1.0)
-        robot_radius = require_positive("robot_radius", robot_radius)
+        robot_radius = require_physical("robot_radius", robot_radius)
         size = math.sqrt(4.0 * math.pi * robot_radius**2 * coverage / count)
         return cls(size=size, count=count, **kwargs)
 
@@ -234,7 +234,7 @@ class SensorDesign:
         for t much longer than :meth:`relaxation_time` (see ``theory.reading_variance`` for the
         exact finite-time value).
         """
-        time = require_positive("time", time)
+        time = require_physical("time", time)
         g = self.shape(axis)
         return math.sqrt(
             2.0 * self.fluid.thermal_energy * g * self.fluid.viscosity / (self.size**3 * time)

@@ -47,6 +47,15 @@ BLOCK_SIZE = 64
 #: Relative bias of the stationary variance that the default step aims at.
 DEFAULT_BIAS = 0.01
 
+#: Fewest steps over an averaging time. The left-point sums of the scheme integrate the
+#: deflection from rest with a relative error of order 1 / steps (one step from rest gives
+#: A = 0 exactly), so a time shorter than the stable step is still cut into this many steps.
+MIN_STEPS = 1000
+
+#: Conservative single-thread speed of the kernel, steps per second per oscillator step
+#: (measured 1.7e8, reports/benchmarks.md); used only to estimate the cost of a run.
+STEPS_PER_SECOND = 1.0e8
+
 
 def variance_bias(osc: Oscillator, dt: float) -> float:
     """First-order relative bias of the EM stationary variance of V: dt (gamma/2 + w^2/gamma)."""
@@ -74,6 +83,18 @@ def stationary_covariance_em(osc: Oscillator, dt: float) -> np.ndarray:
 def default_dt(osc: Oscillator) -> float:
     """A safe step: relative stationary-variance bias ``DEFAULT_BIAS`` (1 %), s."""
     return DEFAULT_BIAS / variance_bias(osc, 1.0)
+
+
+def em_steps(osc: Oscillator, time: float, dt: float | None = None) -> int:
+    """Steps per oscillator that :func:`simulate_em` takes over ``time`` (s) with step ``dt``."""
+    dt = default_dt(osc) if dt is None else dt
+    return max(MIN_STEPS, math.ceil(time / dt - 1e-9))
+
+
+def em_seconds(osc: Oscillator, batch: int, time: float, dt: float | None = None,
+               threads: int = 1) -> float:
+    """Estimated wall time of :func:`simulate_em` for ``batch`` oscillators, s."""
+    return batch * em_steps(osc, time, dt) / (STEPS_PER_SECOND * max(1, threads))
 
 
 def check_dt(osc: Oscillator, dt: float, max_bias: float = 0.05) -> float:
@@ -181,8 +202,9 @@ def simulate_em(
     times : array_like, optional
         Time grid (K,) from 0 to ``time`` for a stress history (piecewise linear).
     dt : float, optional
-        Step, s; rounded down so that a whole number of steps spans ``time``. ``None``
-        picks :func:`default_dt`. Refused when unstable or biased beyond ``max_bias``.
+        Step, s; rounded down so that a whole number of steps, at least ``MIN_STEPS``, spans
+        ``time``. ``None`` picks :func:`default_dt`. Refused when unstable or biased beyond
+        ``max_bias``.
     start : {"rest", "equilibrium"}
         Initial state: at rest, or drawn from equilibrium for the initial stress.
     seed : int, SeedSequence or None
@@ -199,7 +221,7 @@ def simulate_em(
         raise ValueError(f"threads must be an integer in [1, {most}]; got {threads!r}")
     history = stress_history(stress, time, times)
     dt = default_dt(osc) if dt is None else check_dt(osc, dt, max_bias)
-    n_steps = max(1, math.ceil(history.duration / dt - 1e-9))
+    n_steps = em_steps(osc, history.duration, dt)
     dt = history.duration / n_steps
     alpha = np.ascontiguousarray(osc.alpha(history.values))
     n_blocks = -(-history.batch // BLOCK_SIZE)

@@ -17,7 +17,7 @@ import numpy as np
 import scipy.optimize
 import scipy.stats
 
-from ..validation import require_count, require_in_range, require_positive
+from ..validation import require_count, require_in_range, require_physical, require_positive
 from .constants import BOLTZMANN
 from .design import Oscillator
 from .theory import reading_mean, reading_variance
@@ -25,7 +25,8 @@ from .theory import reading_mean, reading_variance
 
 def snr_oscillator(osc: Oscillator, stress: float, time: float) -> float:
     """Eq. "signal to noise": alpha^2 t / sigma^2 (dimensionless)."""
-    time = require_positive("time", time)
+    time = require_physical("time", time)
+    stress = require_physical("stress", stress)
     return float(osc.alpha(stress) ** 2 * time / osc.sigma**2)
 
 
@@ -34,11 +35,12 @@ def snr_single(
     temperature: float = 310.0, viscosity: float = 1.0e-3,
 ) -> float:
     """Eq. "signal to noise 2": p^2 s^3 t / (2 kB T g eta); SI units, dimensionless."""
-    size = require_positive("size", size)
-    time = require_positive("time", time)
+    stress = require_physical("stress", stress)
+    size = require_physical("size", size)
+    time = require_physical("time", time)
     shape = require_positive("shape", shape)
-    temperature = require_positive("temperature", temperature)
-    viscosity = require_positive("viscosity", viscosity)
+    temperature = require_physical("temperature", temperature)
+    viscosity = require_physical("viscosity", viscosity)
     return stress**2 * size**3 * time / (2.0 * BOLTZMANN * temperature * shape * viscosity)
 
 
@@ -47,13 +49,14 @@ def snr_multiple(
     shape: float = 8.0, temperature: float = 310.0, viscosity: float = 1.0e-3,
 ) -> float:
     """Eq. "signal to noise multiple": (4 p^2 r^3 t / (kB T g eta)) sqrt((pi lambda)^3 / n)."""
+    stress = require_physical("stress", stress)
     count = require_count("count", count, 1)
     coverage = require_in_range("coverage", coverage, 0.0, 1.0)
-    robot_radius = require_positive("robot_radius", robot_radius)
-    time = require_positive("time", time)
+    robot_radius = require_physical("robot_radius", robot_radius)
+    time = require_physical("time", time)
     shape = require_positive("shape", shape)
-    temperature = require_positive("temperature", temperature)
-    viscosity = require_positive("viscosity", viscosity)
+    temperature = require_physical("temperature", temperature)
+    viscosity = require_physical("viscosity", viscosity)
     return (4.0 * stress**2 * robot_radius**3 * time / (BOLTZMANN * temperature * shape * viscosity)
             * math.sqrt((math.pi * coverage) ** 3 / count))
 

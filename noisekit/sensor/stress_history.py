@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..validation import require_positive
+from ..validation import PHYSICAL_RANGES, require_physical
 
 
 @dataclass(frozen=True)
@@ -42,10 +42,14 @@ def stress_history(stress, time: float, times=None) -> StressHistory:
     ``stress`` of shape (batch,) (or a scalar, batch 1) is constant in time; with ``times``
     (shape (K,), K >= 2, strictly increasing from 0 to ``time``) it has shape (batch, K).
     """
-    time = require_positive("time", time)
+    time = require_physical("time", time)
     values = np.asarray(stress, dtype=float)
+    low, high = PHYSICAL_RANGES["stress"]
     if not np.all(np.isfinite(values)):
         raise ValueError("stress must be finite everywhere")
+    if values.size and not (low <= values.min() and values.max() <= high):
+        raise ValueError(f"stress must lie in [{low:g}, {high:g}] Pa (physical range); got "
+                         f"values from {values.min():g} to {values.max():g}")
     if times is None:
         if values.ndim > 1:
             raise ValueError(

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..validation import require_positive
+from ..validation import require_physical
 from .design import Oscillator
 from .propagator import transition
 
@@ -55,7 +55,7 @@ def initial_covariance(osc: Oscillator, start: str) -> np.ndarray:
 
 def displacement_variance(osc: Oscillator, time: float, start: str = "equilibrium") -> float:
     """Exact Var[A(t)/t], m^2, for an averaging time ``time`` (s)."""
-    time = require_positive("time", time)
+    time = require_physical("time", time)
     tr = transition(osc, time)
     p0 = initial_covariance(osc, start)
     var_a = (tr.phi @ p0 @ tr.phi.T + tr.cov)[2, 2]
@@ -74,7 +74,8 @@ def reading_mean(osc: Oscillator, stress: float, time: float, start: str = "equi
     giving p (1 - [b_V + gamma b_X] / t) with b the step response of (V, X) (module
     :mod:`noisekit.sensor.propagator`), about p (1 - gamma / (omega^2 t)) for t >> relaxation time.
     """
-    time = require_positive("time", time)
+    time = require_physical("time", time)
+    stress = require_physical("stress", stress)
     tr = transition(osc, time)
     y0 = initial_mean(osc, stress, start)
     a_t = tr.phi[2] @ y0 + tr.b0[2] * osc.alpha(stress)
@@ -83,7 +84,7 @@ def reading_mean(osc: Oscillator, stress: float, time: float, start: str = "equi
 
 def equilibrium_reading_variance(osc: Oscillator, time: float) -> float:
     """The paper's long-time variance of a calibrated reading, calib^2 sigma^2/(omega^4 t), Pa^2."""
-    time = require_positive("time", time)
+    time = require_physical("time", time)
     return osc.calibration**2 * osc.sigma**2 / (osc.omega2**2 * time)
 
 
@@ -93,5 +94,5 @@ def finite_time_correction(osc: Oscillator, time: float) -> float:
     Exact / equilibrium = 1 - (gamma / omega^2 - 1 / gamma) / t + O(e^{-t/tau}) (module
     docstring); returns the second term, (gamma / omega^2 - 1 / gamma) / t.
     """
-    time = require_positive("time", time)
+    time = require_physical("time", time)
     return (osc.gamma / osc.omega2 - 1.0 / osc.gamma) / time

@@ -34,7 +34,7 @@ import numpy as np
 from ..sensor.design import AXES, SensorDesign
 from ..sensor.response import mean_reading_factor
 from ..sensor.theory import reading_variance
-from ..validation import require_count, require_positive
+from ..validation import require_count, require_physical, require_positive
 from .patterns import _evaluate_modes
 
 __all__ = ["SensorArray", "MOTION_INTERVAL"]
@@ -62,13 +62,13 @@ class SensorArray:
     em_knots: int = 257
 
     def __post_init__(self):
-        require_positive("time", self.time)
+        require_physical("time", self.time)
         if not isinstance(self.design, SensorDesign):
             raise ValueError(f"design must be a SensorDesign; got {type(self.design).__name__}")
         if self.integrator not in ("exact", "em"):
             raise ValueError(f"integrator must be 'exact' or 'em'; got {self.integrator!r}")
         if self.interval is not None:
-            require_positive("interval", self.interval)
+            require_physical("interval", self.interval)
         require_count("em_knots", self.em_knots, 2)
         if self.integrator == "em" and not self.noise:
             raise ValueError("noise=False needs integrator='exact' (EM always has noise)")

@@ -25,7 +25,7 @@ import pandas as pd
 
 from ..sensor.design import Fluid, SensorDesign
 from ..storage import write_text_atomic
-from ..validation import require_count, require_in_range, require_positive
+from ..validation import require_count, require_in_range, require_physical, require_positive
 
 __all__ = ["DesignPoint", "SweepConfig", "design_grid", "default_grid", "run_design", "run_sweep",
            "shortest_times", "FLOOR_METRICS", "TARGETS"]
@@ -52,7 +52,7 @@ class DesignPoint:
 
     def __post_init__(self):
         require_count("n", self.n, 3)
-        require_positive("time", self.time)
+        require_physical("time", self.time)
         require_positive("shape", self.shape)
         require_positive("speed_scale", self.speed_scale)
         if self.size is None:
@@ -60,7 +60,7 @@ class DesignPoint:
                 raise ValueError("give coverage in (0, 1] or an explicit size (m)")
             require_in_range("coverage", self.coverage, 0.0, 1.0)
         else:
-            require_positive("size", self.size)
+            require_physical("size", self.size)
 
     def sensor_design(self, fluid: Fluid | None = None) -> SensorDesign:
         kw = dict(shape_normal=self.shape, shape_tangential=self.shape, fluid=fluid or Fluid())

@@ -51,7 +51,7 @@ from noisekit.estimation.fourier import (
     maximise_trigonometric,
     relative_magnitudes,
 )
-from noisekit.estimation.navigation import SCHEMA_VERSION, NavigationEstimator
+from noisekit.estimation.navigation import SCHEMA_VERSION, NavigationEstimator, _payload_digest
 from noisekit.estimation.orientation import angle_error, direction_of_motion, direction_to_wall
 from noisekit.estimation.pca import fit_principal_components
 from noisekit.estimation.regression import fit_diameter, fit_relative_position
@@ -629,16 +629,51 @@ def test_navigation_estimator_single_and_batch_agree(flow, estimator):
         assert_array_equal(value, batch[key], err_msg=key)
 
 
+def signed(d: dict) -> str:
+    """JSON of ``d`` with a valid checksum (as an editor who re-signs the file would write)."""
+    return json.dumps({**d, "sha256": _payload_digest(d)})
+
+
 def test_navigation_estimator_from_json_refuses_wrong_schema_or_kind(estimator):
     d = estimator.to_dict()
     with pytest.raises(ValueError, match="schema_version"):
-        NavigationEstimator.from_json(json.dumps({**d, "schema_version": SCHEMA_VERSION + 1}))
+        NavigationEstimator.from_json(signed({**d, "schema_version": SCHEMA_VERSION + 1}))
     with pytest.raises(ValueError, match="schema_version"):
         NavigationEstimator.from_dict({k: v for k, v in d.items() if k != "schema_version"})
     with pytest.raises(ValueError, match="kind"):
-        NavigationEstimator.from_json(json.dumps({**d, "kind": "noisekit.Something"}))
+        NavigationEstimator.from_json(signed({**d, "kind": "noisekit.Something"}))
     with pytest.raises(ValueError, match="kind"):
         NavigationEstimator.from_dict({k: v for k, v in d.items() if k != "kind"})
+
+
+def test_navigation_estimator_from_json_requires_its_checksum(estimator):
+    # Regression: without a sha256 key the text loaded unchecked, so an edited radius (-1)
+    # or sensor count (15) changed every distance silently.
+    d = estimator.to_dict()
+    for edit in ({}, {"radius_um": -1.0}, {"n_sensors": 15}):
+        with pytest.raises(ValueError, match="no sha256 checksum"):
+            NavigationEstimator.from_json(json.dumps({**d, **edit}))
+    with pytest.raises(ValueError, match="checksum mismatch"):
+        text = json.loads(estimator.to_json())
+        NavigationEstimator.from_json(json.dumps({**text, "n_sensors": 15}))
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda d: d.update(radius_um=-1.0), "radius_um must lie in"),
+    (lambda d: d.update(n_sensors=12), "n_sensors must be an integer >= 13"),
+    (lambda d: d.update(modes=2.5), "modes must be an integer"),
+    (lambda d: d["pca"].update(weights=[[0.1] * 12]), "pca.weights must have shape"),
+    (lambda d: d["pca"]["mean"].__setitem__(0, None), "must be finite"),
+    (lambda d: d.update(p_range=[[1.0, 0.0], [0.0, 1.0]]), "minimum <= maximum"),
+    (lambda d: d["speed_ratio"].update(weighting="median"), "weighting must be one of"),
+    (lambda d: d.pop("diameter"), "lacks the fields"),
+    (lambda d: d["relative_position"].pop("params"), "malformed"),
+])
+def test_navigation_estimator_validates_every_field(estimator, edit, match):
+    d = json.loads(json.dumps(estimator.to_dict()))
+    edit(d)
+    with pytest.raises(ValueError, match=match):
+        NavigationEstimator.from_json(signed(d))
 
 
 def test_navigation_estimator_json_is_strict_json(estimator):

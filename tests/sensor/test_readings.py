@@ -56,6 +56,16 @@ def test_em_matches_theory_short_times(start, t_over_tau):
     check_readings(r, OSC, 1.0, t, start)
 
 
+@pytest.mark.parametrize("t", [1e-12, 0.5 * default_dt(OSC), 1.5 * default_dt(OSC)])
+def test_em_matches_theory_below_two_default_steps(t):
+    # Regression: a time spanning fewer than two default steps was one EM step from rest,
+    # whose left-point sum gives A = 0 exactly (readings of 0.0 Pa). At least MIN_STEPS = 1000
+    # steps leave an O(1e-3) relative error, far below the resolution of 20 000 readings.
+    r = simulate_em(OSC, np.full(20_000, 1.0), t, start="rest", seed=8)
+    assert r.steps >= 1000
+    check_readings(r, OSC, 1.0, t, "rest")
+
+
 @pytest.mark.parametrize("start", ["rest", "equilibrium"])
 def test_em_matches_theory_paper_sensor_5ms(start):
     # The paper's design and averaging time at the default step (7e6 steps per reading).
