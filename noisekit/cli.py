@@ -19,6 +19,33 @@ from .sensor.euler_maruyama import simulate_em
 from .sensor.exact import simulate_exact
 from .sensor.snr import snr_exact, snr_monte_carlo, snr_multiple, snr_single, to_db
 from .sensor.theory import finite_time_correction, reading_mean, reading_variance
+from .validation import require_count, require_physical, require_positive, require_seed
+
+
+class UsageError(Exception):
+    """A malformed command line (argparse's complaint), reported in one line with exit 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse would print the usage and exit; one line instead
+        raise UsageError(f"{self.prog}: error: {message}")
+
+
+#: Budgets above which a command refuses unless --force is given (stated in --help).
+BUDGET_SECONDS = 600.0  # estimated single-core compute time
+BUDGET_BYTES = 4 * 2**30  # estimated peak memory of one array, bytes
+
+
+def _guard(args, what: str, seconds: float = 0.0, nbytes: float = 0.0, cheaper: str = ""):
+    """Refuse work beyond the budget (unless --force), with the estimate and an alternative."""
+    if getattr(args, "force", False):
+        return
+    if seconds > BUDGET_SECONDS:
+        raise ValueError(f"{what} would take about {seconds:.3g} s (budget "
+                         f"{BUDGET_SECONDS:g} s); {cheaper}, or pass --force")
+    if nbytes > BUDGET_BYTES:
+        raise ValueError(f"{what} would need about {nbytes / 2**30:.3g} GiB of memory (budget "
+                         f"{BUDGET_BYTES / 2**30:g} GiB); {cheaper}, or pass --force")
 
 
 def _shape(text: str):
@@ -201,7 +228,13 @@ def _ints(text: str) -> tuple[int, ...]:
 def _shapes(text: str) -> tuple[float, ...]:
     from .sensor.design import shape_factor
 
-    return tuple(shape_factor(_shape(v.strip())) for v in text.split(",") if v.strip())
+    try:
+        values = tuple(shape_factor(_shape(v.strip())) for v in text.split(",") if v.strip())
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    if not values:
+        raise argparse.ArgumentTypeError("expected at least one shape factor")
+    return values
 
 
 DESIGN_JSON_KEYS = ("n", "coverage", "size", "shape", "time", "speed_scale", "rotation",
@@ -217,13 +250,9 @@ def cmd_design(args) -> dict:
     import time as wall
 
     from .report.design_report import write_design_report
-    from .study.sweep import SweepConfig, design_grid, run_sweep, shortest_times
+    from .study.sweep import SweepConfig, run_sweep, shortest_times
 
-    if not args.stem or args.stem in (".", "..") or any(c in args.stem for c in "/\\"):
-        raise ValueError(f"--stem must be a plain file-name stem (no folder); got {args.stem!r}")
-    rotation = {"on": (True,), "off": (False,), "both": (True, False)}[args.rotation]
-    points = design_grid(n=args.n, time=args.time, coverage=args.coverage, size=args.size,
-                         shape=args.shape, speed_scale=args.speed_scale, rotation=rotation)
+    points = _design_points(args)
     config = SweepConfig(realizations=args.realizations, seed=args.seed,
                          max_samples=args.max_samples)
     t0 = wall.perf_counter()
@@ -278,8 +307,92 @@ def _print_table(rec: dict) -> None:
         print(f"{key:<{width}}  {text}")
 
 
+def check_args(args) -> None:
+    """Check every option of the command before any work or write (raises ValueError)."""
+    from .storage import check_output_folder
+
+    if getattr(args, "out", None) is not None:
+        check_output_folder(args.out, "--out")
+    if getattr(args, "seed", None) is not None:
+        require_seed("--seed", args.seed)
+    if args.command in ("snr", "simulate", "finite-time"):
+        design = _design(args)
+        if args.command != "finite-time":
+            require_physical("--stress", args.stress, "stress")
+            require_physical("--time", args.time, "time")
+        if args.command == "simulate":
+            _check_simulate(args, design)
+    elif args.command == "reproduce":
+        require_count("--n", args.n, 3)
+        require_count("--modes", args.modes, 1)
+        if 2 * args.modes + 1 > args.n:
+            raise ValueError(f"--modes must satisfy 2 M + 1 <= n = {args.n}; got {args.modes}")
+        require_count("--bootstrap", args.bootstrap, 0)
+        _guard(args, f"--bootstrap {args.bootstrap}", seconds=args.bootstrap * BOOTSTRAP_SECONDS,
+               cheaper="use fewer replicates (the default 1000 gives standard errors to 2 %)")
+    elif args.command in ("design", "report"):
+        _check_sweep(args)
+
+
+#: Seconds per bootstrap replicate of the speed-ratio fit (about 1e-3 s measured).
+BOOTSTRAP_SECONDS = 2e-3
+
+
+def _check_simulate(args, design: SensorDesign) -> None:
+    from .sensor.euler_maruyama import em_seconds
+
+    trials = require_count("--trials", args.trials, 1)
+    if args.dt is not None:
+        require_physical("--dt", args.dt, "time")
+    if args.threads is not None:
+        require_count("--threads", args.threads, 1)
+    nbytes = 8.0 * 8 * trials  # a few float arrays of the batch
+    if args.integrator == "em":
+        import numba
+
+        threads = args.threads or numba.config.NUMBA_NUM_THREADS
+        seconds = em_seconds(design.oscillator(), trials, args.time, args.dt, threads)
+        _guard(args, f"--integrator em with {trials} trials of {args.time:g} s", seconds, nbytes,
+               "use --integrator exact (the same distribution, one random number per "
+               "reading), fewer --trials or a shorter --time")
+    else:
+        _guard(args, f"--trials {trials}", 0.0, nbytes, "use fewer --trials")
+
+
+def _check_sweep(args) -> None:
+    from .study.montecarlo import monte_carlo_cost
+    from .study.sweep import check_parallel, default_grid
+
+    realizations = require_count("--realizations", args.realizations, 1)
+    workers = check_parallel(args.workers, args.scheduler)
+    if args.command == "design":
+        stem = args.stem
+        if not stem or stem in (".", "..") or any(c in stem for c in "/\\"):
+            raise ValueError(f"--stem must be a plain file-name stem (no folder); got {stem!r}")
+        if args.max_samples is not None:
+            require_count("--max-samples", args.max_samples, 1)
+        require_positive("--target-wall-deg", args.target_wall_deg)
+        require_positive("--target-rp", args.target_rp)
+        points = _design_points(args)
+        samples = args.max_samples or 200
+    else:
+        points, samples = default_grid(), 200
+    seconds, nbytes = monte_carlo_cost(max(p.n for p in points), samples, realizations)
+    _guard(args, f"{len(points)} designs x {samples} geometries x {realizations} realizations",
+           seconds * len(points) / workers, nbytes,
+           "use fewer --realizations, designs or --max-samples")
+
+
+def _design_points(args):
+    from .study.sweep import design_grid
+
+    rotation = {"on": (True,), "off": (False,), "both": (True, False)}[args.rotation]
+    return design_grid(n=args.n, time=args.time, coverage=args.coverage, size=args.size,
+                       shape=args.shape, speed_scale=args.speed_scale, rotation=rotation)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="noisekit",
         description="Thermal-noise design of the stress sensors of microscopic robots "
                     "(Fluctuation-dissipation damped oscillator, paper appendix 'Sensor Noise').",
@@ -306,7 +419,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--start", choices=("rest", "equilibrium"), default="rest",
                    help="initial state of the oscillator (default rest)")
     s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    s.add_argument("--threads", type=int, default=None, help="numba threads for em")
+    s.add_argument("--threads", type=int, default=None,
+                   help="numba threads for em, an integer >= 1 (default: numba's setting, all "
+                        "CPUs); the readings do not depend on it")
+    _force_option(s)
     _design_options(s)
     s.set_defaults(func=cmd_simulate)
 
@@ -336,6 +452,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--bootstrap", type=int, default=1000,
                    help="bootstrap replicates for the speed-ratio standard errors (default 1000)")
     r.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    _force_option(r)
     r.set_defaults(func=cmd_reproduce)
 
     d = sub.add_parser(
@@ -372,6 +489,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="target relative-position RMS error (default 0.05)")
     d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     _parallel_options(d)
+    _force_option(d)
     d.add_argument("--no-cache", action="store_true",
                    help="recompute every design (default with --out: resume from "
                         "<out>/.cache/sweep)")
@@ -396,9 +514,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="noise realizations per geometry and design (default 30)")
     m.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     _parallel_options(m)
+    _force_option(m)
     m.add_argument("--json", action="store_true", help="print the paths and answer as JSON")
     m.set_defaults(func=cmd_report)
     return parser
+
+
+def _force_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--force", action="store_true",
+                   help=f"run even when the estimated cost exceeds the budget (about "
+                        f"{BUDGET_SECONDS:g} s of compute or {BUDGET_BYTES / 2**30:g} GiB of "
+                        f"memory); default: refuse with the estimate")
 
 
 def _parallel_options(p: argparse.ArgumentParser) -> None:
@@ -410,15 +536,21 @@ def _parallel_options(p: argparse.ArgumentParser) -> None:
 
 
 def main(argv=None) -> int:
+    """Run one command. Every error (a malformed option, a refused value, an unwritable
+    folder, memory) is one line on stderr and exit status 2; with --json it is also an
+    ``{"error": ...}`` object on stdout."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    as_json = "--json" in argv
     parser = build_parser()
-    args = parser.parse_args(argv)
-    if getattr(args, "trials", 1) < 1:
-        parser.error("--trials must be an integer >= 1")
     try:
+        args = parser.parse_args(argv)
+        check_args(args)
         rec = args.func(args)
-    except ValueError as exc:
-        print(f"noisekit {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    except UsageError as exc:
+        return _fail(str(exc), as_json)
+    except (ValueError, OSError, MemoryError, OverflowError) as exc:
+        command = argv[0] if argv else ""
+        return _fail(f"noisekit {command}: error: {_one_line(exc)}", as_json)
     if args.json:
         print(json.dumps(_json_safe(rec), indent=2, allow_nan=False))
     elif args.command in ("design", "report"):
@@ -430,10 +562,24 @@ def main(argv=None) -> int:
                 "diameter_rms", "omega_mean_abs_error", "omega_min_correlation",
                 "speed_ratio_median_rel_error", "speed_mean_rel_error", "pca_explained_2",
                 "page")
-        _print_table({k: rec[k] for k in keys})
+        _print_table({k: rec[k] for k in keys if k in rec})
+    elif args.command == "finite-time" and "table" in rec and isinstance(rec["table"], list):
+        _print_table({"rows": rec["rows"], "hint": "pass --out DIR for the page and figure"})
     else:
         _print_table(rec)
     return 0
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if not isinstance(exc, MemoryError) else f"out of memory ({text})"
+
+
+def _fail(message: str, as_json: bool) -> int:
+    if as_json:
+        print(json.dumps({"error": message}))
+    print(message, file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ import hashlib
 import os
 from pathlib import Path
 
-__all__ = ["atomic_write", "write_text_atomic", "file_sha256"]
+__all__ = ["atomic_write", "write_text_atomic", "file_sha256", "check_output_folder"]
 
 
 def atomic_write(path, write) -> Path:
@@ -40,3 +40,22 @@ def file_sha256(path) -> str:
     """Hex SHA-256 of the bytes of the file at ``path``."""
     with open(path, "rb") as fh:
         return hashlib.file_digest(fh, "sha256").hexdigest()
+
+
+def check_output_folder(path, name: str = "out") -> Path:
+    """Return ``path`` as a Path if it is (or can be created as) a writable folder.
+
+    Refuses a path that is an existing file, or whose nearest existing ancestor is not a
+    writable folder, before any work is done; the folder itself is created only by a write.
+    """
+    if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
+        raise ValueError(f"{name} must be a folder path; got {path!r}")
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{name} must be a folder; {folder} is a file")
+    ancestor = folder.absolute()
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir() or not os.access(ancestor, os.W_OK | os.X_OK):
+        raise ValueError(f"{name}: cannot write under {ancestor} (not a writable folder)")
+    return folder

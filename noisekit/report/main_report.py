@@ -8,9 +8,15 @@ import time
 from pathlib import Path
 
 from ..sensor.design import SensorDesign
-from ..storage import write_text_atomic
+from ..storage import check_output_folder, write_text_atomic
 from ..study.reproduce import reproduce
-from ..study.sweep import SweepConfig, default_grid, run_sweep, shortest_times
+from ..study.sweep import (
+    SweepConfig,
+    check_parallel,
+    default_grid,
+    run_sweep,
+    shortest_times,
+)
 from .design_report import answer, format_time, write_design_report
 from .finite_time_report import write_finite_time_report
 from .reproduction_report import write_reproduction_report
@@ -20,13 +26,17 @@ __all__ = ["run_report"]
 
 def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=None,
                scheduler=None, progress: bool = True, version: str = "") -> dict:
-    """Run everything and write the index; returns the paths and the headline answer."""
-    out = Path(out)
+    """Run everything and write the index; returns the paths and the headline answer.
+
+    Every option is checked before anything is computed or written.
+    """
+    out = check_output_folder(out, "out")
+    config = SweepConfig(realizations=realizations, seed=seed)
+    check_parallel(workers, scheduler)
     t0 = time.perf_counter()
     rep = reproduce(seed=seed)
     page_rep = write_reproduction_report(rep, out, command=f"noisekit report --out {out}",
                                          seed=seed, version=version)
-    config = SweepConfig(realizations=realizations, seed=seed)
     t1 = time.perf_counter()
     table = run_sweep(default_grid(), config, workers=workers, scheduler=scheduler,
                       cache_dir=str(out / ".cache" / "sweep"), progress=progress)

@@ -108,7 +108,9 @@ def comparison_rows(rep: Reproduction, example: dict, snr: dict) -> pd.DataFrame
              m["pca_explained_2"]),
     ]
     ours_w = np.asarray(m["pca_weights"])
-    for h in range(2):
+    # The paper's weights are those of M = 6 modes; another M gives other features.
+    weights_comparable = ours_w.shape == np.shape(P["pca_weights"])
+    for h in range(2 if weights_comparable else 0):
         for s, sname in enumerate(("normal", "tangential")):
             for k in range(6):
                 rows.append(_row(f"pca_{h}_{s}_{k}", f"PC weight a_{{{h + 1},{k + 1},{sname}}}",
@@ -165,7 +167,7 @@ def comparison_rows(rep: Reproduction, example: dict, snr: dict) -> pd.DataFrame
     df.loc[df["key"].isin(["wall_direction", "motion_direction"]), "differs"] = True
     df["note"] = [EXPLANATIONS.get(k, "") for k in df["key"]]
     pca = df["key"].str.startswith("pca_") & (df["key"] != "pca_explained")
-    diff = np.abs(ours_w - np.asarray(P["pca_weights"])).max()
+    diff = np.abs(ours_w - np.asarray(P["pca_weights"])).max() if weights_comparable else 0.0
     df.loc[pca & df["differs"], "note"] = (
         "A small weight (|a| < 0.1: modes 4-6 carry little variance), so a small absolute "
         f"difference is a large ratio; the largest absolute difference over all 24 weights is "

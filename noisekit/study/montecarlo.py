@@ -31,12 +31,13 @@ from ..estimation.evaluation import errors, summary, truth
 from ..estimation.fitting import fit_on_readings
 from ..estimation.navigation import NavigationEstimator
 from ..sensor.snr import SNREstimate, snr_from_residuals, snr_single
-from ..validation import require_count, require_in_range, require_positive
+from ..validation import require_count, require_in_range, require_seed
 from .flow import FlowSet
 from .reproduce import fit_on_train
 from .sensor_array import SensorArray
 
-__all__ = ["MonteCarloResult", "monte_carlo", "fit_on_array", "VARIANTS", "analytic_snr"]
+__all__ = ["MonteCarloResult", "monte_carlo", "monte_carlo_cost", "fit_on_array", "VARIANTS",
+           "analytic_snr"]
 
 VARIANTS = ("snapshot", "rotation-aware")
 FLAG_MARGIN = 0.25  # plausibility: p beyond the training range widened by 25 % of its width
@@ -83,6 +84,22 @@ def snapshot_estimator(flow: FlowSet, n: int, modes: int = 6) -> NavigationEstim
     return _snapshot_estimator(id(flow), n, modes)
 
 
+#: Conservative speed of the Monte Carlo, estimates (readings -> estimates -> errors) per
+#: second on one core (measured 4.7e4, reports/benchmarks.md); used only for cost estimates.
+ESTIMATES_PER_SECOND = 3.0e4
+
+
+def monte_carlo_cost(n: int, samples: int, realizations: int, variants: int = 2
+                     ) -> tuple[float, float]:
+    """(seconds on one core, peak bytes) of one :func:`monte_carlo` call, estimated.
+
+    Memory: the two windows' readings (samples x realizations x 2 axes x n doubles) exist
+    about eight times over at the peak (draws, means, reshaped copies, per-variant features).
+    """
+    estimates = samples * realizations * variants
+    return estimates / ESTIMATES_PER_SECOND, 8.0 * 2 * samples * realizations * 2 * n * 8
+
+
 @dataclass(frozen=True)
 class MonteCarloResult:
     array: SensorArray
@@ -121,9 +138,19 @@ def monte_carlo(flow: FlowSet, array: SensorArray, *, realizations: int = 50, se
                 speed_scale: float = 1.0, split: str = "test", modes: int = 6,
                 variants=VARIANTS, max_samples: int | None = None) -> MonteCarloResult:
     """Estimates and errors for every sample of ``split`` x ``realizations`` noise draws."""
+    if not isinstance(flow, FlowSet):
+        raise ValueError(f"flow must be a FlowSet (load_flow()); got {type(flow).__name__}")
+    if not isinstance(array, SensorArray):
+        raise ValueError(f"array must be a SensorArray; got {type(array).__name__}")
     realizations = require_count("realizations", realizations, 1)
-    speed_scale = require_positive("speed_scale", speed_scale)
-    require_in_range("seed", seed, 0, 2**63, low_open=False)
+    speed_scale = require_in_range("speed_scale", speed_scale, 0.0, 1e3)
+    seed = require_seed("seed", seed)
+    modes = require_count("modes", modes, 1)
+    if 2 * modes + 1 > array.n:
+        raise ValueError(f"modes must satisfy 2 M + 1 <= n = {array.n}; got M = {modes}")
+    if isinstance(variants, str):
+        raise ValueError(f"variants must be a sequence of names from {VARIANTS}; "
+                         f"got the string {variants!r}")
     for v in variants:
         if v not in VARIANTS:
             raise ValueError(f"variants must be a subset of {VARIANTS}; got {v!r}")

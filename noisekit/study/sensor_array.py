@@ -34,7 +34,7 @@ import numpy as np
 from ..sensor.design import AXES, SensorDesign
 from ..sensor.response import mean_reading_factor
 from ..sensor.theory import reading_variance
-from ..validation import require_count, require_physical, require_positive
+from ..validation import require_bool, require_count, require_physical, require_positive
 from .patterns import _evaluate_modes
 
 __all__ = ["SensorArray", "MOTION_INTERVAL"]
@@ -65,6 +65,8 @@ class SensorArray:
         require_physical("time", self.time)
         if not isinstance(self.design, SensorDesign):
             raise ValueError(f"design must be a SensorDesign; got {type(self.design).__name__}")
+        require_bool("rotation", self.rotation)
+        require_bool("noise", self.noise)
         if self.integrator not in ("exact", "em"):
             raise ValueError(f"integrator must be 'exact' or 'em'; got {self.integrator!r}")
         if self.interval is not None:

@@ -17,6 +17,7 @@ import hashlib
 import json
 import math
 import os
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -25,7 +26,14 @@ import pandas as pd
 
 from ..sensor.design import Fluid, SensorDesign
 from ..storage import write_text_atomic
-from ..validation import require_count, require_in_range, require_physical, require_positive
+from ..validation import (
+    require_bool,
+    require_count,
+    require_in_range,
+    require_physical,
+    require_positive,
+    require_seed,
+)
 
 __all__ = ["DesignPoint", "SweepConfig", "design_grid", "default_grid", "run_design", "run_sweep",
            "shortest_times", "FLOOR_METRICS", "TARGETS"]
@@ -51,16 +59,20 @@ class DesignPoint:
     rotation: bool = True
 
     def __post_init__(self):
-        require_count("n", self.n, 3)
-        require_physical("time", self.time)
-        require_positive("shape", self.shape)
-        require_positive("speed_scale", self.speed_scale)
+        # Normalised once here (a count stays an int, a flag a bool), so that equal designs
+        # have equal cache keys and table columns.
+        set_ = functools.partial(object.__setattr__, self)
+        set_("n", require_count("n", self.n, 3))
+        set_("time", require_physical("time", self.time))
+        set_("shape", require_positive("shape", self.shape))
+        set_("speed_scale", require_in_range("speed_scale", self.speed_scale, 0.0, 1e3))
+        set_("rotation", require_bool("rotation", self.rotation))
         if self.size is None:
             if self.coverage is None:
                 raise ValueError("give coverage in (0, 1] or an explicit size (m)")
-            require_in_range("coverage", self.coverage, 0.0, 1.0)
+            set_("coverage", require_in_range("coverage", self.coverage, 0.0, 1.0))
         else:
-            require_physical("size", self.size)
+            set_("size", require_physical("size", self.size))
 
     def sensor_design(self, fluid: Fluid | None = None) -> SensorDesign:
         kw = dict(shape_normal=self.shape, shape_tangential=self.shape, fluid=fluid or Fluid())
@@ -79,8 +91,16 @@ class SweepConfig:
     fluid: Fluid = field(default_factory=Fluid)
 
     def __post_init__(self):
-        require_count("realizations", self.realizations, 1)
-        require_in_range("seed", self.seed, 0, 2**63, low_open=False)
+        set_ = functools.partial(object.__setattr__, self)
+        set_("realizations", require_count("realizations", self.realizations, 1))
+        set_("seed", require_seed("seed", self.seed))
+        set_("modes", require_count("modes", self.modes, 1))
+        if self.max_samples is not None:
+            set_("max_samples", require_count("max_samples", self.max_samples, 1))
+        if self.flow_path is not None and not isinstance(self.flow_path, (str, os.PathLike)):
+            raise ValueError(f"flow_path must be a path or None; got {self.flow_path!r}")
+        if not isinstance(self.fluid, Fluid):
+            raise ValueError(f"fluid must be a Fluid; got {type(self.fluid).__name__}")
 
 
 DEFAULT_TIMES = (1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0,
@@ -106,8 +126,7 @@ def design_grid(n=(30,), time=(5e-3,), coverage=(0.5,), shape=(8.0,), speed_scal
     """All combinations (``size`` values, if given, replace the coverages)."""
     sizes = [None] if size is None else list(size)
     covers = list(coverage) if size is None else [None]
-    return [DesignPoint(n=int(nn), time=float(t), coverage=c, size=s, shape=float(g),
-                        speed_scale=float(u), rotation=bool(r))
+    return [DesignPoint(n=nn, time=t, coverage=c, size=s, shape=g, speed_scale=u, rotation=r)
             for nn in n for c in covers for s in sizes for g in shape for t in time
             for u in speed_scale for r in rotation]
 
@@ -135,10 +154,42 @@ def code_digest() -> str:
 
 
 def task_key(point: DesignPoint, config: SweepConfig) -> str:
-    """Cache key of one task: its inputs and the code that computes it."""
+    """Cache key of one task: every input (the design, the configuration, the SHA-256 of the
+    stored flow set it reads) and the code that computes it."""
     blob = json.dumps({"point": asdict(point), "config": asdict(config),
+                       "flow_sha256": _flow(config.flow_path).meta.get("sha256"),
                        "code": code_digest()}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+CACHE_SCHEMA = 1
+
+
+def _records_digest(records: list[dict]) -> str:
+    return hashlib.sha256(json.dumps(records, sort_keys=True).encode()).hexdigest()
+
+
+def read_cache_entry(path: Path, key: str) -> list[dict] | None:
+    """The records of a finished task, or None when the entry is missing or not intact.
+
+    An entry is intact when it parses, has this schema and key, and its records match their
+    SHA-256; anything else (truncated, edited, another version) is reported with a warning
+    and recomputed, never trusted and never blocking.
+    """
+    if not path.exists():
+        return None
+    try:
+        entry = json.loads(path.read_text())
+        intact = (isinstance(entry, dict) and entry.get("schema") == CACHE_SCHEMA
+                  and entry.get("key") == key and isinstance(entry.get("records"), list)
+                  and entry.get("sha256") == _records_digest(entry["records"]))
+    except (ValueError, TypeError, OSError, UnicodeDecodeError):
+        intact = False
+    if intact:
+        return entry["records"]
+    warnings.warn(f"sweep cache entry {path} is damaged or stale; recomputing it",
+                  RuntimeWarning, stacklevel=3)
+    return None
 
 
 def run_design(point: DesignPoint, config: SweepConfig) -> list[dict]:
@@ -178,16 +229,16 @@ def run_design(point: DesignPoint, config: SweepConfig) -> list[dict]:
 def _run_cached(point: DesignPoint, config: SweepConfig, cache_dir: str | None) -> list[dict]:
     if cache_dir is None:
         return run_design(point, config)
-    path = Path(cache_dir) / f"{task_key(point, config)}.json"
-    if path.exists():
-        try:
-            return json.loads(path.read_text())["records"]
-        except (ValueError, KeyError):
-            path.unlink()  # a damaged cache entry is recomputed, never trusted
-
-    records = run_design(point, config)
-    write_text_atomic(path, json.dumps({"point": asdict(point), "records": records},
-                                       default=float))
+    key = task_key(point, config)
+    path = Path(cache_dir) / f"{key}.json"
+    records = read_cache_entry(path, key)
+    if records is not None:
+        return records
+    # JSON round trip first, so that the digest covers exactly what a later read parses
+    records = json.loads(json.dumps(run_design(point, config), default=float))
+    write_text_atomic(path, json.dumps({"schema": CACHE_SCHEMA, "key": key,
+                                        "point": asdict(point), "records": records,
+                                        "sha256": _records_digest(records)}))
     return records
 
 
@@ -198,15 +249,37 @@ def run_sweep(points, config: SweepConfig = SweepConfig(), *, workers: int | Non
     order of ``points``. ``workers``: local processes (default: CPU count; 1 runs in this
     process); ``scheduler``: a Dask scheduler address or ``distributed.Client``."""
     points = list(points)
-    if not points:
-        raise ValueError("points must hold at least one DesignPoint")
+    if not points or not all(isinstance(p, DesignPoint) for p in points):
+        raise ValueError("points must hold at least one DesignPoint, and only DesignPoints")
+    if not isinstance(config, SweepConfig):
+        raise ValueError(f"config must be a SweepConfig; got {type(config).__name__}")
+    workers = check_parallel(workers, scheduler)
     if scheduler is not None:
         results = _run_dask(points, config, scheduler, cache_dir, progress)
     else:
-        workers = (os.cpu_count() or 1) if workers is None else require_count("workers", workers)
         results = _run_local(points, config, workers, cache_dir, progress)
     table = pd.DataFrame([r for res in results for r in res])
     return table
+
+
+SCHEDULER_SCHEMES = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
+#: Seconds to wait for a Dask scheduler before giving up with a clear error.
+CONNECT_TIMEOUT = 10
+
+
+def check_parallel(workers, scheduler) -> int:
+    """The number of local workers (default: CPU count), after checking both options."""
+    if scheduler is not None and not hasattr(scheduler, "submit"):
+        if not isinstance(scheduler, str) or not scheduler.startswith(SCHEDULER_SCHEMES):
+            raise ValueError(f"scheduler must be a Dask address starting with one of "
+                             f"{', '.join(SCHEDULER_SCHEMES)} (or a distributed.Client); "
+                             f"got {scheduler!r}")
+    if workers is None:
+        return os.cpu_count() or 1
+    workers = require_count("workers", workers)
+    if workers > 1024:
+        raise ValueError(f"workers must be an integer in [1, 1024]; got {workers}")
+    return workers
 
 
 def _bar(total: int, progress: bool, desc: str):
@@ -257,7 +330,14 @@ def _run_dask(points, config, scheduler, cache_dir, progress):
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise ValueError("scheduler needs the optional dependency dask[distributed] "
                          "(pip install 'noisekit[cluster]')") from exc
-    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    if isinstance(scheduler, Client):
+        client = scheduler
+    else:
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError) as exc:
+            raise OSError(f"scheduler {scheduler} is unreachable (no answer within "
+                          f"{CONNECT_TIMEOUT} s): {exc}") from None
     try:
         futures = client.map(_run_cached, points, config=config, cache_dir=cache_dir,
                              pure=False)
