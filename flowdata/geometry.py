@@ -21,7 +21,8 @@ import numpy as np
 
 from .quadrature import gauss_legendre
 
-__all__ = ["Body", "Segment", "Wall", "circle_body", "vessel_box", "graded_breakpoints"]
+__all__ = ["Body", "Segment", "Wall", "circle_body", "clustered_circle_body", "cluster_angle",
+           "cluster_parameter", "vessel_box", "graded_breakpoints"]
 
 
 @dataclass(frozen=True)
@@ -30,7 +31,10 @@ class Body:
 
     ``x`` (N, 2) nodes, ``dx`` (N, 2) derivative dx/dt, ``center`` reference point for the
     torque and rotation; ``free`` True for a force- and torque-free body, otherwise
-    ``velocity`` (vx, vy, omega) is prescribed (um/s, rad/s).
+    ``velocity`` (vx, vy, omega) is prescribed (um/s, rad/s). ``param``, if given, is the
+    exact parametrisation t -> (x(t), x'(t)) on arrays of t; the solver then evaluates
+    upsampled geometry exactly instead of interpolating the nodes (used for reparametrised
+    curves, whose coordinates are not band-limited).
     """
 
     x: np.ndarray
@@ -38,6 +42,7 @@ class Body:
     center: tuple[float, float]
     free: bool = True
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    param: object = None
 
     @property
     def N(self) -> int:
@@ -66,6 +71,56 @@ def circle_body(center, radius: float, N: int, free: bool = True, velocity=(0.0,
     dx = radius * np.column_stack([-np.sin(phi), np.cos(phi)])
     return Body(x=x, dx=dx, center=(float(c[0]), float(c[1])), free=free,
                 velocity=tuple(float(v) for v in velocity))
+
+
+def _cluster_shift(theta: np.ndarray, k: float) -> np.ndarray:
+    """atan2(k sin theta, cos theta) - theta, a smooth periodic function in (-pi/2, pi/2)."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.arctan2((k - 1.0) * s * c, c * c + k * s * s)
+
+
+def cluster_angle(t, k: float, m: int = 1):
+    """Node-clustering map of the circle: angle offset Delta(t) and dDelta/dt.
+
+    tan(m Delta / 2) = k tan(m t / 2) (a Möbius map of the circle onto itself, analytic in the
+    strip |Im t| < 2 atanh(k) / m for k < 1): equispaced t put nodes k times denser than
+    uniform at Delta = 0, 2 pi / m, ... and 1/k times sparser half-way between. k = 1 is the
+    identity. Delta(t) = t + (2/m) s(m t / 2) with s(theta) = atan2(k sin, cos) - theta.
+    """
+    t = np.asarray(t, dtype=float)
+    th = 0.5 * m * t
+    delta = t + (2.0 / m) * _cluster_shift(th, k)
+    ddelta = k / (np.cos(th) ** 2 + (k * np.sin(th)) ** 2)
+    return delta, ddelta
+
+
+def cluster_parameter(delta, k: float, m: int = 1) -> np.ndarray:
+    """Inverse of ``cluster_angle``: the parameter t of angle offset delta (the map with 1/k)."""
+    delta = np.asarray(delta, dtype=float)
+    return delta + (2.0 / m) * _cluster_shift(0.5 * m * delta, 1.0 / k)
+
+
+def clustered_circle_body(center, radius: float, N: int, phi0: float, k: float, m: int = 1,
+                          free: bool = True, velocity=(0.0, 0.0, 0.0)) -> Body:
+    """Circle sampled at phi_j = phi0 + Delta(t_j), t_j = 2 pi j / N (``cluster_angle``).
+
+    Nodes are k times denser than uniform around phi0 (and phi0 + pi for m = 2), the
+    direction(s) of the nearest wall. The curve stays analytic in t, so the periodic
+    trapezoidal rule with Kress weights keeps its spectral accuracy.
+    """
+    c = np.asarray(center, dtype=float)
+
+    def param(t):
+        dl, ddl = cluster_angle(t, k, m)
+        phi = phi0 + dl
+        cs, sn = np.cos(phi), np.sin(phi)
+        x = c + radius * np.column_stack([cs, sn])
+        dx = (radius * ddl)[:, None] * np.column_stack([-sn, cs])
+        return x, dx
+
+    x, dx = param(2.0 * np.pi * np.arange(N) / N)
+    return Body(x=x, dx=dx, center=(float(c[0]), float(c[1])), free=free,
+                velocity=tuple(float(v) for v in velocity), param=param)
 
 
 @dataclass(frozen=True)

@@ -94,8 +94,9 @@ class BoundarySolution:
         for B, s in zip(self.boundaries, self.sigma, strict=True):
             if isinstance(B, Body):
                 P = trig_upsample_matrix(B.N, 8 * B.N)
-                xs, ss = P @ B.x, P @ s
-                w = np.hypot(*(P @ B.dx).T) * 2.0 * np.pi / (8 * B.N)
+                xs, dxs = _upsampled_geometry(B, P, 8 * B.N)
+                ss = P @ s
+                w = np.hypot(*dxs.T) * 2.0 * np.pi / (8 * B.N)
             else:
                 xs, ss, w = B.x, s, B.weights
             K = stokeslet_pressure(points, xs)
@@ -147,6 +148,11 @@ def _panel_block(wall: Wall, p: int, x: np.ndarray, R0: float, self_node: int | 
         L = legendre_interpolation_matrix(s, n)
     y, jac = wall.panel_points(p, s)
     G = stokeslet(x[None, :], y, R0)[0] * (w * jac)[None, :, None]  # (2, F, 2)
+    if self_node is not None and not np.isfinite(G).all():
+        # On a short panel far along a long piece, the innermost graded nodes (parameter
+        # distance ~1e-12 of the panel) round onto the target itself: drop them. Their
+        # weight is ~1e-12 of the panel, the dropped part O(floor log floor) (graded_rule).
+        G = np.where(np.isfinite(G), G, 0.0)
     return (G.transpose(0, 2, 1) @ L).transpose(0, 2, 1)
 
 
@@ -180,6 +186,15 @@ def _body_self(body: Body, R0: float) -> np.ndarray:
     return A
 
 
+def _upsampled_geometry(B: Body, P: np.ndarray, M: int):
+    """Nodes and derivatives of body B at M equispaced parameters: exact if B has a
+    parametrisation, else the trigonometric interpolant P of its nodes (exact for a circle
+    sampled uniformly in its polar angle)."""
+    if B.param is not None:
+        return B.param(2.0 * np.pi * np.arange(M) / M)
+    return P @ B.x, P @ B.dx
+
+
 def _operator(targets: np.ndarray, B, R0: float, self_ids=None) -> np.ndarray:
     """Weighted single-layer blocks (m, 2, N_B, 2) of boundary B at targets.
 
@@ -209,10 +224,13 @@ def _operator(targets: np.ndarray, B, R0: float, self_ids=None) -> np.ndarray:
                     sel = near_idx[fac == f]
                     M = int(f) * B.N
                     P = trig_upsample_matrix(B.N, M)
-                    xf, dxf = P @ B.x, P @ B.dx
+                    xf, dxf = _upsampled_geometry(B, P, M)
                     wf = np.hypot(dxf[:, 0], dxf[:, 1]) * 2.0 * np.pi / M
                     Gf = stokeslet(tg[sel], xf, R0) * wf[None, None, :, None]
-                    A_off[sel] = np.einsum("mafb,fj->majb", Gf, P)
+                    # sum over the fine nodes f: (m, 2, F, 2) x (F, N) -> (m, 2, N, 2)
+                    ms = len(sel)
+                    Gt = Gf.transpose(0, 1, 3, 2).reshape(ms * 4, M)
+                    A_off[sel] = (Gt @ P).reshape(ms, 2, 2, B.N).transpose(0, 1, 3, 2)
             A[off] = A_off
         return A
     # wall of Gauss–Legendre panels

@@ -17,16 +17,34 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .geometry import circle_body, vessel_box
+from .geometry import (
+    circle_body,
+    cluster_angle,
+    cluster_parameter,
+    clustered_circle_body,
+    vessel_box,
+)
 from .quadrature import trig_interpolate
 from .solver import BoundarySolution, solve_boundaries
 from .stokes import poiseuille_stress, poiseuille_velocity
 
 __all__ = ["Resolution", "VesselSolution", "solve_vessel", "validate_geometry", "MU",
-           "RADIUS", "PRODUCTION", "FINE"]
+           "RADIUS", "PRODUCTION", "FINE", "NEAR_CONTACT_GAP", "MIN_SOLVE_GAP", "U_MAX",
+           "D_MAX", "X_MAX", "SolveError", "robot_nodes"]
 
 MU = 1e-3  # Pa s
 RADIUS = 1.0  # um
+NEAR_CONTACT_GAP = 0.03  # um: below this robot-wall gap the robot nodes are refined
+MIN_SOLVE_GAP = 0.01  # um: smallest robot-wall gap solved (smaller gaps are refused)
+NEAR_CONTACT_NODES = 2  # robot-node multiplier in the near-contact layout
+U_MAX = 1e6  # um/s: largest |u| accepted (1 m/s; Stokes flow needs Re << 1 long before)
+U_MIN = 1e-6  # um/s: smallest nonzero |u| accepted (the problem is linear in u)
+D_MAX = 1000.0  # um: largest vessel diameter accepted
+X_MAX = 1e4  # um: largest |x_c| accepted (coordinates keep ~1e-12 um resolution)
+
+
+class SolveError(ValueError):
+    """The solver produced a non-finite or otherwise unusable result for valid input."""
 
 
 @dataclass(frozen=True)
@@ -55,27 +73,77 @@ PRODUCTION = Resolution()
 FINE = PRODUCTION.refined(2)
 
 
+def _number(name, v):
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) \
+            or not math.isfinite(v):
+        raise ValueError(f"{name} must be a finite number, got {v!r}")
+
+
 def validate_geometry(d, y_c, u, x_c=0.0, radius=RADIUS, min_gap=0.0):
-    """Raise ValueError (naming the parameter and its allowed range) for bad vessel input."""
+    """Raise ValueError (naming the parameter and its allowed range) for bad vessel input.
+
+    Allowed: radius > 0; 2 r + 2 min_gap <= d <= D_MAX r; robot-wall gap
+    d/2 - |y_c| - r >= min_gap; u = 0 or U_MIN <= |u| <= U_MAX; |x_c| <= X_MAX (um, um/s).
+    """
     for name, v in (("d", d), ("y_c", y_c), ("u", u), ("x_c", x_c), ("radius", radius)):
-        if not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
-            raise ValueError(f"{name} must be a finite number, got {v!r}")
-    if radius <= 0:
-        raise ValueError(f"radius must be > 0 um, got {radius}")
+        _number(name, v)
+    if not 1e-3 <= radius <= 1e3:
+        raise ValueError(f"radius must be in [0.001, 1000] um, got {radius}")
     if d <= 2 * radius:
         raise ValueError(f"d must exceed the robot diameter 2r = {2 * radius} um, got {d}")
-    lim = d / 2 - radius - min_gap
+    if d > D_MAX * radius:
+        raise ValueError(f"d must be in ({2 * radius:g}, {D_MAX * radius:g}] um, got {d}")
+    if d < 2 * radius + 2 * min_gap:
+        raise ValueError(
+            f"d must be >= 2r + 2 x {min_gap:g} um = {2 * radius + 2 * min_gap:g} um: the "
+            f"smallest robot-wall gap this solver resolves is {min_gap:g} um, got d = {d}")
+    if u != 0 and not U_MIN <= abs(u) <= U_MAX:
+        raise ValueError(f"u must be 0 or have {U_MIN:g} <= |u| <= {U_MAX:g} um/s, got {u}")
+    if abs(x_c) > X_MAX:
+        raise ValueError(f"x_c must be in [-{X_MAX:g}, {X_MAX:g}] um, got {x_c}")
+    lim = d / 2 - radius
     if abs(y_c) >= lim:
         raise ValueError(
             f"y_c must satisfy |y_c| < d/2 - r = {lim:g} um (robot would touch or cross "
             f"the wall), got {y_c}")
+    gap = d / 2 - abs(y_c) - radius
+    if gap < min_gap:
+        raise ValueError(
+            f"y_c = {y_c} leaves a robot-wall gap d/2 - |y_c| - r = {gap:.3g} um, below the "
+            f"smallest gap this solver resolves, {min_gap:g} um: need |y_c| <= "
+            f"{lim - min_gap:g} um")
+
+
+def robot_nodes(d: float, y_c: float, radius: float = RADIUS,
+                resolution: Resolution | None = None) -> dict:
+    """Robot-node layout: uniform (production) or clustered toward a nearby wall.
+
+    For a robot-wall gap g >= NEAR_CONTACT_GAP the robot has ``n_robot`` nodes uniform in
+    phi (production, unchanged). Below it the lubrication region has angular width
+    ~ sqrt(2 g / r); the nodes are clustered toward the wall by ``cluster_angle`` with
+    k = sqrt(g / NEAR_CONTACT_GAP), which maps that region onto the width it has at
+    NEAR_CONTACT_GAP, and their number is multiplied by NEAR_CONTACT_NODES (the far side is
+    compressed by k). Both walls near (d - 2r small): two clusters (m = 2).
+    Returns {"n", "phi0", "k", "m", "gap"} (k = 1, m = 0: uniform).
+    """
+    res = PRODUCTION if resolution is None else resolution
+    gap = d / 2 - abs(y_c) - radius
+    far = d / 2 + abs(y_c) - radius
+    if gap >= NEAR_CONTACT_GAP:
+        return {"n": res.n_robot, "phi0": 0.0, "k": 1.0, "m": 0, "gap": gap}
+    k = math.sqrt(max(gap, 0.0) / NEAR_CONTACT_GAP)
+    m = 2 if far < NEAR_CONTACT_GAP else 1
+    phi0 = 0.5 * math.pi if y_c >= 0 else -0.5 * math.pi
+    return {"n": NEAR_CONTACT_NODES * res.n_robot, "phi0": phi0, "k": k, "m": m, "gap": gap}
 
 
 @dataclass(frozen=True)
 class VesselSolution:
     """Solved vessel geometry. Velocities in um/s, omega in rad/s, tractions in Pa.
 
-    ``phi``: robot node angles; ``fn``, ``ft``: traction components at ``phi``.
+    ``phi``: robot node angles (uniform 2 pi j / N in production; clustered toward the wall
+    near contact, see ``robot_nodes`` / ``nodes``); ``fn``, ``ft``: traction components at
+    ``phi``.
     """
 
     d: float
@@ -96,12 +164,16 @@ class VesselSolution:
     n_unknowns: int
     resolution: Resolution
     raw: BoundarySolution
+    nodes: dict | None = None
 
     def traction_at(self, phi) -> tuple[np.ndarray, np.ndarray]:
         """(f_n, f_t) at arbitrary angles phi (rad, vessel frame) by trigonometric
-        interpolation of the node values (spectrally accurate)."""
+        interpolation of the node values in the node parameter (spectrally accurate)."""
         phi = np.asarray(phi, dtype=float)
-        vals = trig_interpolate(np.column_stack([self.fn, self.ft]), phi.ravel())
+        t = phi.ravel()
+        if self.nodes is not None and self.nodes["m"]:
+            t = cluster_parameter(t - self.nodes["phi0"], self.nodes["k"], self.nodes["m"])
+        vals = trig_interpolate(np.column_stack([self.fn, self.ft]), t)
         return vals[:, 0].reshape(phi.shape), vals[:, 1].reshape(phi.shape)
 
     def max_traction(self, n: int = 8192) -> float:
@@ -115,7 +187,10 @@ class VesselSolution:
                 "force_residual": self.force_residual,
                 "torque_residual": self.torque_residual,
                 "spectral_tail": self.spectral_tail, "seconds": self.seconds,
-                "n_unknowns": self.n_unknowns, "resolution": asdict(self.resolution)}
+                "n_unknowns": self.n_unknowns, "resolution": asdict(self.resolution),
+                "gap": self.d / 2 - abs(self.y_c) - self.radius,
+                "robot_nodes": None if self.nodes is None else
+                {k: self.nodes[k] for k in ("n", "k", "m")}}
 
 
 def _box(d, x_c, bodies_xy_r, res: Resolution):
@@ -148,12 +223,20 @@ def solve_vessel(d: float, y_c: float, u: float, x_c: float = 0.0, *,
     u: signed maximum Poiseuille speed (um/s), x_c: axial position (um, irrelevant for the
     infinite vessel). With ``free=False`` the robot moves with ``velocity`` (vx, vy, omega).
     """
-    validate_geometry(d, y_c, u, x_c, radius)
+    validate_geometry(d, y_c, u, x_c, radius, min_gap=MIN_SOLVE_GAP * radius)
+    for name, v in zip(("vx", "vy", "omega"), velocity, strict=True):
+        _number(f"velocity {name}", v)
     if not (isinstance(resolution.n_robot, int) and resolution.n_robot >= 16
             and resolution.n_robot % 2 == 0):
         raise ValueError(f"n_robot must be an even integer >= 16, got {resolution.n_robot}")
     t0 = time.perf_counter()
-    body = circle_body((x_c, y_c), radius, resolution.n_robot, free=free, velocity=velocity)
+    lay = robot_nodes(d, y_c, radius, resolution)
+    if lay["m"] == 0:  # production layout (bit-identical to the stored set's solver)
+        body = circle_body((x_c, y_c), radius, resolution.n_robot, free=free,
+                           velocity=velocity)
+    else:
+        body = clustered_circle_body((x_c, y_c), radius, lay["n"], lay["phi0"], lay["k"],
+                                     lay["m"], free=free, velocity=velocity)
     box = _box(d, x_c, [((x_c, y_c), radius)], resolution)
 
     def bg(p):
@@ -166,14 +249,24 @@ def solve_vessel(d: float, y_c: float, u: float, x_c: float = 0.0, *,
     fn = np.einsum("nc,nc->n", f, nrm)
     ft = np.einsum("nc,nc->n", f, tan)
     vx, vy, om = sol.motion[0]
-    phi = 2.0 * np.pi * np.arange(body.N) / body.N
-    return VesselSolution(
+    if lay["m"] == 0:
+        phi = 2.0 * np.pi * np.arange(body.N) / body.N
+    else:
+        t = 2.0 * np.pi * np.arange(body.N) / body.N
+        phi = lay["phi0"] + cluster_angle(t, lay["k"], lay["m"])[0]
+    out = VesselSolution(
         d=float(d), y_c=float(y_c), u=float(u), x_c=float(x_c), radius=float(radius),
         vx=vx, vy=vy, omega=om, phi=phi, fn=fn, ft=ft,
         force_residual=sol.force_residual[0], torque_residual=sol.torque_residual[0],
         spectral_tail=spectral_tail(np.column_stack([fn, ft])),
         seconds=time.perf_counter() - t0, n_unknowns=sol.n_unknowns,
-        resolution=resolution, raw=sol)
+        resolution=resolution, raw=sol, nodes=None if lay["m"] == 0 else lay)
+    vals = np.array([vx, vy, om, out.force_residual, out.torque_residual])
+    if not (np.isfinite(vals).all() and np.isfinite(fn).all() and np.isfinite(ft).all()):
+        raise SolveError(
+            f"the solve of d = {d} um, y_c = {y_c} um, u = {u} um/s gave a non-finite result "
+            f"(gap {lay['gap']:.3g} um, {sol.n_unknowns} unknowns); not returned")
+    return out
 
 
 def poiseuille_wall_shear(d: float, u: float, mu: float = MU) -> float:
