@@ -17,6 +17,7 @@ PHYSICAL_RANGES = {
     "robot_radius": (1e-9, 1e-2),  # m
     "density": (1.0, 1e5),  # kg/m^3
     "stiffness": (1e-12, 1e6),  # N/m
+    "shape": (0.1, 1e3),  # drag shape factor g (F = g eta s v): 3 pi for a sphere, 8 a disk
     "stress": (-1e9, 1e9),  # Pa: applied stress p (signed)
     "interval": (1e-12, 1e6),  # s: between window starts
 }

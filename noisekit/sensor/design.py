@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..validation import require_count, require_in_range, require_physical, require_positive
+from ..validation import require_count, require_in_range, require_physical
 from .constants import BOLTZMANN, SHAPE_FACTORS, WATER_DENSITY
 
 AXES = ("normal", "tangential")
@@ -54,7 +54,7 @@ def shape_factor(value: float | str) -> float:
         except KeyError:
             names = ", ".join(sorted(SHAPE_FACTORS))
             raise ValueError(f"shape factor name must be one of {names}; got {value!r}") from None
-    return require_positive("shape factor g", value)
+    return require_physical("shape factor g", value, "shape")
 
 
 @dataclass(frozen=True)

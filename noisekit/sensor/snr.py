@@ -17,7 +17,7 @@ import numpy as np
 import scipy.optimize
 import scipy.stats
 
-from ..validation import require_count, require_in_range, require_physical, require_positive
+from ..validation import require_count, require_in_range, require_physical
 from .constants import BOLTZMANN
 from .design import Oscillator
 from .theory import reading_mean, reading_variance
@@ -38,7 +38,7 @@ def snr_single(
     stress = require_physical("stress", stress)
     size = require_physical("size", size)
     time = require_physical("time", time)
-    shape = require_positive("shape", shape)
+    shape = require_physical("shape", shape)
     temperature = require_physical("temperature", temperature)
     viscosity = require_physical("viscosity", viscosity)
     return stress**2 * size**3 * time / (2.0 * BOLTZMANN * temperature * shape * viscosity)
@@ -54,7 +54,7 @@ def snr_multiple(
     coverage = require_in_range("coverage", coverage, 0.0, 1.0)
     robot_radius = require_physical("robot_radius", robot_radius)
     time = require_physical("time", time)
-    shape = require_positive("shape", shape)
+    shape = require_physical("shape", shape)
     temperature = require_physical("temperature", temperature)
     viscosity = require_physical("viscosity", viscosity)
     return (4.0 * stress**2 * robot_radius**3 * time / (BOLTZMANN * temperature * shape * viscosity)

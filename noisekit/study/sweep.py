@@ -31,7 +31,6 @@ from ..validation import (
     require_count,
     require_in_range,
     require_physical,
-    require_positive,
     require_seed,
 )
 
@@ -64,7 +63,7 @@ class DesignPoint:
         set_ = functools.partial(object.__setattr__, self)
         set_("n", require_count("n", self.n, 3))
         set_("time", require_physical("time", self.time))
-        set_("shape", require_positive("shape", self.shape))
+        set_("shape", require_physical("shape", self.shape))
         set_("speed_scale", require_in_range("speed_scale", self.speed_scale, 0.0, 1e3))
         set_("rotation", require_bool("rotation", self.rotation))
         if self.size is None:

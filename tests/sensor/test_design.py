@@ -76,6 +76,9 @@ def test_named_shape_factors():
         (lambda: SensorDesign(size=1e-7, stiffness=-1.0), "stiffness"),
         (lambda: SensorDesign(size=1e-7, shape_normal=0.0), "shape"),
         (lambda: SensorDesign(size=1e-7, shape_normal="cube"), "shape"),
+        # found by tests/test_fuzz.py: g = 1e-300 gave a ZeroDivisionError, 1e300 an overflow
+        (lambda: SensorDesign(size=1e-7, shape_normal=1e-300), "shape"),
+        (lambda: SensorDesign(size=1e-7, shape_tangential=1e300), "shape"),
         (lambda: SensorDesign.from_coverage(0, 0.5), "count"),
         (lambda: SensorDesign.from_coverage(30, 0.0), "coverage"),
         (lambda: SensorDesign.from_coverage(30, 1.5), "coverage"),
