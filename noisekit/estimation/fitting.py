@@ -7,13 +7,15 @@ ones (window-averaged readings of a sensor array, :mod:`noisekit.study.montecarl
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
+from .efficient import EfficientEstimator
 from .evaluation import truth
 from .fourier import DEFAULT_MODES
 from .navigation import NavigationEstimator
 
-__all__ = ["fit_on_readings"]
+__all__ = ["fit_on_readings", "fit_efficient_on_readings"]
 
 
 def fit_on_readings(samples: pd.DataFrame, f, modes: int = DEFAULT_MODES, *,
@@ -35,3 +37,18 @@ def fit_on_readings(samples: pd.DataFrame, f, modes: int = DEFAULT_MODES, *,
         bootstrap=bootstrap,
         seed=seed,
     )
+
+
+def fit_efficient_on_readings(samples: pd.DataFrame, f, modes: int = DEFAULT_MODES, *,
+                              turn=0.0) -> EfficientEstimator:
+    """The efficient estimators fitted on readings ``f`` (N, 2, n), Pa, of the stored
+    ``samples``; ``turn`` (rad, scalar or (N,)) is added to each sample's orientation psi to
+    give the orientation at which the readings' pattern is centred (half the turn of a
+    window average; 0 for snapshots)."""
+    scored = samples.assign(psi=samples["psi"].to_numpy() + np.asarray(turn, dtype=float))
+    t = truth(scored)
+    sign = np.sign(samples["u"].to_numpy() * samples["y_c"].to_numpy())
+    return EfficientEstimator.fit(
+        f, t["theta_wall_true"].to_numpy(), sign, samples["u"].to_numpy(),
+        t["relative_position_true"].to_numpy(), t["diameter_true"].to_numpy(),
+        t["speed_true"].to_numpy(), modes=modes)

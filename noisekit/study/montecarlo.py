@@ -1,13 +1,17 @@
 """Monte Carlo of the navigation estimators on noisy readings: geometries x noise
 realizations for one sensor array.
 
-Two estimator variants are run on the same readings:
+Three estimator variants are run on the same readings:
 
 * ``snapshot``: the paper's estimators, fitted on noise-free snapshot patterns (the
   reproduction); directions are read off the averaged pattern as they are;
 * ``rotation-aware`` (only when the array models the turn): fitted on the noise-free readings
   of the same array (window-averaged training patterns), and the directions advanced from the
   middle of the window to its end by -omega_hat t / 2 with the estimated angular velocity.
+* ``efficient``: :class:`~noisekit.estimation.efficient.EfficientEstimator` (every mode of
+  both components with the symmetry-fixed phases, weighted by the design's noise; rp and d
+  as posterior means under the stored set's prior), fitted on the noise-free readings of the
+  same array; with the turn, its directions are advanced like the rotation-aware ones.
 
 Truth. Directions are scored at the end of the first window, when the estimate becomes
 available (orientation psi_0 + omega t when the robot turns during the average, psi_0 in the
@@ -27,8 +31,9 @@ from functools import lru_cache
 import numpy as np
 import pandas as pd
 
+from ..estimation.efficient import EfficientEstimator
 from ..estimation.evaluation import errors, summary, truth
-from ..estimation.fitting import fit_on_readings
+from ..estimation.fitting import fit_efficient_on_readings, fit_on_readings
 from ..estimation.navigation import NavigationEstimator
 from ..sensor.snr import SNREstimate, snr_from_residuals, snr_single
 from ..validation import require_count, require_in_range, require_seed
@@ -36,10 +41,11 @@ from .flow import FlowSet
 from .reproduce import fit_on_train
 from .sensor_array import SensorArray
 
-__all__ = ["MonteCarloResult", "monte_carlo", "monte_carlo_cost", "fit_on_array", "VARIANTS",
+__all__ = ["MonteCarloResult", "monte_carlo", "monte_carlo_cost", "fit_on_array",
+           "efficient_on_array", "VARIANTS",
            "analytic_snr"]
 
-VARIANTS = ("snapshot", "rotation-aware")
+VARIANTS = ("snapshot", "rotation-aware", "efficient")
 FLAG_MARGIN = 0.25  # plausibility: p beyond the training range widened by 25 % of its width
 
 
@@ -68,6 +74,28 @@ def _fit_on_array(flow_id: int, array: SensorArray, modes: int,
     f = array._mean_readings(flow.modes[flow.rows(train.index)], train["psi"].to_numpy(),
                              train["omega"].to_numpy(), speed_scale)
     return fit_on_readings(train, f, modes)
+
+
+def efficient_on_array(flow: FlowSet, array: SensorArray, modes: int = 6,
+                       speed_scale: float = 1.0) -> EfficientEstimator:
+    """The efficient estimators fitted on the noise-free readings of ``array`` on the training
+    split (cached like :func:`fit_on_array`); with the turn, the training directions are those
+    at the middle of the window, where the averaged pattern is centred."""
+    _FLOWS[id(flow)] = flow
+    key = replace(array, noise=True, integrator="exact", em_dt=None)
+    return _efficient_on_array(id(flow), key, modes, float(speed_scale))
+
+
+@lru_cache(maxsize=64)
+def _efficient_on_array(flow_id: int, array: SensorArray, modes: int,
+                        speed_scale: float) -> EfficientEstimator:
+    flow = _FLOWS[flow_id]
+    train = flow.split("train")
+    omega = train["omega"].to_numpy()
+    f = array._mean_readings(flow.modes[flow.rows(train.index)], train["psi"].to_numpy(),
+                             omega, speed_scale)
+    turn = 0.5 * speed_scale * omega * array.time if array.rotation else 0.0
+    return fit_efficient_on_readings(train, f, modes, turn=turn)
 
 
 @lru_cache(maxsize=16)
@@ -114,6 +142,7 @@ class MonteCarloResult:
         for variant, e in self.estimates.groupby("variant", sort=False):
             s = _flatten(summary(e))
             ok = e[~e["flagged"]]
+            s.update(design_metrics(e))
             s.update(variant=variant, flagged_fraction=float(e["flagged"].mean()),
                      rp_rms_unflagged=float(np.sqrt(np.mean(ok["rp_error"] ** 2)))
                      if len(ok) else float("nan"),
@@ -121,6 +150,31 @@ class MonteCarloResult:
                          ok["wall_direction_error_deg"].mean()) if len(ok) else float("nan"))
             rows.append(s)
         return pd.DataFrame(rows)
+
+
+#: Groups of the design answer: every sample, and those at least this far from the axis.
+DESIGN_GROUPS = {"": None, ":rp>=0.5": 0.5, ":rp>=0.2": 0.2}
+
+
+def design_metrics(e: pd.DataFrame) -> dict:
+    """The design answer's metrics of one error frame, for every sample and per group (keys
+    suffixed ":rp>=0.5", ":rp>=0.2"): median and mean wall-direction error (deg), the
+    wrong-side fraction (error > 90 deg), rp and diameter RMS, omega's mean absolute error
+    and the speed's mean relative error."""
+    out = {}
+    for label, low in DESIGN_GROUPS.items():
+        g = e if low is None else e[e["relative_position_true"] >= low]
+        wall = g["wall_direction_error_deg"]
+        out[f"wall_direction_median_error_deg{label}"] = float(wall.median())
+        out[f"wrong_side_fraction{label}"] = float((wall > 90.0).mean())
+        if label:
+            out[f"wall_direction_mean_error_deg{label}"] = float(wall.mean())
+            out[f"rp_rms{label}"] = float(np.sqrt(np.mean(g["rp_error"] ** 2)))
+            out[f"diameter_rms{label}"] = float(np.sqrt(np.mean(g["diameter_error"] ** 2)))
+            if "omega_error" in g:
+                out[f"omega_mean_abs_error{label}"] = float(np.abs(g["omega_error"]).mean())
+                out[f"speed_mean_rel_error{label}"] = float(g["speed_rel_error"].mean())
+    return out
 
 
 def _flatten(d: dict, prefix: str = "") -> dict:
@@ -183,17 +237,32 @@ def monte_carlo(flow: FlowSet, array: SensorArray, *, realizations: int = 50, se
     for variant in variants:
         if variant == "rotation-aware" and not array.rotation:
             continue
-        est = (snapshot_estimator(flow, array.n, modes) if variant == "snapshot"
-               else fit_on_array(flow, array, modes, speed_scale))
-        e = est._estimate(f0.reshape(-1, 2, array.n), f1.reshape(-1, 2, array.n),
-                          array.window_interval)
-        if variant == "rotation-aware":
+        readings = f0.reshape(-1, 2, array.n), f1.reshape(-1, 2, array.n)
+        if variant == "efficient":
+            est = efficient_on_array(flow, array, modes, speed_scale)
+            weights = array.n / array.noise_sd() ** 2 if array.noise else None
+            e = est._estimate(*readings, array.window_interval, weights)
+            e = _complete(e, est.radius)
+        else:
+            est = (snapshot_estimator(flow, array.n, modes) if variant == "snapshot"
+                   else fit_on_array(flow, array, modes, speed_scale))
+            e = est._estimate(*readings, array.window_interval)
+        if variant != "snapshot" and array.rotation:
             lead = -0.5 * e["omega"] * array.time
             e["theta_wall"] = np.mod(e["theta_wall"] + lead, 2 * np.pi)
             e["theta_motion"] = np.mod(e["theta_motion"] + lead, 2 * np.pi)
         frame = pd.concat([t, pd.DataFrame(e)], axis=1)
         frame.insert(0, "variant", variant)
-        frame["flagged"] = est.outside_training_range(
-            np.column_stack([e["p1"], e["p2"]]), FLAG_MARGIN)
+        frame["flagged"] = (False if variant == "efficient" else est.outside_training_range(
+            np.column_stack([e["p1"], e["p2"]]), FLAG_MARGIN))
         frames.append(errors(frame))
     return MonteCarloResult(array, speed_scale, pd.concat(frames, ignore_index=True), snr)
+
+
+def _complete(e: dict, radius: float) -> dict:
+    """The columns of the paper's estimates that the efficient family has no use for (the
+    principal components, the maximal correlations) as NaN, and its speed ratio."""
+    nan = np.full(np.shape(e["theta_wall"]), np.nan)
+    ratio = e["speed"] / (np.abs(e["omega"]) * radius)
+    return {**e, "p1": nan, "p2": nan, "correlation_n": nan, "correlation_t": nan,
+            "speed_ratio": ratio}

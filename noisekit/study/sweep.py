@@ -43,6 +43,10 @@ FLOOR_METRICS = ("wall_direction_mean_error_deg", "motion_direction_correct_frac
 TARGETS = {"wall_direction_mean_error_deg": 1.0, "rp_rms": 0.05,
            "wall_direction_mean_error_deg_by_group:rp>=0.5": 1.0}
 ROBOT_RADIUS = 1e-6  # m
+#: Columns of a design record that describe the design, not an estimator.
+DESIGN_KEYS = ("sensor_size", "realizations", "seed", "snr_analytic", "snr_analytic_db",
+               "snr_mc", "snr_mc_low", "snr_mc_high", "distance_travelled_um",
+               "angle_turned_deg")
 
 
 @dataclass(frozen=True)
@@ -194,6 +198,7 @@ def read_cache_entry(path: Path, key: str) -> list[dict] | None:
 def run_design(point: DesignPoint, config: SweepConfig) -> list[dict]:
     """Monte Carlo and noise-free floor of one design: one record per estimator variant."""
     from ..sensor.snr import to_db
+    from .information import bound_summary, bounds_per_geometry
     from .montecarlo import analytic_snr, monte_carlo
     from .sensor_array import SensorArray
 
@@ -206,6 +211,11 @@ def run_design(point: DesignPoint, config: SweepConfig) -> list[dict]:
     floor = monte_carlo(flow, SensorArray(design, point.time, rotation=point.rotation,
                                           noise=False), realizations=1, **kw)
     floor_rows = {r["variant"]: r for r in floor.summary().to_dict("records")}
+    samples = flow.split("test")
+    if config.max_samples is not None:
+        samples = samples.iloc[: config.max_samples]
+    bound = bound_summary(bounds_per_geometry(flow, array, samples, point.speed_scale),
+                          samples)
     test = noisy.estimates.drop_duplicates("sample_id")
     snr_a = analytic_snr(array)
     records = []
@@ -222,6 +232,9 @@ def run_design(point: DesignPoint, config: SweepConfig) -> list[dict]:
         fl = floor_rows[rec["variant"]]
         rec.update({f"{m}_floor": fl[m] for m in FLOOR_METRICS})
         records.append(rec)
+    # the bound family: what any estimator could reach from these readings
+    common = {k: v for k, v in records[0].items() if k in asdict(point) or k in DESIGN_KEYS}
+    records.append({**common, "variant": "bound", **bound})
     return records
 
 

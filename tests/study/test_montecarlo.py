@@ -133,7 +133,8 @@ def test_zero_temperature_reproduces_the_noise_free_errors_exactly(flow):
     rep = reproduce(flow, bootstrap=0)
     mc = monte_carlo(flow, SensorArray(PAPER_DESIGN, 5e-3, rotation=False, noise=False),
                      realizations=2)
-    e = mc.estimates[mc.estimates["realization"] == 1].reset_index(drop=True)
+    e = mc.estimates[(mc.estimates["realization"] == 1)
+                     & (mc.estimates["variant"] == "snapshot")].reset_index(drop=True)
     for col in ("relative_position", "diameter", "distance_to_wall", "theta_wall", "omega",
                 "speed"):
         np.testing.assert_allclose(e[col], rep.test[col], rtol=1e-12, atol=1e-12)

@@ -1,0 +1,395 @@
+"""Efficient estimators: every mode of both components, the vessel's symmetry, and the
+likelihood of the readings (issue "Estimation at the information limit", items 3a, 3b).
+
+Model (:mod:`noisekit.estimation.surrogate`). Rotated to the wall frame, the readings' Fourier
+coefficients are z_{k,n} = i a B_k(rp, d), z_{k,t} = a A_k(rp, d), k = 1..M, with one signed
+amplitude a = sigma |u| (sigma = +-1: the side of the wall and the direction of the flow;
+|u| the flow speed, um/s). The noise of c_{k,s} (1 <= k < n/2) is complex Gaussian with
+variance sigma_s^2 / n per coefficient, independent between modes and components
+(DESIGN.md "Information bounds"), so the log-likelihood is, up to a constant,
+
+    -l = sum_{k,s} w_s |c_{k,s} - a exp(i k theta) j_s R_{k,s}(rp, d)|^2,
+    w_s = n / sigma_s^2,  j_n = i, j_t = 1.                                       (ML)
+
+a. ``direction``: the matched filter. For a fixed shape R the amplitude a profiles out and
+   the likelihood is largest where |G(theta)| is, G(theta) = Re sum_k b_k exp(-i k theta),
+   b_k = sum_s w_s R_{k,s} conj(j_s) c_{k,s}: a trigonometric polynomial of degree M in
+   theta. R is the training mean shape; sign(G) is sigma, which gives the direction of
+   motion theta_wall - sigma pi / 2 (the robot moves with the flow, v_y = 0).
+b. ``estimate``: the joint maximum likelihood (ML) over (theta, a, rp, d) by Gauss-Newton
+   with a Levenberg damping, from the matched filter's direction and both sides (theta and
+   theta + pi, the wrong-side hypotheses of :mod:`noisekit.estimation.side_flip`) and from
+   the best point of a coarse (rp, d) grid; the lower residual wins. rp stays in
+   [0, rp_max(d)] (the training set's largest rp at that diameter) and d in [5, 10] um.
+
+Units: angles rad from the robot's front; rp dimensionless; d, distances um; a, speeds um/s.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..validation import require_count, require_positive, require_stress_array
+from .fourier import _coefficients
+from .orientation import angle_error
+from .surrogate import DIAMETER_RANGE, PatternSurrogate, fit_surrogate, wall_frame
+
+__all__ = ["EfficientEstimator", "SCHEMA_VERSION", "operation_counts"]
+
+SCHEMA_VERSION = 1
+ROBOT_RADIUS_UM = 1.0
+GRID = 64  # matched-filter grid over theta (refined by Newton)
+NEWTON = 4
+GAUSS_NEWTON = 10
+METHODS = ("posterior", "ml")
+_J = np.array([1j, 1.0])  # j_s: normal modes imaginary, tangential real in the wall frame
+
+
+@dataclass(frozen=True)
+class EfficientEstimator:
+    """The fitted surrogate, the matched filter's template and the feasible (rp, d) region.
+
+    ``template`` (2, M): the training mean of R; ``rp_max`` (2,): rp_max(d) = 1 - g / (d/2 -
+    r) with g = rp_max[0] the smallest training gap (um) and r = rp_max[1] the robot radius
+    (um); ``speed`` a surrogate of |v| / |u| over (rp, d).
+    """
+
+    modes: int
+    n_sensors: int
+    surrogate: PatternSurrogate
+    speed: PatternSurrogate
+    template: np.ndarray
+    rp_max: np.ndarray
+    radius: float = ROBOT_RADIUS_UM
+
+    # -- fitting ---------------------------------------------------------------------------
+    @classmethod
+    def fit(cls, f, theta_wall, sign, u, rp, d, speed, *, modes: int = 6,
+            degrees: tuple[int, int] = (10, 5), radius: float = ROBOT_RADIUS_UM
+            ) -> EfficientEstimator:
+        """Fit on noise-free training readings ``f`` (N, 2, n), Pa, with their true wall
+        directions (rad), signs sigma = sign(u y_c), flow speeds ``u`` (um/s, signed),
+        relative positions, diameters (um) and robot speeds |v| (um/s)."""
+        modes = require_count("modes", modes, 1)
+        f = require_stress_array("f", f, n_min=2 * modes + 1)
+        if f.ndim != 3:
+            raise ValueError(f"training readings must have shape (N, 2, n); got {f.shape}")
+        arrays = [np.asarray(v, dtype=float) for v in (theta_wall, sign, u, rp, d, speed)]
+        if any(v.shape != (f.shape[0],) for v in arrays) or not all(
+                np.all(np.isfinite(v)) for v in arrays):
+            raise ValueError(f"theta_wall, sign, u, rp, d and speed must be finite arrays of "
+                             f"shape ({f.shape[0]},)")
+        theta_wall, sign, u, rp, d, speed = arrays
+        q = wall_frame(_coefficients(f, modes), theta_wall) * sign[:, None, None]
+        surrogate = fit_surrogate(q, u, rp, d, degrees)
+        speed_fit = fit_surrogate(speed[:, None], u, rp, d, degrees)
+        gap = np.min((d / 2.0 - radius) * (1.0 - rp))
+        return cls(modes=modes, n_sensors=int(f.shape[-1]), surrogate=surrogate,
+                   speed=speed_fit, template=np.mean(q / np.abs(u)[:, None, None], axis=0),
+                   rp_max=np.array([gap, radius]),
+                   radius=require_positive("radius", radius))
+
+    def with_test_error(self, f, theta_wall, sign, u, rp, d) -> EfficientEstimator:
+        """A copy whose surrogate records its relative error on held-out readings."""
+        q = wall_frame(_coefficients(np.asarray(f, dtype=float), self.modes),
+                       np.asarray(theta_wall, dtype=float))
+        q = q * np.asarray(sign, dtype=float)[:, None, None] / np.abs(u)[:, None, None]
+        err = self.surrogate.evaluate(rp, d) - q
+        rel = np.sqrt(np.sum(err**2, axis=(-2, -1)) / np.sum(q**2, axis=(-2, -1)))
+        s = PatternSurrogate(self.surrogate.coefficients, (float(rel.max()),
+                                                           float(np.median(rel))))
+        return EfficientEstimator(self.modes, self.n_sensors, s, self.speed, self.template,
+                                  self.rp_max, self.radius)
+
+    # -- estimation ------------------------------------------------------------------------
+    def _weights(self, noise_sd) -> np.ndarray:
+        if noise_sd is None:
+            return np.ones(2)
+        sd = np.asarray(noise_sd, dtype=float)
+        if sd.shape != (2,) or not np.all(np.isfinite(sd)) or np.any(sd <= 0):
+            raise ValueError(f"noise_sd must be two positive numbers (normal, tangential), Pa; "
+                             f"got {noise_sd!r}")
+        return 1.0 / sd**2
+
+    def _check(self, name: str, f) -> np.ndarray:
+        f = require_stress_array(name, f, n_min=2 * self.modes + 1)
+        if f.shape[-1] != self.n_sensors:
+            raise ValueError(f"{name} must hold readings of n = {self.n_sensors} sensors; got "
+                             f"n = {f.shape[-1]}")
+        return f
+
+    def direction(self, f, noise_sd=None) -> dict[str, np.ndarray]:
+        """Estimator (a): theta_wall and theta_motion (rad) and the amplitude a (um/s)."""
+        return self._direction(self._check("f", f), self._weights(noise_sd))
+
+    def _direction(self, f: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
+        c = _coefficients(f, self.modes)[..., 1:]
+        theta, amp = _matched_filter(c, self.template, w)
+        return {"theta_wall": theta, "theta_motion": _motion(theta, amp), "amplitude": amp}
+
+    def estimate(self, f, f_next=None, dt: float | None = None, noise_sd=None,
+                 method: str = "posterior") -> dict[str, np.ndarray]:
+        """Estimates from readings ``f`` (..., 2, n), Pa, with the noise ``noise_sd`` (normal,
+        tangential; Pa per reading; default equal) that weights the components.
+
+        ``method``: "posterior" (default; rp and d as posterior means under the stored set's
+        prior, the direction by the matched filter of the posterior-mean shape) or "ml" (the
+        joint maximum likelihood of (theta, a, rp, d), estimator (b)). With ``f_next`` ``dt``
+        s later also omega (rad/s, from the two directions) and the speed (um/s, |a| times
+        the surrogate of |v| / |u|). Keys: theta_wall, theta_motion, relative_position,
+        diameter, distance_to_wall, flow_speed [, omega, speed]."""
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}; got {method!r}")
+        f = self._check("f", f)
+        if f_next is not None:
+            if dt is None:
+                raise ValueError("dt (s) is required with f_next")
+            dt = require_positive("dt", dt)
+            f_next = self._check("f_next", f_next)
+            if f_next.shape != f.shape:
+                raise ValueError(f"f_next must have the shape of f {f.shape}; "
+                                 f"got {f_next.shape}")
+        weights = self.n_sensors * self._weights(noise_sd)
+        return self._estimate(f, f_next, dt, weights, method)
+
+    def _estimate(self, f: np.ndarray, f_next=None, dt=None, w=None,
+                  method: str = "posterior") -> dict[str, np.ndarray]:
+        """:meth:`estimate` on checked input; ``w`` = n / sigma_s^2 (default: unit noise)."""
+        w = self.n_sensors * np.ones(2) if w is None else w
+        window = self._posterior if method == "posterior" else self._ml
+        shape = f.shape[:-2]
+        first = window(f.reshape(-1, 2, f.shape[-1]), w)
+        out = {key: v.reshape(shape) for key, v in first.items()}
+        if f_next is None:
+            return out
+        second = window(f_next.reshape(-1, 2, f.shape[-1]), w)
+        # The two directions may sit on different sides (a half-turn error in one window);
+        # the turn between windows is below pi/2 (|omega| dt <= 0.7 rad in the stored set at
+        # the paper's 5 ms), so it is taken modulo pi, which ignores such flips.
+        turn = angle_error(2.0 * second["theta_wall"], 2.0 * first["theta_wall"]) / 2.0
+        out["omega"] = -turn.reshape(shape) / dt  # theta_wall = phi_wall - psi falls as psi grows
+        ratio = self.speed.evaluate(out["relative_position"], out["diameter"])[..., 0]
+        out["speed"] = out["flow_speed"] * ratio
+        return out
+
+    def _ml(self, f: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
+        c = _coefficients(f, self.modes)[..., 1:]  # (B, 2, M)
+        theta0, amp0 = _matched_filter(c, self.template, w)
+        rp0, d0 = self._grid_start(c, theta0, w)
+        best = None
+        for theta in (theta0, theta0 + np.pi):  # both sides: the half-turn ambiguity
+            fit = _gauss_newton(c, w, self.surrogate, theta, rp0, d0, self._rp_limit)
+            if best is None:
+                best = fit
+            else:
+                better = fit["cost"] < best["cost"]
+                best = {k: np.where(better, fit[k], best[k]) for k in best}
+        theta = np.mod(best["theta"], 2.0 * np.pi)
+        rp, d = best["rp"], best["d"]
+        return {"theta_wall": theta, "theta_motion": _motion(theta, best["amplitude"]),
+                "relative_position": rp, "diameter": d,
+                "distance_to_wall": d / 2.0 - rp * (d / 2.0 - self.radius),
+                "flow_speed": np.abs(best["amplitude"])}
+
+    def _posterior(self, f: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
+        """Posterior means of rp and d under the stored set's sampling prior (d uniform on
+        [5, 10] um, rp uniform on [0, rp_max(d)]), the amplitude marginalised with a flat
+        prior, at the matched filter's direction; then the direction refined by the matched
+        filter with the posterior-mean shape, on the side where |G| is larger."""
+        c = _coefficients(f, self.modes)[..., 1:]  # (B, 2, M)
+        theta0, _ = _matched_filter(c, self.template, w)
+        rr, dd, prior = self._prior_grid()
+        shapes = self.surrogate.evaluate(rr, dd)  # (G, 2, M)
+        q = wall_frame(np.concatenate([np.zeros_like(c[..., :1]), c], axis=-1), theta0)
+        norm = np.einsum("s,gsm->g", w, shapes**2)
+        proj = np.einsum("bsm,s,gsm->bg", q, w, shapes)
+        # log posterior: (sum w q S)^2 / sum w S^2 (profiled amplitude) - log sqrt(sum w S^2)
+        # (its Laplace marginalisation) + log prior
+        logp = proj**2 / norm - 0.5 * np.log(norm) + np.log(prior)
+        post = np.exp(logp - logp.max(axis=-1, keepdims=True))
+        post /= post.sum(axis=-1, keepdims=True)
+        rp, d = post @ rr, post @ dd
+        shape = self.surrogate.evaluate(rp, d)  # (B, 2, M)
+        theta, amp = _refine(c, shape, w, theta0)
+        flip, amp_flip = _refine(c, shape, w, theta0 + np.pi)
+        better = np.abs(amp_flip) > np.abs(amp)
+        theta = np.where(better, flip, theta)
+        amp = np.where(better, amp_flip, amp)
+        return {"theta_wall": theta, "theta_motion": _motion(theta, amp),
+                "relative_position": rp, "diameter": d,
+                "distance_to_wall": d / 2.0 - rp * (d / 2.0 - self.radius),
+                "flow_speed": np.abs(amp)}
+
+    def _prior_grid(self):
+        """Grid nodes (rp, d) with the sampling prior's weight (uniform d, rp | d uniform)."""
+        d = np.linspace(*DIAMETER_RANGE, 21)
+        dd, frac = np.meshgrid(d, (np.arange(40) + 0.5) / 40, indexing="ij")
+        rp_max = self._rp_limit(dd)
+        return (frac * rp_max).ravel(), dd.ravel(), np.ones(dd.size) / dd.size
+
+    def _rp_limit(self, d: np.ndarray) -> np.ndarray:
+        gap, radius = self.rp_max
+        return 1.0 - gap / (d / 2.0 - radius)
+
+    def _grid_start(self, c, theta, w):
+        """The (rp, d) of a coarse feasible grid whose shape best explains the readings."""
+        d_grid = np.linspace(*DIAMETER_RANGE, 6)
+        rp_grid = np.linspace(0.0, 1.0, 21)
+        dd, rr = np.meshgrid(d_grid, rp_grid, indexing="ij")
+        ok = rr <= self._rp_limit(dd)
+        dd, rr = dd[ok], rr[ok]
+        shapes = self.surrogate.evaluate(rr, dd)  # (G, 2, M)
+        q = wall_frame(np.concatenate([np.zeros_like(c[..., :1]), c], axis=-1), theta)
+        wq = q * w[:, None]
+        score = np.einsum("bsm,gsm->bg", wq, shapes) ** 2 / np.einsum(
+            "s,gsm->g", w, shapes**2)
+        pick = np.argmax(score, axis=-1)
+        return rr[pick], dd[pick]
+
+    # -- serialisation ---------------------------------------------------------------------
+    def to_json(self) -> str:
+        """Strict JSON with a SHA-256 of the payload, verified by :meth:`from_json`."""
+        payload = {"schema_version": SCHEMA_VERSION, "kind": "noisekit.EfficientEstimator",
+                   "modes": self.modes, "n_sensors": self.n_sensors, "radius_um": self.radius,
+                   "surrogate": self.surrogate.to_dict(), "speed": self.speed.to_dict(),
+                   "template": self.template.tolist(), "rp_max": self.rp_max.tolist()}
+        return json.dumps({**payload, "sha256": _digest(payload)}, allow_nan=False)
+
+    @classmethod
+    def from_json(cls, text: str) -> EfficientEstimator:
+        """Load :meth:`to_json` output; refuses a missing or wrong checksum, another kind or
+        schema, and fields of the wrong shape."""
+        try:
+            d = json.loads(text)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"not valid JSON: {exc}") from None
+        if not isinstance(d, dict) or "sha256" not in d:
+            raise ValueError("the serialised estimator has no sha256 checksum: refused")
+        if d.pop("sha256") != _digest(d):
+            raise ValueError("checksum mismatch: the serialised estimator was altered")
+        if d.get("kind") != "noisekit.EfficientEstimator":
+            raise ValueError("not a serialised EfficientEstimator (kind)")
+        if d.get("schema_version") != SCHEMA_VERSION:
+            raise ValueError(f"schema_version must be {SCHEMA_VERSION}; "
+                             f"got {d.get('schema_version')!r}")
+        try:
+            modes = require_count("modes", d["modes"], 1)
+            est = cls(modes=modes,
+                      n_sensors=require_count("n_sensors", d["n_sensors"], 2 * modes + 1),
+                      surrogate=PatternSurrogate.from_dict(d["surrogate"]),
+                      speed=PatternSurrogate.from_dict(d["speed"]),
+                      template=np.asarray(d["template"], dtype=float),
+                      rp_max=np.asarray(d["rp_max"], dtype=float),
+                      radius=require_positive("radius_um", d["radius_um"]))
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"malformed serialised EfficientEstimator: {exc!r}") from None
+        if (est.template.shape != (2, modes) or est.surrogate.coefficients.shape[2:] != (2, modes)
+                or est.rp_max.shape != (2,)):
+            raise ValueError("serialised EfficientEstimator: template, surrogate or rp_max "
+                             "has the wrong shape for its modes")
+        return est
+
+
+def _digest(payload: dict) -> str:
+    import hashlib
+
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+def _motion(theta_wall: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
+    """theta_motion = theta_wall - sigma pi / 2 with sigma = sign(a) (sigma = sign(u y_c))."""
+    return np.mod(theta_wall - np.where(amplitude >= 0, 1.0, -1.0) * np.pi / 2, 2.0 * np.pi)
+
+
+def _matched_filter(c: np.ndarray, template: np.ndarray, w: np.ndarray):
+    """(theta maximising |G|, the profiled amplitude a = G / sum w R^2) for coefficients
+    c (B, 2, M), k = 1..M: a grid of ``GRID`` angles, then Newton on G' = 0."""
+    m = c.shape[-1]
+    k = np.arange(1, m + 1)
+    b = np.einsum("s,sm,s,bsm->bm", w, template, np.conj(_J), c)  # (B, M)
+    nodes = 2.0 * np.pi * np.arange(GRID) / GRID
+    g = np.real(b @ np.exp(-1j * np.outer(k, nodes)))  # (B, GRID)
+    theta = nodes[np.argmax(np.abs(g), axis=-1)]
+    for _ in range(NEWTON):
+        e = b * np.exp(-1j * np.outer(theta, k))
+        g1 = np.real(e @ (-1j * k))
+        g2 = np.real(e @ (-(k**2)).astype(complex))
+        g0 = np.real(e.sum(axis=-1))
+        # maximise |G|: Newton on G' with the curvature of the lobe's sign
+        curv = np.where(g0 >= 0, g2, -g2)
+        step = np.where(curv < 0, -g1 / np.where(g2 != 0, g2, 1.0), 0.0)
+        theta = theta + np.clip(step, -np.pi / GRID, np.pi / GRID)
+    g0 = np.real((b * np.exp(-1j * np.outer(theta, k))).sum(axis=-1))
+    norm = np.einsum("s,sm->", w, template**2)
+    return np.mod(theta, 2.0 * np.pi), g0 / norm
+
+
+def _refine(c, shape, w, theta):
+    """Newton on G'(theta) = 0 for the matched filter with a per-reading ``shape`` (B, 2, M),
+    from ``theta``; returns (theta, a = G / sum w R^2)."""
+    k = np.arange(1, c.shape[-1] + 1)
+    b = np.einsum("s,bsm,s,bsm->bm", w, shape, np.conj(_J), c)
+    for _ in range(NEWTON):
+        e = b * np.exp(-1j * np.outer(theta, k))
+        g1 = np.real(e @ (-1j * k))
+        g2 = np.real(e @ (-(k**2)).astype(complex))
+        step = np.where(g2 != 0, -g1 / np.where(g2 != 0, g2, 1.0), 0.0)
+        theta = theta + np.clip(step, -np.pi / GRID, np.pi / GRID)
+    g0 = np.real((b * np.exp(-1j * np.outer(theta, k))).sum(axis=-1))
+    return np.mod(theta, 2.0 * np.pi), g0 / np.einsum("s,bsm->b", w, shape**2)
+
+
+def _gauss_newton(c, w, surrogate, theta, rp, d, rp_limit):
+    """Damped Gauss-Newton on (theta, rp, d) of the residual of (ML) with the amplitude a
+    profiled out (variable projection, Kaufman's Jacobian); batched over readings."""
+    k = np.arange(1, c.shape[-1] + 1)
+    wb = w[:, None]  # (2, 1) weights per component
+    rp, d, theta = rp.copy(), d.copy(), theta.copy()
+
+    def inner(x, y):  # weighted real inner product over modes and components
+        return np.real(np.sum(wb * np.conj(x) * y, axis=(-2, -1)))
+
+    for _ in range(GAUSS_NEWTON + 1):
+        r, r_rp, r_d = surrogate.derivatives(rp, d)  # (B, 2, M)
+        rot = np.exp(1j * k * theta[:, None])[:, None, :] * _J[None, :, None]
+        base = rot * r
+        norm = inner(base, base)
+        amp = inner(base, c) / norm
+        resid = c - amp[:, None, None] * base
+        cost = inner(resid, resid)
+        if _ == GAUSS_NEWTON:
+            break
+        cols = [1j * k * base, rot * r_rp, rot * r_d]  # d base / d (theta, rp, d)
+        # Kaufman: the residual's derivative is -(I - P) a d base / dp, P onto base
+        jac = [-amp[:, None, None] * (v - base * (inner(base, v) / norm)[:, None, None])
+               for v in cols]
+        h = np.stack([np.stack([inner(a, b) for b in jac], -1) for a in jac], -2)
+        g = np.stack([inner(a, resid) for a in jac], -1)
+        h = h + 1e-6 * np.eye(3) * np.maximum(np.einsum("bpp->bp", h), 1e-300)[:, None, :]
+        step = -np.linalg.solve(h, g[..., None])[..., 0]
+        theta = theta + np.clip(step[:, 0], -0.5, 0.5)
+        d = np.clip(d + np.clip(step[:, 2], -1.0, 1.0), *DIAMETER_RANGE)
+        rp = np.clip(rp + np.clip(step[:, 1], -0.2, 0.2), 0.0, rp_limit(d))
+    return {"theta": theta, "amplitude": amp, "rp": rp, "d": d, "cost": cost}
+
+
+def operation_counts(n: int = 30, modes: int = 6) -> dict[str, int]:
+    """Floating-point operations per update of each estimator (counted from the formulas).
+
+    A real FFT of n points costs about 2.5 n log2 n operations (two components here); a
+    complex multiply-add 8. The paper's budget (section "Computational Requirements") is a few
+    thousand operations per estimate.
+    """
+    fft = int(2 * 2.5 * n * np.log2(n))
+    matched = 2 * modes * 8 + GRID * modes * 8 + NEWTON * 3 * modes * 8
+    surrogate = 3 * 66 * 2 * modes * 2  # R and its two derivatives, 66 terms each
+    gn_step = surrogate + 2 * modes * 4 * 4 * 2 + 4**3
+    grid = 6 * 21 * 2 * modes * 2
+    return {
+        "paper (|f_t| peak, PCA, GLMs)": fft + 2 * 64 * modes * 8 + 4 * modes * 8 + 40,
+        "efficient direction (a)": fft + matched,
+        "joint ML (b)": fft + matched + grid + 2 * GAUSS_NEWTON * gn_step,
+    }
