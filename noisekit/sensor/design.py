@@ -90,9 +90,14 @@ class Oscillator:
     @property
     def eigenvalues(self) -> tuple[complex, complex]:
         """Roots of lambda^2 + gamma lambda + omega^2 = 0 (decay rates of the mean), 1/s."""
-        disc = complex(self.gamma * self.gamma / 4.0 - self.omega2)
-        root = disc**0.5
-        return (-self.gamma / 2.0 + root, -self.gamma / 2.0 - root)
+        disc = self.gamma * self.gamma / 4.0 - self.omega2
+        if disc < 0.0:
+            root = complex(disc) ** 0.5
+            return (-self.gamma / 2.0 + root, -self.gamma / 2.0 - root)
+        # Real roots: the slow one from the product omega^2 of the roots, since
+        # -gamma/2 + sqrt(disc) cancels to 0 when omega^2 << gamma^2 (a very soft spring).
+        fast = -self.gamma / 2.0 - math.sqrt(disc)
+        return (complex(self.omega2 / fast), complex(fast))
 
     @property
     def relaxation_time(self) -> float:

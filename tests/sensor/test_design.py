@@ -94,3 +94,11 @@ def test_bad_input_names_parameter(make, name):
 def test_full_coverage_is_allowed():
     assert SensorDesign.from_coverage(1, 1.0, 1e-6).size == pytest.approx(2 * math.sqrt(math.pi)
                                                                           * 1e-6)
+
+
+def test_relaxation_time_of_a_very_soft_spring():
+    """Found by tests/test_fuzz.py: with omega^2 << gamma^2 the slow root -gamma/2 +
+    sqrt(gamma^2/4 - omega^2) cancelled to 0 (ZeroDivisionError); it is -omega^2/gamma."""
+    d = SensorDesign(size=1e-2, density=1e5, stiffness=1e-12, fluid=Fluid(1e-3, 1e3))
+    osc = d.oscillator()
+    assert osc.relaxation_time == pytest.approx(osc.gamma / osc.omega2, rel=1e-12)
