@@ -67,8 +67,11 @@ def snr_exact(osc: Oscillator, stress: float, time: float, start: str = "equilib
 
 
 def to_db(snr: float) -> float:
-    """10 log10(SNR), dB."""
-    return 10.0 * math.log10(snr)
+    """10 log10(SNR), dB; -inf for SNR = 0 (no stress, or one whose square underflows)."""
+    snr = float(snr)
+    if not snr >= 0.0:
+        raise ValueError(f"snr must be >= 0 to be expressed in dB; got {snr!r}")
+    return 10.0 * math.log10(snr) if snr > 0.0 else -math.inf
 
 
 @dataclass(frozen=True)

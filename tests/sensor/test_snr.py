@@ -128,3 +128,13 @@ def test_snr_monte_carlo_bad_input():
         snr_multiple(1.0, 30, 1.5, 5e-3)
     with pytest.raises(ValueError, match="count"):
         snr_multiple(1.0, 0, 0.5, 5e-3)
+
+
+def test_zero_snr_is_minus_infinity_db():
+    """Found by tests/test_fuzz.py: noisekit snr --stress 0 (or 1e-300) failed with "math
+    domain error"; an SNR of 0 is -inf dB (null in JSON), a negative one is refused."""
+    assert to_db(0.0) == -math.inf
+    with pytest.raises(ValueError, match="snr must be >= 0"):
+        to_db(-1.0)
+    with pytest.raises(ValueError, match="snr must be >= 0"):
+        to_db(float("nan"))
