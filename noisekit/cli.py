@@ -328,6 +328,8 @@ def check_args(args) -> None:
         if 2 * args.modes + 1 > args.n:
             raise ValueError(f"--modes must satisfy 2 M + 1 <= n = {args.n}; got {args.modes}")
         require_count("--bootstrap", args.bootstrap, 0)
+        _guard(args, f"--n {args.n}", seconds=args.n * FIT_SECONDS_PER_SENSOR,
+               nbytes=args.n * FIT_BYTES_PER_SENSOR, cheaper="use fewer sensors")
         _guard(args, f"--bootstrap {args.bootstrap}", seconds=args.bootstrap * BOOTSTRAP_SECONDS,
                cheaper="use fewer replicates (the default 1000 gives standard errors to 2 %)")
     elif args.command in ("design", "report"):
@@ -336,6 +338,11 @@ def check_args(args) -> None:
 
 #: Seconds per bootstrap replicate of the speed-ratio fit (about 1e-3 s measured).
 BOOTSTRAP_SECONDS = 2e-3
+#: Cost per sensor of the noise-free fit on the 800 training geometries and its evaluation
+#: (noisekit reproduce --bootstrap 0, measured at n = 1e4 and 3e4: 1.2e-3 s and a peak of
+#: 1.1e5 to 1.3e5 bytes per sensor); the design sweep fits the same per design.
+FIT_SECONDS_PER_SENSOR = 1.5e-3
+FIT_BYTES_PER_SENSOR = 1.5e5
 
 
 def _check_simulate(args, design: SensorDesign) -> None:
@@ -377,9 +384,11 @@ def _check_sweep(args) -> None:
         samples = args.max_samples or 200
     else:
         points, samples = default_grid(), 200
-    seconds, nbytes = monte_carlo_cost(max(p.n for p in points), samples, realizations)
+    n_max = max(p.n for p in points)
+    seconds, nbytes = monte_carlo_cost(n_max, samples, realizations)
+    seconds = seconds * len(points) + FIT_SECONDS_PER_SENSOR * sum(p.n for p in points)
     _guard(args, f"{len(points)} designs x {samples} geometries x {realizations} realizations",
-           seconds * len(points) / workers, nbytes,
+           seconds / workers, max(nbytes, FIT_BYTES_PER_SENSOR * n_max),
            "use fewer --realizations, designs or --max-samples")
 
 

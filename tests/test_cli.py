@@ -71,6 +71,10 @@ def test_simulate_refuses_coarse_step(capsys):
         (["snr", "--temperature", "-1"], "temperature"),
         (["snr", "--shape", "cube"], "shape"),
         (["simulate", "--time", "0"], "time"),
+        # found by tests/test_fuzz.py: no cost guard on the sensor count (196 s, 1.5 GB)
+        (["reproduce", "--n", "99999", "--bootstrap", "0"], "--n 99999 would need about"),
+        (["design", "--n", "99999", "--time", "1e-2", "--max-samples", "2", "--realizations",
+          "1", "--workers", "1"], "would need about"),
     ],
 )
 def test_bad_input_gives_message_and_nonzero_exit(capsys, argv, word):
