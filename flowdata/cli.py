@@ -1,34 +1,138 @@
 """Command-line interface ``flowdata`` (presentation layer).
 
-Commands: ``solve``, ``generate``, ``info``, ``plot``; each accepts ``--json``. Bad input
-prints a clear error (JSON ``{"error": ...}`` with --json) and exits with status 2.
+Commands: ``solve``, ``generate``, ``info``, ``plot``; each accepts ``--json``. Every command
+checks all of its options before it computes or writes anything. Bad input, unreadable or
+unwritable files and exhausted memory (ValueError, OSError, MemoryError, and argument errors)
+end in one line ``flowdata: error: ...`` on stderr and exit status 2; with ``--json`` the
+same message is also printed on stdout as ``{"error": ...}``. JSON output never contains NaN
+or Infinity (``allow_nan=False``); a non-finite solver result is an error, never printed.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["main"]
+__all__ = ["main", "POINTS_LIMIT"]
+
+POINTS_LIMIT = 20_000  # --points above this needs --force (cost and memory guard)
+_POINT_CHUNK = 50_000  # angles interpolated at a time (bounds the work array)
+
+
+class _UsageError(ValueError):
+    """An argument could not be parsed (argparse's message, one line)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse would print the usage and exit; one line instead
+        cmd = self.prog.split(" ", 1)[1] + ": " if " " in self.prog else ""
+        raise _UsageError(f"{cmd}{message}")
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
 
 
 def _emit(obj: dict, as_json: bool, text: str) -> None:
-    print(json.dumps(obj) if as_json else text)
+    if as_json:
+        text = json.dumps(obj, allow_nan=False)  # ValueError (-> exit 2) if anything is NaN
+    print(text)
+
+
+def _integer(lo: int, hi: int | None = None, note: str = ""):
+    rng = f"in [{lo}, {hi}]" if hi is not None else f">= {lo}"
+
+    def parse(text: str) -> int:
+        t = text.strip()
+        try:
+            v = int(t, 10)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"must be an integer {rng}{note}, got {text!r}") from None
+        if v < lo or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(
+                f"must be an integer {rng}{note}, got {text}")
+        return v
+
+    return parse
+
+
+def _real(allowed: str):
+    """Parse a float; reject NaN and infinities with the option's allowed range."""
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"must be a number {allowed}, got {text!r}") from None
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(
+                f"must be a finite number {allowed}, got {text!r}")
+        return v
+
+    return parse
+
+
+def _check_solve_options(a) -> None:
+    """Ranges of solve's options, named as on the command line (before any work)."""
+    from .vessel import D_MAX, MIN_SOLVE_GAP, RADIUS, U_MAX, U_MIN, X_MAX
+
+    d_lo = 2 * RADIUS + 2 * MIN_SOLVE_GAP
+    if not d_lo <= a.diameter <= D_MAX:
+        raise ValueError(f"--diameter must be in [{d_lo:g}, {D_MAX:g}] um (robot diameter "
+                         f"{2 * RADIUS:g} um plus the smallest solvable gap {MIN_SOLVE_GAP:g} "
+                         f"um on each side), got {a.diameter:g}")
+    y_lim = a.diameter / 2 - RADIUS - MIN_SOLVE_GAP
+    if abs(a.yc) > y_lim:
+        gap = a.diameter / 2 - abs(a.yc) - RADIUS
+        raise ValueError(f"--yc must satisfy |y_c| <= d/2 - r - {MIN_SOLVE_GAP:g} = {y_lim:g} "
+                         f"um for --diameter {a.diameter:g} (robot-wall gap {gap:.3g} um; "
+                         f"the smallest gap solved is {MIN_SOLVE_GAP:g} um), got {a.yc:g}")
+    if a.u != 0 and not U_MIN <= abs(a.u) <= U_MAX:
+        raise ValueError(f"--u must be 0 or have {U_MIN:g} <= |u| <= {U_MAX:g} um/s, "
+                         f"got {a.u:g}")
+    if abs(a.xc) > X_MAX:
+        raise ValueError(f"--xc must be in [-{X_MAX:g}, {X_MAX:g}] um, got {a.xc:g}")
+
+
+def _solve_memory(points: int, n_nodes: int) -> tuple[float, float]:
+    """(work memory, output size) in MB of ``solve --points`` (interpolation + text)."""
+    # complex interpolation block per chunk; per angle 4 float64 arrays, 3 Python float
+    # lists (32 B per entry) and the JSON text (about 24 B per number)
+    work = min(points, _POINT_CHUNK) * n_nodes * 16 + points * (4 * 8 + 3 * 32 + 3 * 24)
+    text = points * 3 * 24
+    return work / 1e6, text / 1e6
 
 
 def _cmd_solve(a) -> int:
     from .fourier import relative_magnitudes
-    from .vessel import FINE, PRODUCTION, solve_vessel
+    from .vessel import FINE, PRODUCTION, robot_nodes, solve_vessel
 
-    if a.points < 4 or a.points % 1:
-        raise ValueError(f"--points must be an integer >= 4, got {a.points}")
-    sol = solve_vessel(a.diameter, a.yc, a.u, a.xc, resolution=FINE if a.fine else PRODUCTION)
+    _check_solve_options(a)
+    res = FINE if a.fine else PRODUCTION
+    n_nodes = robot_nodes(a.diameter, a.yc, resolution=res)["n"]
+    if a.points > POINTS_LIMIT and not a.force:
+        work, text = _solve_memory(a.points, n_nodes)
+        raise ValueError(
+            f"--points must be an integer in [4, {POINTS_LIMIT}] without --force, got "
+            f"{a.points} (estimated {work:.0f} MB of memory and {text:.0f} MB of output). "
+            f"The traction is a trigonometric interpolant of {n_nodes} node values, so "
+            f"--points 720 (the stored set's angles) or any count up to {POINTS_LIMIT} "
+            f"represents it; pass --force to compute {a.points} angles anyway")
+    sol = solve_vessel(a.diameter, a.yc, a.u, a.xc, resolution=res)
     phi = 2 * np.pi * np.arange(a.points) / a.points
-    fn, ft = sol.traction_at(phi)
+    fn = np.empty(a.points)
+    ft = np.empty(a.points)
+    for i in range(0, a.points, _POINT_CHUNK):
+        fn[i:i + _POINT_CHUNK], ft[i:i + _POINT_CHUNK] = sol.traction_at(phi[i:i + _POINT_CHUNK])
+    if not (np.isfinite(fn).all() and np.isfinite(ft).all()):
+        raise ValueError("the interpolated tractions are not finite; nothing printed")
     mag = np.hypot(fn, ft)
     out = sol.summary()
     m = relative_magnitudes(fn, ft, min(6, (a.points - 1) // 2)) if a.points >= 13 else None
@@ -37,20 +141,27 @@ def _cmd_solve(a) -> int:
     if m is not None:
         out["relative_magnitudes_normal"] = m[:, 0].tolist()
         out["relative_magnitudes_tangential"] = m[:, 1].tolist()
-    text = (f"d={sol.d:g} um  y_c={sol.y_c:g} um  u={sol.u:g} um/s\n"
+    nodes = "" if sol.nodes is None else (
+        f", near contact: {sol.nodes['n']} robot nodes clustered toward the wall "
+        f"(k = {sol.nodes['k']:.3f})")
+    text = (f"d={sol.d:g} um  y_c={sol.y_c:g} um  u={sol.u:g} um/s  gap={out['gap']:.4g} um\n"
             f"vx={sol.vx:.6f} um/s  vy={sol.vy:.3e} um/s  omega={sol.omega:.6f} rad/s\n"
             f"|f| on {a.points} angles: {mag.min():.4f} .. {mag.max():.4f} Pa\n"
             f"force residual {sol.force_residual:.1e}, torque residual "
-            f"{sol.torque_residual:.1e}, {sol.n_unknowns} unknowns, {sol.seconds:.2f} s")
+            f"{sol.torque_residual:.1e}, {sol.n_unknowns} unknowns, {sol.seconds:.2f} s{nodes}")
     _emit(out, a.json, text)
     return 0
 
 
 def _cmd_generate(a) -> int:
-    from .generate import generate
+    from .generate import generate, validate_options
+    from .vessel import PRODUCTION
 
-    meta = generate(a.samples, a.motion_pairs, a.seed, a.workers,
-                    Path(a.out) if a.out else None, progress=not a.json)
+    out = Path(a.out) if a.out else None
+    validate_options(a.samples, a.motion_pairs, a.seed, a.workers, out, PRODUCTION,
+                     names={"n_samples": "--samples", "n_pairs": "--motion-pairs",
+                            "workers": "--workers", "seed": "--seed", "out": "--out"})
+    meta = generate(a.samples, a.motion_pairs, a.seed, a.workers, out, progress=not a.json)
     _emit(meta, a.json, f"wrote {meta['n_rows']} rows, sha256 {meta['sha256']}")
     return 0
 
@@ -60,7 +171,7 @@ def _cmd_info(a) -> int:
 
     s = load(a.path)
     tab = s.samples
-    counts = tab["split"].value_counts().to_dict()
+    counts = {str(k): int(v) for k, v in tab["split"].value_counts().to_dict().items()}
     ranges = {c: [float(tab[c].min()), float(tab[c].max())]
               for c in ("u", "d", "y_c", "relative_position", "vx", "omega", "psi")}
     out = {"path": str(a.path or "default"), "schema_version": s.meta["schema_version"],
@@ -76,6 +187,21 @@ def _cmd_info(a) -> int:
     return 0
 
 
+def _plot_target(out: str, sample: int) -> Path:
+    """The PNG path ``plot`` writes: --out itself (a .png file path whose directory exists)
+    or, for an existing directory, ``<dir>/flow_sample<id>.png``."""
+    p = Path(out)
+    if p.is_dir():
+        p = p / f"flow_sample{sample}.png"
+    elif p.suffix.lower() != ".png":
+        raise ValueError(f"--out must be a .png file path or an existing directory, got {out!r}")
+    if p.exists() and not p.is_file():
+        raise ValueError(f"--out: {str(p)!r} exists and is not a regular file")
+    if not p.parent.is_dir():
+        raise ValueError(f"--out: directory {str(p.parent)!r} does not exist")
+    return p
+
+
 def _cmd_plot(a) -> int:
     from .dataset import load
     from .plot import flow_figure
@@ -83,45 +209,59 @@ def _cmd_plot(a) -> int:
 
     s = load(a.path)
     row = s.samples.loc[s._row(a.sample)["sample_id"]]
+    target = _plot_target(a.out, a.sample)
     sol = solve_vessel(float(row["d"]), float(row["y_c"]), float(row["u"]), float(row["x_c"]))
-    flow_figure(sol, float(row["psi"]), a.out,
-                title=f"sample {a.sample} ({row['split']}): d={row['d']:.2f} um, "
-                      f"y_c={row['y_c']:.2f} um, u={row['u']:.0f} um/s")
-    _emit({"sample": a.sample, "out": str(a.out)}, a.json, f"wrote {a.out}")
+    written = flow_figure(sol, float(row["psi"]), target,
+                          title=f"sample {a.sample} ({row['split']}): d={row['d']:.2f} um, "
+                                f"y_c={row['y_c']:.2f} um, u={row['u']:.0f} um/s")
+    _emit({"sample": a.sample, "out": str(written)}, a.json, f"wrote {written}")
     return 0
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .generate import DEFAULT_SEED
-    from .vessel import PRODUCTION, RADIUS
+    from .generate import DEFAULT_SEED, MAX_PAIRS, MAX_SAMPLES, MAX_SEED, MAX_WORKERS
+    from .vessel import D_MAX, MIN_SOLVE_GAP, PRODUCTION, RADIUS, U_MAX, X_MAX
 
-    p = argparse.ArgumentParser(
+    d_lo = 2 * RADIUS + 2 * MIN_SOLVE_GAP
+    p = _Parser(
         prog="flowdata",
         description="2D quasi-static Stokes flow around a free circular robot (radius "
                     f"{RADIUS:g} um, force- and torque-free) in a straight vessel with "
                     "Poiseuille flow: single solves, the stored sample set, its check and "
                     "figures. Units: um, um/s, Pa s (stresses in Pa).")
-    sub = p.add_subparsers(dest="command", required=True)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser(
         "solve", help="solve one geometry (free robot, infinite vessel)",
         description="Solve the flow for one robot position and print its velocity, angular "
                     "velocity and the surface tractions f_n, f_t (Pa) on --points angles phi "
-                    "(counterclockwise from the vessel axis +x). Viscosity 1e-3 Pa s.")
-    s.add_argument("--diameter", type=float, required=True,
-                   help=f"vessel diameter d, um; must exceed the robot diameter {2 * RADIUS:g} "
-                        "um (required)")
-    s.add_argument("--yc", type=float, required=True,
-                   help="robot centre from the vessel axis y_c, um; |y_c| < d/2 - r "
+                    "(counterclockwise from the vessel axis +x). Viscosity 1e-3 Pa s. "
+                    f"Robot-wall gaps below {MIN_SOLVE_GAP:g} um are refused; below 0.03 um "
+                    "the robot nodes are clustered toward the wall (near-contact refinement).")
+    s.add_argument("--diameter", type=_real(f"in [{d_lo:g}, {D_MAX:g}] um"),
+                   required=True,
+                   help=f"vessel diameter d, um, in [{d_lo:g}, {D_MAX:g}]: the robot diameter "
+                        f"{2 * RADIUS:g} um plus at least {MIN_SOLVE_GAP:g} um on each side "
                         "(required)")
-    s.add_argument("--u", type=float, required=True,
+    s.add_argument("--yc", type=_real(f"with |y_c| <= d/2 - r - {MIN_SOLVE_GAP:g} um"),
+                   required=True,
+                   help="robot centre from the vessel axis y_c, um; |y_c| <= d/2 - r - "
+                        f"{MIN_SOLVE_GAP:g} (robot-wall gap >= {MIN_SOLVE_GAP:g} um) "
+                        "(required)")
+    s.add_argument("--u", type=_real(f"with |u| <= {U_MAX:g} um/s"), required=True,
                    help="maximum Poiseuille speed on the axis u, um/s; signed, positive flows "
-                        "to +x (required)")
-    s.add_argument("--xc", type=float, default=0.0,
-                   help="axial position of the robot centre x_c, um (default 0; the infinite "
-                        "vessel makes the answer independent of it)")
-    s.add_argument("--points", type=int, default=360,
-                   help="number of output angles phi_j = 2 pi j / points, an integer >= 4 "
-                        "(default 360); >= 13 adds the relative magnitudes of modes 1..6")
+                        f"to +x; 0 or 1e-06 <= |u| <= {U_MAX:g} (required)")
+    s.add_argument("--xc", type=_real(f"in [-{X_MAX:g}, {X_MAX:g}] um"), default=0.0,
+                   help=f"axial position of the robot centre x_c, um, |x_c| <= {X_MAX:g} "
+                        "(default 0; the infinite vessel makes the answer independent of it)")
+    s.add_argument("--points", type=_integer(4, note=f" (at most {POINTS_LIMIT} "
+                                                                 "without --force)"),
+                   default=360,
+                   help="number of output angles phi_j = 2 pi j / points, an integer in [4, "
+                        f"{POINTS_LIMIT}] (more with --force; default 360); >= 13 adds the "
+                        "relative magnitudes of modes 1..6")
+    s.add_argument("--force", action="store_true",
+                   help=f"allow --points above {POINTS_LIMIT} (memory and output grow "
+                        "linearly with it)")
     s.add_argument("--fine", action="store_true",
                    help=f"use twice the production resolution (default: production, "
                         f"{PRODUCTION.n_robot} robot nodes)")
@@ -129,22 +269,25 @@ def _parser() -> argparse.ArgumentParser:
         "generate", help="generate or resume the stored sample set",
         description="Solve random geometries (the paper's sampling: d, y_c, u) and write the "
                     "sample set (parquet + JSON sidecar with schema version and SHA-256). "
-                    "Finished solves are kept beside --out, so an interrupted run resumes.")
-    g.add_argument("--samples", type=int, default=1000,
-                   help="number of random geometries, an integer >= 1 (default 1000: 800 "
-                        "train, 200 test)")
-    g.add_argument("--motion-pairs", type=int, default=100,
+                    "Finished solves are kept beside --out in a directory keyed on every "
+                    "setting and on the code, each entry checksummed, so an interrupted run "
+                    "resumes and a damaged entry is recomputed (with a warning).")
+    g.add_argument("--samples", type=_integer(1, MAX_SAMPLES), default=1000,
+                   help=f"number of random geometries, an integer in [1, {MAX_SAMPLES}] "
+                        "(default 1000: 800 train, 200 test)")
+    g.add_argument("--motion-pairs", type=_integer(0, MAX_PAIRS),
+                   default=100,
                    help="geometries also solved after 5 ms of quasi-static motion, an "
-                        "integer >= 0 (default 100)")
-    g.add_argument("--seed", type=int, default=None,
-                   help=f"random seed, an integer >= 0 (default {DEFAULT_SEED}, the stored "
-                        "set's)")
-    g.add_argument("--workers", type=int, default=2,
-                   help="worker processes, an integer >= 1 (default 2); the output does not "
-                        "depend on it")
+                        f"integer in [0, {MAX_PAIRS}] (default 100)")
+    g.add_argument("--seed", type=_integer(0, MAX_SEED), default=DEFAULT_SEED,
+                   help=f"random seed, an integer in [0, 2^64 - 1] (default {DEFAULT_SEED}, "
+                        "the stored set's)")
+    g.add_argument("--workers", type=_integer(1, MAX_WORKERS), default=2,
+                   help=f"worker processes, an integer in [1, {MAX_WORKERS}] (default 2); the "
+                        "output does not depend on it")
     g.add_argument("--out", default=None,
-                   help="output parquet path (default: the package's stored set, "
-                        "flowdata/data/samples.parquet)")
+                   help="output .parquet path (default: the package's stored set, "
+                        "flowdata/data/samples.parquet); the .json sidecar goes beside it")
     i = sub.add_parser("info", help="summarise and verify the stored sample set",
                        description="Verify the schema version and SHA-256 of a sample set "
                                    "and print its splits and parameter ranges.")
@@ -153,8 +296,10 @@ def _parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="flow figure of one stored sample",
                         description="Re-solve one stored sample and draw its streamlines and "
                                     "surface tractions as a PNG figure.")
-    pl.add_argument("sample", type=int, help="sample id of the stored set")
-    pl.add_argument("--out", required=True, help="PNG file to write (required)")
+    pl.add_argument("sample", type=_integer(0), help="sample id of the stored set")
+    pl.add_argument("--out", required=True,
+                    help="PNG file to write, or an existing directory (then "
+                         "<dir>/flow_sample<id>.png); the path written is reported (required)")
     pl.add_argument("--path", default=None,
                     help="parquet path of the sample set (default: the package's stored set)")
     for sp in (s, g, i, pl):
@@ -164,19 +309,21 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
-    if args.command == "generate" and args.seed is None:
-        from .generate import DEFAULT_SEED
-
-        args.seed = DEFAULT_SEED
-    cmd = {"solve": _cmd_solve, "generate": _cmd_generate, "info": _cmd_info,
-           "plot": _cmd_plot}[args.command]
+    argv = list(sys.argv[1:] if argv is None else argv)
+    as_json = "--json" in argv
     try:
+        args = _parser().parse_args(argv)
+        as_json = getattr(args, "json", as_json)
+        cmd = {"solve": _cmd_solve, "generate": _cmd_generate, "info": _cmd_info,
+               "plot": _cmd_plot}[args.command]
         return cmd(args)
-    except (ValueError, OSError) as exc:  # includes DatasetError, unwritable --out
-        if getattr(args, "json", False):
-            print(json.dumps({"error": str(exc)}))
-        print(f"flowdata: error: {exc}", file=sys.stderr)
+    except (ValueError, OSError, MemoryError) as exc:  # DatasetError, SolveError, bad --out
+        msg = _one_line(exc) if str(exc) else type(exc).__name__
+        if isinstance(exc, MemoryError):
+            msg = f"out of memory ({msg}); use smaller options (e.g. fewer --points)"
+        if as_json:
+            print(json.dumps({"error": msg}))
+        print(f"flowdata: error: {msg}", file=sys.stderr)
         return 2
 
 

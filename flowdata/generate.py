@@ -1,34 +1,82 @@
 """Pipeline: generate the stored sample set (parallel, resumable, seed-determined).
 
-Each task (one geometry sample, or one motion pair) writes its own cache file
-``<out dir>/.generate-<seed>/task_<k>.npz`` atomically; a rerun skips finished tasks. When all
-tasks are done the table is assembled in task order and written by ``store.write_dataset``.
-Workers are spawned processes with single-threaded BLAS, so the output is bit-identical for
-any worker count.
+Each task (one geometry sample, or one motion pair) writes its own cache entry
+``<out dir>/.generate-<seed>-<key16>/task_<k>.json`` atomically (temporary file, then
+os.replace); a rerun skips finished tasks. The cache directory is keyed (``cache_key``) on
+every setting that changes the output: n_samples, n_pairs, seed, resolution, the package
+version, the SHA-256 of flowdata's own .py sources and the numpy/scipy versions, so a run
+with other settings or other code never reads another run's entries.
+
+Entry format (``CACHE_FORMAT``): a one-line JSON header {"format", "key", "task", "bytes",
+"sha256"} followed by the JSON payload (the task's records; floats in shortest round-trip
+form, so a cached record is bit-identical to a fresh one). An entry is used only if its
+header parses, its format, key and task index match and the payload has the recorded length
+and SHA-256; anything else (truncated, flipped byte, edited value, missing checksum, foreign
+file) is recomputed with a ``warnings.warn``, never trusted and never blocking a later run.
+When all tasks are done the table is assembled in task order and written by
+``store.write_dataset``. Workers are spawned processes with single-threaded BLAS, so the
+output is bit-identical for any worker count and after any resume.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import multiprocessing as mp
 import os
-import pickle
 import platform
 import time
+import warnings
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import scipy
 
 from . import __version__
 from .sampling import MOTION_DT, N_PHI, compute_motion_pair, compute_sample, sample_streams
 from .store import DATA_DIR, write_dataset
-from .vessel import PRODUCTION, Resolution
+from .vessel import PRODUCTION, Resolution, validate_resolution
 
-__all__ = ["generate", "DEFAULT_SEED", "task_records"]
+__all__ = ["generate", "DEFAULT_SEED", "task_records", "cache_key", "cache_dir", "code_digest",
+           "read_task", "CacheEntryError", "CACHE_FORMAT", "MAX_SAMPLES", "MAX_PAIRS",
+           "MAX_WORKERS", "validate_options"]
 
 DEFAULT_SEED = 20240531
+CACHE_FORMAT = "flowdata-task-v1"
+MAX_SAMPLES = 100_000  # about 14 h of solves on 2 cores
+MAX_PAIRS = 100_000
+MAX_WORKERS = 64
+MAX_SEED = 2**64 - 1
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+_PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+class CacheEntryError(ValueError):
+    """A cache entry is unreadable, damaged or belongs to another run."""
+
+
+def code_digest() -> str:
+    """SHA-256 over flowdata's own .py sources (file names and bytes, sorted by name)."""
+    h = hashlib.sha256()
+    for f in sorted(_PACKAGE_DIR.glob("*.py")):
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def cache_key(n_samples: int, n_pairs: int, seed: int, resolution: Resolution) -> str:
+    """SHA-256 of every setting that changes the generated set (see the module docstring)."""
+    settings = {"format": CACHE_FORMAT, "n_samples": int(n_samples), "n_pairs": int(n_pairs),
+                "seed": int(seed), "resolution": asdict(resolution),
+                "package_version": __version__, "code_sha256": code_digest(),
+                "numpy": np.__version__, "scipy": scipy.__version__}
+    return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
+
+
+def cache_dir(out: Path, seed: int, key: str) -> Path:
+    """Cache directory of a run: beside the output, named by seed and key."""
+    return Path(out).parent / f".generate-{seed}-{key[:16]}"
 
 
 def task_records(k: int, seed: int, n_samples: int, n_pairs: int, res: Resolution) -> list:
@@ -46,45 +94,190 @@ def task_records(k: int, seed: int, n_samples: int, n_pairs: int, res: Resolutio
     return [r0, r1]
 
 
-def _work(args):
-    k, seed, n_samples, n_pairs, res, cache = args
-    recs = task_records(k, seed, n_samples, n_pairs, res)
-    path = Path(cache) / f"task_{k:05d}.pkl"
+def _plain(v):
+    if isinstance(v, np.ndarray):
+        return [float(x) for x in v.ravel()]
+    if isinstance(v, (np.floating, float)):
+        return float(v)
+    if isinstance(v, (np.integer, int)) and not isinstance(v, bool):
+        return int(v)
+    return v
+
+
+def _encode(recs: list) -> bytes:
+    return json.dumps([{k: _plain(v) for k, v in r.items()} for r in recs],
+                      allow_nan=False, separators=(",", ":")).encode()
+
+
+def _entry(key: str, k: int, payload: bytes) -> bytes:
+    head = {"format": CACHE_FORMAT, "key": key, "task": k, "bytes": len(payload),
+            "sha256": hashlib.sha256(payload).hexdigest()}
+    return json.dumps(head, sort_keys=True).encode() + b"\n" + payload
+
+
+def _task_path(cache: Path, k: int) -> Path:
+    return Path(cache) / f"task_{k:05d}.json"
+
+
+def read_task(path: Path, key: str, k: int) -> list:
+    """Verified records of cache entry ``path`` for task k of run ``key``.
+
+    Raises CacheEntryError (saying what is wrong) unless the header parses, its format, key,
+    task index, payload length and SHA-256 all match and the payload decodes.
+    """
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise CacheEntryError(f"unreadable ({exc})") from exc
+    head_raw, sep, payload = data.partition(b"\n")
+    if not sep:
+        raise CacheEntryError("has no header line (truncated or foreign file)")
+    try:
+        head = json.loads(head_raw)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise CacheEntryError(f"has an unreadable header ({exc})") from exc
+    if not isinstance(head, dict):
+        raise CacheEntryError("has a header that is not a JSON object")
+    for name, want in (("format", CACHE_FORMAT), ("key", key), ("task", k)):
+        if head.get(name) != want:
+            raise CacheEntryError(f"has {name} {head.get(name)!r}, expected {want!r}")
+    digest = head.get("sha256")
+    if not isinstance(digest, str) or len(digest) != 64:
+        raise CacheEntryError("has no SHA-256 checksum in its header")
+    if head.get("bytes") != len(payload):
+        raise CacheEntryError(f"holds {len(payload)} payload bytes, header says "
+                              f"{head.get('bytes')!r} (truncated or extended)")
+    if hashlib.sha256(payload).hexdigest() != digest:
+        raise CacheEntryError("fails its SHA-256 check (altered payload)")
+    try:
+        recs = json.loads(payload)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:  # pragma: no cover - checksummed
+        raise CacheEntryError(f"has an undecodable payload ({exc})") from exc
+    if not isinstance(recs, list) or not all(isinstance(r, dict) for r in recs):
+        raise CacheEntryError("payload is not a list of records")
+    return recs
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
     tmp = path.with_name(path.name + f".partial{os.getpid()}")
     with open(tmp, "wb") as fh:
-        pickle.dump(recs, fh)
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
     os.replace(tmp, path)
-    return k
+
+
+def _work(args):
+    k, seed, n_samples, n_pairs, res, cache, key = args
+    payload = _encode(task_records(k, seed, n_samples, n_pairs, res))
+    _write_atomic(_task_path(cache, k), _entry(key, k, payload))
+    return k, payload
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True
+    return True
+
+
+def _remove_stale_partials(cache: Path) -> None:
+    """Delete temporary files left by killed runs (their writer process no longer exists)."""
+    for f in cache.glob("task_*.json.partial*"):
+        pid = f.name.rsplit(".partial", 1)[1]
+        if pid.isdigit() and not _pid_alive(int(pid)):
+            f.unlink(missing_ok=True)
+
+
+def validate_options(n_samples, n_pairs, seed, workers, out, resolution,
+                     names: dict | None = None) -> Path:
+    """Check every generate option before anything is written; returns the output path.
+
+    ``names`` renames the options in the messages (the CLI passes its flags).
+    """
+    nm = {"n_samples": "n_samples", "n_pairs": "n_pairs", "workers": "workers",
+          "seed": "seed", "out": "out", **(names or {})}
+    for name, v, lo, hi in (("n_samples", n_samples, 1, MAX_SAMPLES),
+                            ("n_pairs", n_pairs, 0, MAX_PAIRS),
+                            ("workers", workers, 1, MAX_WORKERS), ("seed", seed, 0, MAX_SEED)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+            raise ValueError(f"{nm[name]} must be an integer in [{lo}, {hi}], got {v!r}")
+    if not isinstance(resolution, Resolution):
+        raise ValueError(f"resolution must be a flowdata.Resolution, got {resolution!r}")
+    validate_resolution(resolution)
+    o = nm["out"]
+    out = Path(out) if out is not None else DATA_DIR / "samples.parquet"
+    if out.suffix != ".parquet":
+        raise ValueError(f"{o} must be a file path ending in .parquet (its sidecar is the "
+                         f".json beside it), got {str(out)!r}")
+    if out.is_dir():
+        raise ValueError(f"{o} {str(out)!r} is a directory; give a .parquet file path")
+    for f in (out, out.with_suffix(".json")):
+        if f.exists() and not f.is_file():
+            raise ValueError(f"{o}: {str(f)!r} exists and is not a regular file")
+    anc = out.parent
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise ValueError(f"{o}: {str(anc)!r} is not a directory")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise ValueError(f"{o}: directory {str(anc)!r} is not writable")
+    return out
 
 
 def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED,
              workers: int = 2, out: Path | None = None, resolution: Resolution = PRODUCTION,
              progress: bool = True) -> dict:
-    """Generate (or resume) the sample set; returns the metadata written."""
-    for name, v, lo in (("n_samples", n_samples, 1), ("n_pairs", n_pairs, 0),
-                        ("workers", workers, 1), ("seed", seed, 0)):
-        if not isinstance(v, (int, np.integer)) or v < lo:
-            raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
-    out = Path(out) if out is not None else DATA_DIR / "samples.parquet"
-    cache = out.parent / f".generate-{seed}"
-    cache.mkdir(parents=True, exist_ok=True)
+    """Generate (or resume) the sample set; returns the metadata written.
+
+    All options are checked before anything is written (ValueError naming the option).
+    Damaged cache entries are recomputed with a warning (module docstring).
+    """
+    out = validate_options(n_samples, n_pairs, seed, workers, out, resolution)
+    n_samples, n_pairs, seed, workers = int(n_samples), int(n_pairs), int(seed), int(workers)
+    key = cache_key(n_samples, n_pairs, seed, resolution)
+    cache = cache_dir(out, seed, key)
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OSError(f"out: cannot create the cache directory {cache}: "
+                      f"{exc.strerror or exc}") from exc
+    _remove_stale_partials(cache)
     n_tasks = n_samples + n_pairs
-    todo = [k for k in range(n_tasks) if not (cache / f"task_{k:05d}.pkl").exists()]
+    records: dict[int, list] = {}
+    todo = []
+    for k in range(n_tasks):
+        path = _task_path(cache, k)
+        if not os.path.lexists(path):
+            todo.append(k)
+            continue
+        try:
+            records[k] = read_task(path, key, k)
+        except CacheEntryError as exc:
+            warnings.warn(f"flowdata generate: cache entry {path} {exc}; recomputing it",
+                          stacklevel=2)
+            if path.is_dir() and not path.is_symlink():
+                raise ValueError(f"cache entry {path} is a directory; remove it") from exc
+            path.unlink(missing_ok=True)
+            todo.append(k)
     t0 = time.perf_counter()
     saved = {v: os.environ.get(v) for v in _THREAD_VARS}
     try:
         for v in _THREAD_VARS:
             os.environ[v] = "1"
         ctx = mp.get_context("spawn")
-        args = [(k, seed, n_samples, n_pairs, resolution, str(cache)) for k in todo]
+        args = [(k, seed, n_samples, n_pairs, resolution, str(cache), key) for k in todo]
         if todo:
             from tqdm import tqdm
 
-            with ctx.Pool(workers) as pool:
+            with ctx.Pool(min(workers, len(todo))) as pool:
                 it = pool.imap_unordered(_work, args, chunksize=1)
-                for _ in tqdm(it, total=len(todo), disable=not progress, desc="flowdata",
-                              unit="task"):
-                    pass
+                for k, payload in tqdm(it, total=len(todo), disable=not progress,
+                                       desc="flowdata", unit="task"):
+                    records[k] = json.loads(payload)
     finally:
         for v, val in saved.items():
             if val is None:
@@ -94,8 +287,7 @@ def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED
     elapsed = time.perf_counter() - t0
     rows = []
     for k in range(n_tasks):
-        with open(cache / f"task_{k:05d}.pkl", "rb") as fh:
-            rows.extend(pickle.load(fh))
+        rows.extend(records[k])
     df = pd.DataFrame(rows)
     df["fn"] = df["fn"].map(lambda a: np.asarray(a, dtype=np.float64))
     df["ft"] = df["ft"].map(lambda a: np.asarray(a, dtype=np.float64))
@@ -111,7 +303,7 @@ def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED
         "model": "infinite straight vessel, disturbance single layer, walls truncated at "
                  f"|x - x_c| = {resolution.length_over_d} d and closed by zero-disturbance "
                  "cross-sections",
-        "mu_pa_s": 1e-3, "radius_um": 1.0,
+        "mu_pa_s": 1e-3, "radius_um": 1.0, "cache_key": key, "code_sha256": code_digest(),
         "y_c_sign": "random: robot equally likely above or below the axis",
         "accuracy": {
             "max_force_residual": float(df["force_residual"].max()),

@@ -7,6 +7,9 @@ orientation line, (d) relative Fourier magnitudes m_{k,s}, k = 1..6.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 
 from .fourier import relative_magnitudes
@@ -17,7 +20,11 @@ __all__ = ["flow_figure"]
 
 def flow_figure(sol: VesselSolution, psi: float, path, n_sensors: int = 30, nx: int = 90,
                 ny: int = 45, title: str | None = None):
-    """Write the four-panel figure of ``sol`` (orientation ``psi`` rad) to ``path`` (PNG)."""
+    """Write the four-panel figure of ``sol`` (orientation ``psi`` rad) to ``path``.
+
+    The format follows the suffix (PNG if none); the file is written atomically (temporary
+    file, then os.replace) and its path is returned.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -79,6 +86,12 @@ def flow_figure(sol: VesselSolution, psi: float, path, n_sensors: int = 30, nx: 
     fig.suptitle(title or f"d={d:g} um, y_c={yc:g} um, u={sol.u:g} um/s: v=({sol.vx:.1f}, "
                  f"{sol.vy:.1g}) um/s, omega={sol.omega:.1f} rad/s")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    path = Path(path)
+    tmp = path.with_name(path.name + f".partial{os.getpid()}")
+    try:
+        fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".").lower() or "png")
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
     return path

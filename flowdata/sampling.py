@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .vessel import PRODUCTION, RADIUS, Resolution, solve_vessel
+from .vessel import PRODUCTION, RADIUS, Resolution, SolveError, solve_vessel
 
 __all__ = ["Geometry", "draw_geometry", "sample_streams", "compute_sample", "compute_motion_pair",
            "MOTION_DT", "N_PHI", "MIN_GAP"]
@@ -96,7 +96,7 @@ def compute_motion_pair(seq: np.random.SeedSequence, res: Resolution = PRODUCTIO
     out = solve_ivp(rhs, (0.0, dt), [g0.x_c, g0.y_c, g0.psi], method="RK45", rtol=1e-10,
                     atol=1e-12, first_step=dt)
     if not out.success:
-        raise RuntimeError(f"motion integration failed: {out.message}")
+        raise SolveError(f"motion integration failed: {out.message}")
     x1, y1, p1 = out.y[:, -1]
     g1 = Geometry(u=g0.u, d=g0.d, segment_length=g0.segment_length, x_c=float(x1),
                   y_c=float(y1), psi=float(p1))

@@ -30,7 +30,7 @@ from .stokes import poiseuille_stress, poiseuille_velocity
 
 __all__ = ["Resolution", "VesselSolution", "solve_vessel", "validate_geometry", "MU",
            "RADIUS", "PRODUCTION", "FINE", "NEAR_CONTACT_GAP", "MIN_SOLVE_GAP", "U_MAX",
-           "D_MAX", "X_MAX", "SolveError", "robot_nodes"]
+           "D_MAX", "X_MAX", "SolveError", "robot_nodes", "validate_resolution"]
 
 MU = 1e-3  # Pa s
 RADIUS = 1.0  # um
@@ -112,6 +112,22 @@ def validate_geometry(d, y_c, u, x_c=0.0, radius=RADIUS, min_gap=0.0):
             f"y_c = {y_c} leaves a robot-wall gap d/2 - |y_c| - r = {gap:.3g} um, below the "
             f"smallest gap this solver resolves, {min_gap:g} um: need |y_c| <= "
             f"{lim - min_gap:g} um")
+
+
+def validate_resolution(res: Resolution) -> None:
+    """Raise ValueError naming the field unless ``res`` is a usable discretisation."""
+    if not (isinstance(res.n_robot, int) and not isinstance(res.n_robot, bool)
+            and 16 <= res.n_robot <= 8192 and res.n_robot % 2 == 0):
+        raise ValueError(f"n_robot must be an even integer in [16, 8192], got {res.n_robot!r}")
+    if not (isinstance(res.n_gl, int) and not isinstance(res.n_gl, bool)
+            and 4 <= res.n_gl <= 64):
+        raise ValueError(f"n_gl must be an integer in [4, 64], got {res.n_gl!r}")
+    for name, v, lo, hi in (("grading", res.grading, 0.01, 2.0),
+                            ("h_max_over_d", res.h_max_over_d, 0.01, 2.0),
+                            ("length_over_d", res.length_over_d, 1.0, 50.0)):
+        _number(name, v)
+        if not lo <= v <= hi:
+            raise ValueError(f"{name} must be in [{lo:g}, {hi:g}], got {v!r}")
 
 
 def robot_nodes(d: float, y_c: float, radius: float = RADIUS,
@@ -226,9 +242,7 @@ def solve_vessel(d: float, y_c: float, u: float, x_c: float = 0.0, *,
     validate_geometry(d, y_c, u, x_c, radius, min_gap=MIN_SOLVE_GAP * radius)
     for name, v in zip(("vx", "vy", "omega"), velocity, strict=True):
         _number(f"velocity {name}", v)
-    if not (isinstance(resolution.n_robot, int) and resolution.n_robot >= 16
-            and resolution.n_robot % 2 == 0):
-        raise ValueError(f"n_robot must be an even integer >= 16, got {resolution.n_robot}")
+    validate_resolution(resolution)
     t0 = time.perf_counter()
     lay = robot_nodes(d, y_c, radius, resolution)
     if lay["m"] == 0:  # production layout (bit-identical to the stored set's solver)

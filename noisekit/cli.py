@@ -220,7 +220,7 @@ def _floats(text: str) -> tuple[float, ...]:
 
 def _ints(text: str) -> tuple[int, ...]:
     values = _floats(text)
-    if any(v != int(v) for v in values):
+    if any(not np.isfinite(v) or v != int(v) for v in values):  # int(inf) would overflow
         raise argparse.ArgumentTypeError(f"expected comma-separated integers; got {text!r}")
     return tuple(int(v) for v in values)
 
