@@ -75,6 +75,8 @@ def test_simulate_refuses_coarse_step(capsys):
         (["reproduce", "--n", "99999", "--bootstrap", "0"], "--n 99999 would need about"),
         (["design", "--n", "99999", "--time", "1e-2", "--max-samples", "2", "--realizations",
           "1", "--workers", "1"], "would need about"),
+        # found by tests/test_fuzz.py: "cannot convert float infinity to integer"
+        (["design", "--n", "1e400"], "argument --n: expected comma-separated integers"),
     ],
 )
 def test_bad_input_gives_message_and_nonzero_exit(capsys, argv, word):
