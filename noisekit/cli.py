@@ -250,7 +250,7 @@ def cmd_design(args) -> dict:
     import time as wall
 
     from .report.design_report import write_design_report
-    from .study.sweep import SweepConfig, run_sweep, shortest_times
+    from .study.sweep import TARGETS, SweepConfig, run_sweep, shortest_times
 
     points = _design_points(args)
     config = SweepConfig(realizations=args.realizations, seed=args.seed,
@@ -260,9 +260,9 @@ def cmd_design(args) -> dict:
                                                                "sweep")
     table = run_sweep(points, config, workers=args.workers, scheduler=args.scheduler,
                       cache_dir=cache, progress=not args.json and not args.quiet)
-    targets = {"wall_direction_mean_error_deg": args.target_wall_deg,
-               "rp_rms": args.target_rp}
-    shortest = shortest_times(table, targets)
+    targets = [*TARGETS, ("wall_direction_mean_error_deg", args.target_wall_deg),
+               ("rp_rms", args.target_rp)]
+    shortest = shortest_times(table, list(dict.fromkeys(targets)))
     paths = {} if args.out is None else write_design_report(
         table, shortest, args.out, command=" ".join(sys.argv), seed=args.seed,
         version=__version__, seconds=wall.perf_counter() - t0, stem=args.stem)

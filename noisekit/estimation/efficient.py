@@ -45,6 +45,9 @@ GRID = 64  # matched-filter grid over theta (refined by Newton)
 NEWTON = 4
 GAUSS_NEWTON = 10
 METHODS = ("posterior", "ml")
+#: The noise assumed when none is given, Pa: far below any pattern (and above the
+#: surrogate's 4e-4 Pa error at 1000 um/s), i.e. noise-free readings.
+NOISE_FREE_SD = 1e-3
 _J = np.array([1j, 1.0])  # j_s: normal modes imaginary, tangential real in the wall frame
 
 
@@ -107,7 +110,7 @@ class EfficientEstimator:
     # -- estimation ------------------------------------------------------------------------
     def _weights(self, noise_sd) -> np.ndarray:
         if noise_sd is None:
-            return np.ones(2)
+            return np.full(2, 1.0 / NOISE_FREE_SD**2)
         sd = np.asarray(noise_sd, dtype=float)
         if sd.shape != (2,) or not np.all(np.isfinite(sd)) or np.any(sd <= 0):
             raise ValueError(f"noise_sd must be two positive numbers (normal, tangential), Pa; "
@@ -133,7 +136,8 @@ class EfficientEstimator:
     def estimate(self, f, f_next=None, dt: float | None = None, noise_sd=None,
                  method: str = "posterior") -> dict[str, np.ndarray]:
         """Estimates from readings ``f`` (..., 2, n), Pa, with the noise ``noise_sd`` (normal,
-        tangential; Pa per reading; default equal) that weights the components.
+        tangential; Pa per reading) that weights the components and sets the posterior's
+        width (default ``NOISE_FREE_SD`` = 1 mPa: readings as good as noise-free).
 
         ``method``: "posterior" (default; rp and d as posterior means under the stored set's
         prior, the direction by the matched filter of the posterior-mean shape) or "ml" (the
@@ -157,20 +161,19 @@ class EfficientEstimator:
 
     def _estimate(self, f: np.ndarray, f_next=None, dt=None, w=None,
                   method: str = "posterior") -> dict[str, np.ndarray]:
-        """:meth:`estimate` on checked input; ``w`` = n / sigma_s^2 (default: unit noise)."""
-        w = self.n_sensors * np.ones(2) if w is None else w
+        """:meth:`estimate` on checked input; ``w`` = n / sigma_s^2 (default: noise-free)."""
+        w = self.n_sensors * self._weights(None) if w is None else w
         window = self._posterior if method == "posterior" else self._ml
         shape = f.shape[:-2]
         first = window(f.reshape(-1, 2, f.shape[-1]), w)
         out = {key: v.reshape(shape) for key, v in first.items()}
         if f_next is None:
             return out
-        second = window(f_next.reshape(-1, 2, f.shape[-1]), w)
-        # The two directions may sit on different sides (a half-turn error in one window);
-        # the turn between windows is below pi/2 (|omega| dt <= 0.7 rad in the stored set at
-        # the paper's 5 ms), so it is taken modulo pi, which ignores such flips.
-        turn = angle_error(2.0 * second["theta_wall"], 2.0 * first["theta_wall"]) / 2.0
-        out["omega"] = -turn.reshape(shape) / dt  # theta_wall = phi_wall - psi falls as psi grows
+        # omega from the shift of the pattern between the windows (weighted correlation):
+        # f(theta + Delta, t + dt) = f(theta, t) with Delta = -omega dt
+        c0 = _coefficients(f.reshape(-1, 2, f.shape[-1]), self.modes)[..., 1:]
+        c1 = _coefficients(f_next.reshape(-1, 2, f.shape[-1]), self.modes)[..., 1:]
+        out["omega"] = -_shift(c0, c1, w).reshape(shape) / dt
         ratio = self.speed.evaluate(out["relative_position"], out["diameter"])[..., 0]
         out["speed"] = out["flow_speed"] * ratio
         return out
@@ -306,25 +309,43 @@ def _motion(theta_wall: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
 
 def _matched_filter(c: np.ndarray, template: np.ndarray, w: np.ndarray):
     """(theta maximising |G|, the profiled amplitude a = G / sum w R^2) for coefficients
-    c (B, 2, M), k = 1..M: a grid of ``GRID`` angles, then Newton on G' = 0."""
-    m = c.shape[-1]
-    k = np.arange(1, m + 1)
-    b = np.einsum("s,sm,s,bsm->bm", w, template, np.conj(_J), c)  # (B, M)
-    nodes = 2.0 * np.pi * np.arange(GRID) / GRID
+    c (B, 2, M), k = 1..M, and a ``template`` R (2, M) or one per reading (B, 2, M)."""
+    b = np.sum((w * np.conj(_J))[:, None] * template * c, axis=-2)  # (B, M)
+    theta, g0 = _maximise(b, absolute=True)
+    norm = np.sum(w[:, None] * template**2, axis=(-2, -1))
+    return theta, g0 / norm
+
+
+def _maximise(b: np.ndarray, absolute: bool, span: float = np.pi):
+    """(theta, G(theta)) maximising G (or |G|) for G(theta) = Re sum_k b_k exp(-i k theta),
+    k = 1..M, over |theta| <= span: the best of a grid of ``GRID`` angles, then Newton on
+    G' = 0."""
+    k = np.arange(1, b.shape[-1] + 1)
+    nodes = span * (2.0 * np.arange(GRID) / GRID - 1.0)
     g = np.real(b @ np.exp(-1j * np.outer(k, nodes)))  # (B, GRID)
-    theta = nodes[np.argmax(np.abs(g), axis=-1)]
+    theta = nodes[np.argmax(np.abs(g) if absolute else g, axis=-1)]
     for _ in range(NEWTON):
         e = b * np.exp(-1j * np.outer(theta, k))
         g1 = np.real(e @ (-1j * k))
         g2 = np.real(e @ (-(k**2)).astype(complex))
         g0 = np.real(e.sum(axis=-1))
-        # maximise |G|: Newton on G' with the curvature of the lobe's sign
-        curv = np.where(g0 >= 0, g2, -g2)
+        # an extremum of the lobe's sign: G'' < 0 at a maximum of G, > 0 at a minimum
+        curv = np.where(g0 >= 0, g2, -g2) if absolute else g2
         step = np.where(curv < 0, -g1 / np.where(g2 != 0, g2, 1.0), 0.0)
         theta = theta + np.clip(step, -np.pi / GRID, np.pi / GRID)
     g0 = np.real((b * np.exp(-1j * np.outer(theta, k))).sum(axis=-1))
-    norm = np.einsum("s,sm->", w, template**2)
-    return np.mod(theta, 2.0 * np.pi), g0 / norm
+    return np.mod(theta, 2.0 * np.pi), g0
+
+
+def _shift(c0: np.ndarray, c1: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """The pattern shift Delta in [-pi/2, pi/2] maximising the noise-weighted correlation
+    Re sum_{k,s} w_s conj(c0_{k,s}) c1_{k,s} exp(-i k Delta) (the paper's correlation with
+    the inverse-variance weights of (ML) instead of a per-component normalisation). The
+    robot turns by less than pi/2 between windows (|omega| dt <= 0.7 rad in the stored set
+    at the paper's 5 ms), so no farther lobe is considered."""
+    b = np.sum(w[:, None] * np.conj(c0) * c1, axis=-2)
+    delta, _ = _maximise(b, absolute=False, span=0.5 * np.pi)
+    return angle_error(delta, 0.0)
 
 
 def _refine(c, shape, w, theta):

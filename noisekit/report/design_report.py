@@ -11,24 +11,44 @@ import numpy as np
 import pandas as pd
 
 from ..storage import write_text_atomic
-from ..study.sweep import REFERENCE, TARGETS
+from ..study.sweep import REFERENCE
 from .markdown import markdown_table
 from .tables import write_table
 
-__all__ = ["write_design_report", "reference_rows", "MODEL_LABELS"]
+__all__ = ["write_design_report", "reference_rows", "MODEL_LABELS", "FAMILIES",
+           "answer_table"]
 
 MODEL_LABELS = {
-    (False, "snapshot"): "no turn during the average (paper's snapshot)",
+    (False, "snapshot"): "no turn during the average; paper's estimators",
+    (False, "efficient"): "no turn; efficient estimators",
+    (False, "bound"): "no turn; information bound",
     (True, "snapshot"): "robot turns; paper's estimators",
     (True, "rotation-aware"): "robot turns; rotation-aware estimators",
+    (True, "efficient"): "robot turns; efficient estimators",
+    (True, "bound"): "robot turns; information bound (2 windows)",
 }
+#: The three columns of the design answer: variant name -> heading.
+FAMILIES = {"snapshot": "paper's estimators", "efficient": "efficient estimators",
+            "bound": "information bound"}
 METRICS = [
     ("wall_direction_mean_error_deg", "direction to wall, mean error (deg)", True),
-    ("motion_direction_correct_fraction", "direction of motion, correct fraction", False),
+    ("wall_direction_median_error_deg", "direction to wall, median error (deg)", True),
     ("rp_rms", "relative position RMS", True),
     ("diameter_rms", "diameter RMS (um)", True),
     ("omega_mean_abs_error", "angular velocity mean error (rad/s)", True),
     ("speed_mean_rel_error", "speed mean relative error", True),
+]
+#: Rows of the answer table: (column, label, format).
+ANSWER_ROWS = [
+    ("wall_direction_median_error_deg", "wall direction, median error (deg)", "{:.3g}"),
+    ("wall_direction_mean_error_deg", "wall direction, mean error (deg)", "{:.3g}"),
+    ("wrong_side_fraction", "wrong side (> 90 deg off)", "{:.1%}"),
+    ("rp_rms", "relative position RMS (bound: local CRB)", "{:.3g}"),
+    ("rp_rms_van_trees", "relative position, Bayesian (Van Trees) bound", "{:.3g}"),
+    ("diameter_rms", "diameter RMS, um (bound: local CRB)", "{:.3g}"),
+    ("diameter_rms_van_trees", "diameter, Bayesian (Van Trees) bound, um", "{:.3g}"),
+    ("omega_mean_abs_error", "angular velocity mean error (rad/s)", "{:.3g}"),
+    ("speed_mean_rel_error", "speed mean relative error (bound: flow speed)", "{:.1%}"),
 ]
 
 
@@ -122,14 +142,15 @@ def _fig_errors_vs_time(table, path, rotation: bool, variant: str) -> bool:
         return False
     counts = sorted(t["n"].unique())
     colors = _plt().cm.viridis(np.linspace(0, 0.9, len(counts)))
-    targets = {"wall_direction_mean_error_deg": TARGETS["wall_direction_mean_error_deg"],
-               "rp_rms": TARGETS["rp_rms"]}
+    targets = {"wall_direction_mean_error_deg": 1.0, "wall_direction_median_error_deg": 1.0,
+               "rp_rms": 0.05}
 
     def draw(ax, col):
         for n, c in zip(counts, colors, strict=True):
             g = t[t["n"] == n].sort_values("time")
             ax.plot(g["time"], g[col], "o-", ms=3, color=c, label=f"n = {n}")
-            ax.plot(g["time"], g[f"{col}_floor"], ":", color=c, lw=1)
+            if f"{col}_floor" in g:
+                ax.plot(g["time"], g[f"{col}_floor"], ":", color=c, lw=1)
         if col in targets:
             ax.axhline(targets[col], color="r", lw=0.8, ls="--")
 
@@ -146,26 +167,33 @@ def _fig_rotation_cost(table, path) -> bool:
     def draw(ax, col):
         for (rot, var), lab in MODEL_LABELS.items():
             g = ref[(ref["rotation"] == rot) & (ref["variant"] == var)].sort_values("time")
-            if len(g):
+            if len(g) and g[col].notna().any():
                 line, = ax.plot(g["time"], g[col], "o-", ms=3, label=lab)
-                ax.plot(g["time"], g[f"{col}_floor"], ":", color=line.get_color(), lw=1)
+                if f"{col}_floor" in g and g[f"{col}_floor"].notna().any():
+                    ax.plot(g["time"], g[f"{col}_floor"], ":", color=line.get_color(), lw=1)
 
-    _metric_panels(draw, "what the turn during the average costs (n = 30, coverage 0.5, "
-                         "g = 8); dotted: noise-free floor", path)
+    _metric_panels(draw, "the three families with and without the turn during the average "
+                         "(n = 30, coverage 0.5, g = 8); dotted: noise-free floor", path)
     return True
+
+
+FIGURE_TARGETS = (("wall_direction_median_error_deg", 1.0), ("wrong_side_fraction", 0.01),
+                  ("rp_rms", 0.05), ("diameter_rms", 0.5))
 
 
 def _fig_shortest(shortest, path) -> bool:
     s = shortest[shortest["coverage"].eq(0.5) & np.isclose(shortest["shape"], 8.0)
-                 & np.isclose(shortest["speed_scale"], 1.0)]
+                 & np.isclose(shortest["speed_scale"], 1.0) & ~shortest["rotation"]]
     if s["n"].nunique() < 2:
         return False
     plt = _plt()
-    fig, axes = plt.subplots(1, len(TARGETS), figsize=(4.2 * len(TARGETS), 3.8))
-    for ax, (target, value) in zip(np.atleast_1d(axes), TARGETS.items(), strict=True):
-        for (rot, var), lab in MODEL_LABELS.items():
-            g = s[(s["target"] == target) & (s["rotation"] == rot) & (s["variant"] == var)]
-            g = g.sort_values("n")
+    fig, axes = plt.subplots(1, len(FIGURE_TARGETS), figsize=(4.0 * len(FIGURE_TARGETS), 3.8))
+    for ax, (target, value) in zip(np.atleast_1d(axes), FIGURE_TARGETS, strict=True):
+        for variant, lab in FAMILIES.items():
+            alt = {"rp_rms": "rp_rms_van_trees", "diameter_rms": "diameter_rms_van_trees"}
+            name = alt.get(target, target) if variant == "bound" else target
+            g = s[(s["target"] == name) & np.isclose(s["value"], value)
+                  & (s["variant"] == variant)].sort_values("n")
             if len(g):
                 ax.plot(g["n"], g["time"], "o-", label=lab)
         ax.set_yscale("log")
@@ -173,7 +201,100 @@ def _fig_shortest(shortest, path) -> bool:
         ax.set_ylabel("shortest averaging time (s)")
         ax.set_title(f"{target} <= {value:g}", fontsize=8)
     np.atleast_1d(axes)[0].legend(fontsize=7)
-    _finish(fig, "shortest averaging time reaching the target (missing: not reached)", path)
+    _finish(fig, "shortest averaging time reaching the target, robot frozen (missing: not "
+                 "reached); bound: Van Trees for rp and d", path)
+    return True
+
+
+def _fig_efficiency(table, path) -> bool:
+    """Error of the efficient estimators against the bound, over every design and time."""
+    frozen = table[~table["rotation"].astype(bool)]
+    keys = ["n", "coverage", "size", "shape", "speed_scale", "time"]
+    eff = frozen[frozen["variant"] == "efficient"].set_index(keys)
+    bnd = frozen[frozen["variant"] == "bound"].set_index(keys)
+    both = eff.join(bnd, lsuffix="_eff", rsuffix="_bnd", how="inner")
+    if len(both) < 3:
+        return False
+    plt = _plt()
+    pairs = (("wall_direction_median_error_deg", "wall_direction_median_error_deg",
+              "direction, median error (deg)"),
+             ("wrong_side_fraction", "wrong_side_fraction", "wrong-side fraction"),
+             ("rp_rms", "rp_rms_van_trees", "rp RMS vs Van Trees"),
+             ("diameter_rms", "diameter_rms_van_trees", "diameter RMS vs Van Trees (um)"))
+    fig, axes = plt.subplots(1, 4, figsize=(15, 3.8))
+    for ax, (e_col, b_col, label) in zip(axes, pairs, strict=True):
+        x = both[f"{b_col}_bnd"] if f"{b_col}_bnd" in both else both[b_col]
+        y = both[f"{e_col}_eff"]
+        ax.loglog(x, y, ".", alpha=0.6)
+        lim = [max(min(np.nanmin(x), np.nanmin(y)), 1e-4), max(np.nanmax(x), np.nanmax(y))]
+        ax.plot(lim, lim, "k-", lw=0.8, label="= bound")
+        ax.plot(lim, [1.3 * v for v in lim], "k--", lw=0.8, label="1.3 x bound")
+        ax.set_xlabel("bound")
+        ax.set_ylabel("efficient estimator")
+        ax.set_title(label, fontsize=9)
+    axes[0].legend(fontsize=7)
+    _finish(fig, "efficient estimators against the information bound, robot frozen, every "
+                 "design and averaging time of the sweep", path)
+    return True
+
+
+#: What each knob of the paper's SNR formula supplies beyond the reference design
+#: (SNR_n proportional to p^2 lambda^(3/2) / (g sqrt(n)), p proportional to the flow speed).
+SNR_KNOBS = {"coverage 0.5 -> 1": 2.0**1.5, "n 30 -> 15": math.sqrt(2.0),
+             "g 8 -> 16/3 (disk edge-on)": 1.5, "flow speed x 2": 4.0, "flow speed x 5": 25.0}
+
+
+def feasibility(shortest: pd.DataFrame) -> pd.DataFrame:
+    """For the reference design, frozen robot, each target and family: the SNR factor that the
+    target needs at the one-diameter horizon, t_target / horizon (errors fall as SNR^-1/2 and
+    SNR_n grows linearly with t, so reaching the target in the horizon needs the SNR of the
+    target's time). NaN where the target is not reached on the grid."""
+    s = shortest[(shortest["n"] == REFERENCE["n"]) & shortest["coverage"].eq(0.5)
+                 & np.isclose(shortest["shape"], 8.0) & np.isclose(shortest["speed_scale"], 1)
+                 & ~shortest["rotation"] & shortest["variant"].isin(list(FAMILIES))]
+    out = s[["variant", "target", "value", "time", "horizon_1d_s"]].copy()
+    out["snr_factor_needed"] = out["time"] / out["horizon_1d_s"]
+    return out.reset_index(drop=True)
+
+
+def _fig_feasibility(shortest, path) -> bool:
+    f = feasibility(shortest)
+    f = f[f["target"].isin(["wall_direction_median_error_deg", "wrong_side_fraction",
+                            "rp_rms", "rp_rms_van_trees", "diameter_rms",
+                            "diameter_rms_van_trees", "speed_mean_rel_error"])]
+    if f.empty:
+        return False
+    plt = _plt()
+    labels = sorted({(r.target.replace("_van_trees", ""), r.value) for r in f.itertuples()})
+    fig, ax = plt.subplots(figsize=(11, 4.5))
+    width = 0.27
+    for i, (variant, lab) in enumerate(FAMILIES.items()):
+        vals = []
+        for target, value in labels:
+            name = target
+            if variant == "bound" and target in ("rp_rms", "diameter_rms"):
+                name = f"{target}_van_trees"
+            row = f[(f["variant"] == variant) & (f["target"] == name)
+                    & np.isclose(f["value"], value)]
+            vals.append(float(row["snr_factor_needed"].iloc[0]) if len(row) else np.nan)
+        x = np.arange(len(labels)) + (i - 1) * width
+        ax.bar(x, vals, width, label=lab)
+    combined = 1.0
+    for name, factor in SNR_KNOBS.items():
+        ax.axhline(factor, lw=0.8, ls=":", color="grey")
+        ax.text(len(labels) - 0.4, factor, name, fontsize=7, va="bottom", ha="right")
+        combined *= factor if "x 5" not in name else 1.0
+    ax.axhline(combined, lw=1.0, ls="--", color="k")
+    ax.text(len(labels) - 0.4, combined, "all knobs (flow x 2)", fontsize=7, va="bottom",
+            ha="right")
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_yscale("log")
+    ax.set_xticks(np.arange(len(labels)), [f"{t}\n<= {v:g}" for t, v in labels], fontsize=7)
+    ax.set_ylabel("SNR factor needed at the 1-diameter horizon")
+    ax.legend(fontsize=7)
+    _finish(fig, "feasibility: the SNR beyond the reference design (n = 30, coverage 0.5, "
+                 "g = 8) that each target needs within the time the robot moves one diameter; "
+                 "bars missing: not reached on the grid", path)
     return True
 
 
@@ -204,39 +325,111 @@ def format_time(t: float) -> str:
 
 
 def answer(shortest: pd.DataFrame) -> list[dict]:
-    """The reference design's shortest times for each target and model."""
+    """The reference design's shortest times for each target, model and family."""
     s = shortest[shortest["coverage"].eq(0.5) & (shortest["n"] == REFERENCE["n"])
                  & np.isclose(shortest["shape"], 8.0) & np.isclose(shortest["speed_scale"], 1)]
     return s.to_dict("records")
 
 
+def _cell(value: float, fmt: str) -> str:
+    return "-" if value is None or not np.isfinite(value) else fmt.format(value)
+
+
+def answer_table(table: pd.DataFrame, rotation: bool, times=(5e-3, 2e-2, 0.1),
+                 group: str = "") -> str:
+    """Markdown: for the reference design, each metric at each time in the three families
+    side by side (``group`` ":rp>=0.5" for the samples far from the axis)."""
+    ref = reference_rows(table)
+    ref = ref[ref["rotation"].astype(bool) == rotation]
+    head = "| quantity | t | " + " | ".join(FAMILIES.values()) + " |"
+    lines = [head, "|" + "---|" * (2 + len(FAMILIES))]
+    for col, label, fmt in ANSWER_ROWS:
+        name = col if not group or "van_trees" in col else f"{col}{group}"
+        if name not in ref and col not in ref:
+            continue
+        for when in times:
+            at = ref[np.isclose(ref["time"], when)]
+            if at.empty:
+                continue
+            cells = []
+            for variant in FAMILIES:
+                row = at[at["variant"] == variant]
+                key = name if name in at else col
+                cells.append(_cell(float(row[key].iloc[0]) if len(row) and key in row
+                                   else float("nan"), fmt))
+            if all(c == "-" for c in cells):
+                continue
+            lines.append(f"| {label} | {format_time(when)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def shortest_table(shortest: pd.DataFrame, rotation: bool = False) -> str:
+    """Markdown: for the reference design, the shortest time to each target in the three
+    families, and whether it falls within the one- and two-diameter horizons."""
+    rows = [a for a in answer(shortest) if bool(a["rotation"]) == rotation]
+    if not rows:
+        return "(no reference design in this sweep)"
+    horizon = rows[0]["horizon_1d_s"]
+    lines = [f"Horizon: the robot moves one diameter in {format_time(horizon)} and two in "
+             f"{format_time(2 * horizon)} at the test set's median speed.", "",
+             "| target | " + " | ".join(FAMILIES.values()) + " |",
+             "|" + "---|" * (1 + len(FAMILIES))]
+    seen = []
+    for r in rows:
+        key = (r["target"].replace("_van_trees", ""), r["value"])
+        if key not in seen:
+            seen.append(key)
+    for target, value in seen:
+        cells = []
+        for variant in FAMILIES:
+            names = [target, f"{target}_van_trees"] if variant == "bound" else [target]
+            hit = [r for r in rows if r["variant"] == variant and r["target"] in names
+                   and np.isclose(r["value"], value)]
+            if variant == "bound" and len(hit) == 2:  # rp and d: the Bayesian bound
+                hit = [h for h in hit if h["target"].endswith("_van_trees")]
+            if not hit:
+                cells.append("-")
+                continue
+            h = hit[0]
+            mark = " (1 d)" if h["within_1d"] else " (2 d)" if h["within_2d"] else ""
+            cells.append(format_time(h["time"]) + mark)
+        lines.append(f"| {target} <= {value:g} | " + " | ".join(cells) + " |")
+    lines += ["", "(1 d) / (2 d): reached within the time the robot moves one / two of its "
+              "diameters. Bound columns for rp and d are the Bayesian (Van Trees) bound; the "
+              "bound's speed row is the flow speed's."]
+    return "\n".join(lines)
+
+
 def findings(table: pd.DataFrame, shortest: pd.DataFrame) -> list[str]:
     """Sentences with the sweep's headline numbers (reference design), computed from it."""
     out = []
-    for a in answer(shortest):
-        model = MODEL_LABELS[(bool(a["rotation"]), a["variant"])]
-        best = f"best {a['best']:.3g} at t = {format_time(a['best_time'])}"
-        got = (f"reached at {format_time(a['time'])}" if a["reached"] else
-               f"not reached on the grid; {best}")
-        out.append(f"{a['target']} <= {a['value']:g}, {model}: {got}.")
     ref = reference_rows(table)
+    frozen = ref[~ref["rotation"].astype(bool)]
     for when in (5e-3, 2e-2, 0.1):
-        at = ref[np.isclose(ref["time"], when)]
-        if len(at) != 3:
+        at = frozen[np.isclose(frozen["time"], when)].set_index("variant")
+        if not set(FAMILIES) <= set(at.index):
             continue
-
-        def v(rot, var, col, at=at):
-            return float(at[(at["rotation"] == rot) & (at["variant"] == var)][col].iloc[0])
-
-        turned = float(at["angle_turned_deg"].max())
-        for col, label in (("rp_rms", "relative-position RMS"),
-                           ("rp_rms_floor", "noise-free relative-position RMS"),
-                           ("wall_direction_mean_error_deg", "mean wall-direction error (deg)")):
-            out.append(
-                f"At t = {format_time(when)} (mean turn {turned:.3g} deg) the turn changes the "
-                f"{label} from {v(False, 'snapshot', col):.3g} (no turn) to "
-                f"{v(True, 'snapshot', col):.3g} (paper's estimators) and "
-                f"{v(True, 'rotation-aware', col):.3g} (rotation-aware).")
+        med = at["wall_direction_median_error_deg"]
+        wrong = at["wrong_side_fraction"]
+        out.append(
+            f"Robot frozen, t = {format_time(when)}: median wall-direction error "
+            f"{med['snapshot']:.3g} deg (paper's estimators), {med['efficient']:.3g} deg "
+            f"(efficient), {med['bound']:.3g} deg (bound); wrong side {wrong['snapshot']:.1%}, "
+            f"{wrong['efficient']:.1%}, {wrong['bound']:.1%} (ideal detector); rp RMS "
+            f"{at.loc['snapshot', 'rp_rms']:.3g}, {at.loc['efficient', 'rp_rms']:.3g} vs the "
+            f"Bayesian bound {at.loc['bound', 'rp_rms_van_trees']:.3g}.")
+    turning = ref[ref["rotation"].astype(bool)]
+    for when in (5e-3, 2e-2, 0.1):
+        at = turning[np.isclose(turning["time"], when)].set_index("variant")
+        if not set(FAMILIES) <= set(at.index):
+            continue
+        med = at["wall_direction_median_error_deg"]
+        out.append(
+            f"Robot turning (mean turn {at['angle_turned_deg'].max():.3g} deg per window), "
+            f"t = {format_time(when)}: median wall-direction error {med['snapshot']:.3g} "
+            f"(paper's), {med.get('rotation-aware', float('nan')):.3g} (rotation-aware), "
+            f"{med['efficient']:.3g} (efficient), {med['bound']:.3g} deg (two-window bound): "
+            "a single average of the turning pattern loses the direction as t grows.")
     snap = table[(table["variant"] == "snapshot") & ~table["rotation"].astype(bool)]
     for lo, hi in ((0, 100), (100, 1e3), (1e3, 1e4), (1e4, np.inf)):
         sel = snap[(snap["snr_analytic"] >= lo) & (snap["snr_analytic"] < hi)]
@@ -264,24 +457,34 @@ def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
         ("snr_heatmap", _fig_snr(table, figdir / f"{stem}_snr_heatmap.png")),
         ("errors_vs_time", _fig_errors_vs_time(table, figdir / f"{stem}_errors_vs_time.png",
                                                False, "snapshot")),
+        ("errors_vs_time_efficient", _fig_errors_vs_time(
+            table, figdir / f"{stem}_errors_vs_time_efficient.png", False, "efficient")),
         ("errors_vs_time_turning", _fig_errors_vs_time(
             table, figdir / f"{stem}_errors_vs_time_turning.png", True, "rotation-aware")),
         ("rotation_cost", _fig_rotation_cost(table, figdir / f"{stem}_rotation_cost.png")),
         ("shortest_time", _fig_shortest(shortest, figdir / f"{stem}_shortest_time.png")),
+        ("efficiency", _fig_efficiency(table, figdir / f"{stem}_efficiency.png")),
+        ("feasibility", _fig_feasibility(shortest, figdir / f"{stem}_feasibility.png")),
         ("plausibility", _fig_plausibility(table, figdir / f"{stem}_plausibility.png")),
     ):
         if ok:
             figs[name] = f"figures/{stem}_{name}.png"
+    feas = feasibility(shortest)
+    if len(feas):
+        paths["feasibility"] = str(write_table(feas, out / f"{stem}_feasibility", prov))
     ref = reference_rows(table)
     cols = ["rotation", "variant", "time", "snr_analytic", "snr_mc", "angle_turned_deg",
-            "distance_travelled_um", "wall_direction_mean_error_deg",
-            "wall_direction_mean_error_deg_floor", "rp_rms", "rp_rms_floor", "diameter_rms",
-            "omega_mean_abs_error", "speed_mean_rel_error", "flagged_fraction"]
+            "distance_travelled_um", "wall_direction_median_error_deg",
+            "wall_direction_mean_error_deg", "wall_direction_mean_error_deg_floor",
+            "wrong_side_fraction", "rp_rms", "rp_rms_floor", "rp_rms_van_trees",
+            "diameter_rms", "diameter_rms_van_trees", "omega_mean_abs_error",
+            "speed_mean_rel_error", "flagged_fraction"]
+    cols = [c for c in cols if c in ref]
     ref_md = markdown_table(ref[cols].sort_values(["rotation", "variant", "time"]))
     sh = shortest.copy()
     sh["shortest"] = [format_time(t) for t in sh["time"]]
     sh_cols = ["n", "coverage", "shape", "speed_scale", "rotation", "variant", "target",
-               "value", "shortest", "best", "best_time"]
+               "value", "shortest", "within_1d", "within_2d", "best", "best_time"]
     n_designs = len(table[["n", "coverage", "size", "shape", "time", "speed_scale",
                            "rotation"]].astype(str).drop_duplicates())
     lines = [
@@ -294,6 +497,17 @@ def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
         f"`{Path(paths['table']).name}` and `{Path(paths['shortest_time']).name}` (+ .csv, "
         "and a .json sidecar with schema version and SHA-256).",
         "",
+        "Three families side by side, so that a limit of the sensors can be told from a limit "
+        "of the software: the **paper's estimators** (peak of |f_t|, PCA, GLMs, pattern "
+        "correlation), the **efficient estimators** (every mode of both components with the "
+        "phases fixed by the vessel's symmetry, weighted by the design's noise; rp and d as "
+        "posterior means under the stored set's prior; `noisekit.estimation.efficient`), and "
+        "the **information bound** (Cramer-Rao, every other parameter unknown; the ideal "
+        "detector's wrong-side probability; the Bayesian Van Trees bound for rp and d, whose "
+        "local bounds exceed their prior ranges at short times; `noisekit.study.information`)."
+        " The bound's median and mean are those of Gaussian errors with the local bounds; its "
+        "speed row is the flow speed's relative bound.",
+        "",
         "Models: *no turn* freezes the robot during each average (the paper's snapshot); "
         "*turns* sweeps the pattern past the sensors at the robot's angular velocity. "
         "Directions are scored at the end of the first window; the *rotation-aware* "
@@ -303,17 +517,35 @@ def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
         "windows longer than that overlap and share part of their noise (correlation "
         "1 - 5 ms / t).",
         "",
+        "## The answer: reference design (n = 30, coverage 0.5, g = 8), robot frozen",
+        "",
+        answer_table(table, rotation=False),
+        "",
+        "The same for the samples far from the axis (rp >= 0.5):",
+        "",
+        answer_table(table, rotation=False, group=":rp>=0.5"),
+        "",
+        "### Shortest averaging time to each target, robot frozen",
+        "",
+        shortest_table(shortest, rotation=False),
+        "",
+        "## Robot turning during the average",
+        "",
+        answer_table(table, rotation=True),
+        "",
+        shortest_table(shortest, rotation=True),
+        "",
         "## Findings (computed from the table)",
         "",
         *[f"- {line}" for line in findings(table, shortest)],
         "",
-        "## Reference design: n = 30, coverage 0.5, g = 8 (the paper's SNR design)",
+        "## Reference design, every column",
         "",
         ref_md,
         "",
-        "## Shortest averaging time reaching each target",
+        "## Shortest averaging time, every design",
         "",
-        markdown_table(sh[sh_cols]),
+        markdown_table(sh[[c for c in sh_cols if c in sh]]),
         "",
         "## Figures",
         "",

@@ -17,7 +17,7 @@ from ..study.sweep import (
     run_sweep,
     shortest_times,
 )
-from .design_report import answer, format_time, write_design_report
+from .design_report import answer, answer_table, shortest_table, write_design_report
 from .finite_time_report import write_finite_time_report
 from .reproduction_report import write_reproduction_report
 
@@ -56,22 +56,20 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
         f"Written by `noisekit report --out {out}` (noisekit {version}, seed {seed}) in "
         f"{time.perf_counter() - t0:.0f} s. Every page states the command that made it.",
         "",
-        "## The design question",
+        "## The design answer",
         "",
-        "Shortest averaging time for the reference design (n = 30 sensors, coverage 0.5, "
-        "g = 8, the design whose analytic SNR_n the paper gives as about 210 (23 dB) at 5 ms "
-        "and 1 Pa), Monte Carlo over the 200 stored test geometries:",
+        "Reference design: n = 30 sensors, coverage 0.5, g = 8 (analytic SNR_n about 210, "
+        "23 dB, at 5 ms and 1 Pa: the paper's), robot frozen during each average, Monte Carlo "
+        "over the 200 stored test geometries. Three columns: the paper's estimators, the "
+        "efficient estimators, and what any estimator could reach (information bound).",
         "",
-        "| target | model | estimators | shortest averaging time | best on the grid (at t) |",
-        "|---|---|---|---|---|",
-        *[f"| {a['target']} <= {a['value']:g} | {'turns' if a['rotation'] else 'no turn'} | "
-          f"{a['variant']} | {format_time(a['time'])} | "
-          f"{a['best']:.3g} ({format_time(a['best_time'])}) |"
-          for a in ans],
+        answer_table(table, rotation=False),
         "",
-        "'No turn' is the paper's snapshot model (the robot frozen during each average); "
-        "'turns' sweeps the pattern past the sensors at the robot's angular velocity. "
-        "See the findings in the design page.",
+        shortest_table(shortest, rotation=False),
+        "",
+        "While the robot turns during a single average, the pattern is smeared and every "
+        "family loses the direction at long times (the design page's 'Robot turning' "
+        "section); tracking over a sequence of short windows is the way out.",
         "",
         "## Pages",
         "",

@@ -40,8 +40,18 @@ __all__ = ["DesignPoint", "SweepConfig", "design_grid", "default_grid", "run_des
 FLOOR_METRICS = ("wall_direction_mean_error_deg", "motion_direction_correct_fraction",
                  "rp_rms", "diameter_rms", "distance_rms", "omega_mean_abs_error",
                  "speed_mean_rel_error")
-TARGETS = {"wall_direction_mean_error_deg": 1.0, "rp_rms": 0.05,
-           "wall_direction_mean_error_deg_by_group:rp>=0.5": 1.0}
+#: The design answer's targets (metric, value): every family's shortest time to each.
+TARGETS = (
+    ("wall_direction_median_error_deg", 1.0), ("wall_direction_median_error_deg", 5.0),
+    ("wall_direction_median_error_deg", 10.0),
+    ("wall_direction_mean_error_deg:rp>=0.2", 1.0),
+    ("wall_direction_mean_error_deg:rp>=0.2", 5.0),
+    ("wall_direction_mean_error_deg:rp>=0.2", 10.0),
+    ("wrong_side_fraction", 0.01),
+    ("rp_rms", 0.05), ("rp_rms", 0.1), ("diameter_rms", 0.5),
+    ("rp_rms_van_trees", 0.05), ("rp_rms_van_trees", 0.1), ("diameter_rms_van_trees", 0.5),
+    ("speed_mean_rel_error", 0.2),
+)
 ROBOT_RADIUS = 1e-6  # m
 #: Columns of a design record that describe the design, not an estimator.
 DESIGN_KEYS = ("sensor_size", "realizations", "seed", "snr_analytic", "snr_analytic_db",
@@ -370,16 +380,28 @@ def shortest_times(table: pd.DataFrame, targets: dict | None = None) -> pd.DataF
     averaging time reaching it, by log-log interpolation between the bracketing grid times
     (NaN when no grid time reaches it), and the best value on the grid with its time.
     Columns: n, coverage, size, shape, speed_scale, rotation, variant, target, value, time,
-    reached, first_reached_at_grid_start, best, best_time."""
-    targets = dict(TARGETS if targets is None else targets)
+    reached, first_reached_at_grid_start, best, best_time, and the paper's horizon: the time
+    horizon_kd_s (s) in which the robot moves k = 1, 2 of its diameters at the test set's
+    median speed, with within_kd telling whether the target is met within it."""
+    targets = TARGETS if targets is None else targets
+    pairs = list(targets.items()) if isinstance(targets, dict) else list(targets)
     keys = ["n", "coverage", "size", "shape", "speed_scale", "rotation", "variant"]
     rows = []
     grouped = table.assign(coverage=table["coverage"].fillna(-1), size=table["size"].fillna(-1))
     for key, g in grouped.groupby(keys, sort=False):
         g = g.sort_values("time")
         t = g["time"].to_numpy()
-        for metric, value in targets.items():
-            y = g[metric].to_numpy()
+        # the paper's horizon: the time to move one robot diameter at the mean speed, while
+        # the vessel geometry the robot sees stays about the same
+        speed = (float(np.median(g["distance_travelled_um"] / g["time"]))
+                 if "distance_travelled_um" in g else math.nan)
+        one = 2.0 * ROBOT_RADIUS * 1e6 / speed if speed > 0 else math.nan
+        for metric, value in pairs:
+            if metric not in g:
+                continue
+            y = g[metric].to_numpy(dtype=float)
+            if not np.any(np.isfinite(y)):
+                continue  # a metric this family does not have
             hit = np.flatnonzero(y <= value)
             time = math.nan
             if hit.size:
@@ -397,5 +419,8 @@ def shortest_times(table: pd.DataFrame, targets: dict | None = None) -> pd.DataF
             rec.update(target=metric, value=value, time=time, reached=bool(hit.size),
                        first_reached_at_grid_start=bool(hit.size and hit[0] == 0),
                        best=float(y[best]), best_time=float(t[best]))
+            for k, horizon in zip((1, 2), (one, 2.0 * one), strict=True):
+                rec[f"horizon_{k}d_s"] = horizon
+                rec[f"within_{k}d"] = bool(time <= horizon)
             rows.append(rec)
     return pd.DataFrame(rows)

@@ -79,7 +79,9 @@ def test_cli_design_json(tmp_path):
     need = {"n", "coverage", "shape", "time", "snr_analytic", "snr_mc",
             "wall_direction_error_deg", "rp_rms", "diameter_rms", "omega_mean_abs_error",
             "speed_mean_rel_error"}
-    assert len(out["table"]) == 4 and need <= set(out["table"][0])
+    # 2 counts x 2 times, each with the three families of the design answer
+    assert len(out["table"]) == 12 and need <= set(out["table"][0])
+    assert {r["variant"] for r in out["table"]} == {"snapshot", "efficient", "bound"}
     assert {"n", "target", "time"} <= set(out["shortest_time"][0])
     assert (tmp_path / "design-custom.md").exists()
     load_table(tmp_path / "design-custom_table.parquet")
