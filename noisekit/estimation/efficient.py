@@ -204,17 +204,20 @@ class EfficientEstimator:
         filter with the posterior-mean shape, on the side where |G| is larger."""
         c = _coefficients(f, self.modes)[..., 1:]  # (B, 2, M)
         theta0, _ = _matched_filter(c, self.template, w)
-        rr, dd, prior = self._prior_grid()
-        shapes = self.surrogate.evaluate(rr, dd)  # (G, 2, M)
+        rr, dd, prior, shapes = self._prior_grid()
         q = wall_frame(np.concatenate([np.zeros_like(c[..., :1]), c], axis=-1), theta0)
-        norm = np.einsum("s,gsm->g", w, shapes**2)
-        proj = np.einsum("bsm,s,gsm->bg", q, w, shapes)
+        weighted = (shapes * w[:, None]).reshape(len(rr), -1)  # (G, 2M)
+        norm = np.sum(weighted * shapes.reshape(len(rr), -1), axis=-1)
         # log posterior: (sum w q S)^2 / sum w S^2 (profiled amplitude) - log sqrt(sum w S^2)
-        # (its Laplace marginalisation) + log prior
-        logp = proj**2 / norm - 0.5 * np.log(norm) + np.log(prior)
-        post = np.exp(logp - logp.max(axis=-1, keepdims=True))
-        post /= post.sum(axis=-1, keepdims=True)
-        rp, d = post @ rr, post @ dd
+        # (its marginalisation over a flat amplitude prior) + log prior; in place: (B, G)
+        logp = q.reshape(len(q), -1) @ weighted.T
+        logp *= logp
+        logp /= norm
+        logp += np.log(prior) - 0.5 * np.log(norm)
+        logp -= logp.max(axis=-1, keepdims=True)
+        post = np.exp(logp, out=logp)
+        total = post.sum(axis=-1)
+        rp, d = (post @ rr) / total, (post @ dd) / total
         shape = self.surrogate.evaluate(rp, d)  # (B, 2, M)
         theta, amp = _refine(c, shape, w, theta0)
         flip, amp_flip = _refine(c, shape, w, theta0 + np.pi)
@@ -227,11 +230,18 @@ class EfficientEstimator:
                 "flow_speed": np.abs(amp)}
 
     def _prior_grid(self):
-        """Grid nodes (rp, d) with the sampling prior's weight (uniform d, rp | d uniform)."""
-        d = np.linspace(*DIAMETER_RANGE, 21)
-        dd, frac = np.meshgrid(d, (np.arange(40) + 0.5) / 40, indexing="ij")
-        rp_max = self._rp_limit(dd)
-        return (frac * rp_max).ravel(), dd.ravel(), np.ones(dd.size) / dd.size
+        """Grid nodes (rp, d) with the sampling prior's weight (uniform d, rp | d uniform on
+        [0, rp_max(d)]: equal weights on nodes equally spaced in rp / rp_max) and the
+        surrogate's shapes there (G, 2, M); computed once per estimator."""
+        cached = getattr(self, "_grid_cache", None)
+        if cached is None:
+            d = np.linspace(*DIAMETER_RANGE, 21)
+            dd, frac = np.meshgrid(d, (np.arange(40) + 0.5) / 40, indexing="ij")
+            rr = (frac * self._rp_limit(dd)).ravel()
+            dd = dd.ravel()
+            cached = (rr, dd, np.full(dd.size, 1.0 / dd.size), self.surrogate.evaluate(rr, dd))
+            object.__setattr__(self, "_grid_cache", cached)
+        return cached
 
     def _rp_limit(self, d: np.ndarray) -> np.ndarray:
         gap, radius = self.rp_max
@@ -319,21 +329,26 @@ def _matched_filter(c: np.ndarray, template: np.ndarray, w: np.ndarray):
 def _maximise(b: np.ndarray, absolute: bool, span: float = np.pi):
     """(theta, G(theta)) maximising G (or |G|) for G(theta) = Re sum_k b_k exp(-i k theta),
     k = 1..M, over |theta| <= span: the best of a grid of ``GRID`` angles, then Newton on
-    G' = 0."""
-    k = np.arange(1, b.shape[-1] + 1)
+    G' = 0 (exp(-i k theta) by powers of exp(-i theta))."""
+    m = b.shape[-1]
+    k = np.arange(1, m + 1)
     nodes = span * (2.0 * np.arange(GRID) / GRID - 1.0)
-    g = np.real(b @ np.exp(-1j * np.outer(k, nodes)))  # (B, GRID)
+    g = (b.real @ np.cos(np.outer(k, nodes)) + b.imag @ np.sin(np.outer(k, nodes)))
     theta = nodes[np.argmax(np.abs(g) if absolute else g, axis=-1)]
-    for _ in range(NEWTON):
-        e = b * np.exp(-1j * np.outer(theta, k))
-        g1 = np.real(e @ (-1j * k))
-        g2 = np.real(e @ (-(k**2)).astype(complex))
-        g0 = np.real(e.sum(axis=-1))
+    k1, k2 = -1j * k, -(k**2.0)
+    for _ in range(NEWTON + 1):
+        e = np.repeat(np.exp(-1j * theta)[:, None], m, axis=1)
+        np.cumprod(e, axis=1, out=e)  # exp(-i k theta), k = 1..M
+        e *= b
+        g0 = e.real.sum(axis=-1)
+        if _ == NEWTON:
+            break
+        g1 = (e @ k1).real
+        g2 = e.real @ k2
         # an extremum of the lobe's sign: G'' < 0 at a maximum of G, > 0 at a minimum
         curv = np.where(g0 >= 0, g2, -g2) if absolute else g2
         step = np.where(curv < 0, -g1 / np.where(g2 != 0, g2, 1.0), 0.0)
         theta = theta + np.clip(step, -np.pi / GRID, np.pi / GRID)
-    g0 = np.real((b * np.exp(-1j * np.outer(theta, k))).sum(axis=-1))
     return np.mod(theta, 2.0 * np.pi), g0
 
 

@@ -1,0 +1,145 @@
+"""Efficient estimators and the pattern surrogate (noisekit.estimation.efficient, .surrogate).
+
+* The symmetry that the estimators rest on: in the wall frame the normal modes of every
+  stored test pattern are imaginary and the tangential ones real (mirror symmetry of the
+  straight vessel with the flow reversed), and each mode keeps its sign relative to
+  sigma = sign(u y_c).
+* Noise-free readings give the true directions to round-off, whatever the orientation.
+* At high SNR the direction's errors have the Cramer-Rao variance (every other parameter
+  unknown): the Monte Carlo variance ratio's chi-square interval contains 1.
+* Serialisation with a required checksum; malformed input refused by name.
+
+False alarms: each statistical check 1e-5 (tests/_stats.py ALPHA), fixed seeds.
+"""
+
+import json
+
+import numpy as np
+import pytest
+import scipy.stats
+
+from noisekit.estimation.bounds import cramer_rao, fisher_information
+from noisekit.estimation.efficient import EfficientEstimator, operation_counts
+from noisekit.estimation.evaluation import truth
+from noisekit.estimation.fourier import fourier_coefficients
+from noisekit.estimation.orientation import angle_error
+from noisekit.estimation.reading_derivatives import frozen_derivatives
+from noisekit.estimation.surrogate import wall_frame
+from noisekit.study.information import mode_sensitivities
+from tests._stats import ALPHA
+
+N = 30
+
+
+def _data(flow, split):
+    s = flow.split(split)
+    t = truth(s)
+    return s, t, flow.stresses(s.index, N)
+
+
+@pytest.fixture(scope="module")
+def fitted(flow):
+    s, t, f = _data(flow, "train")
+    est = EfficientEstimator.fit(
+        f, t["theta_wall_true"], np.sign(s["u"] * s["y_c"]), s["u"],
+        t["relative_position_true"], t["diameter_true"], t["speed_true"])
+    return est
+
+
+def test_wall_frame_symmetry_of_the_stored_patterns(flow):
+    s, t, f = _data(flow, "test")
+    c = fourier_coefficients(f, 6)
+    k = np.arange(1, 7)
+    z = c[..., 1:] * np.exp(-1j * k * t["theta_wall_true"].to_numpy()[:, None, None])
+    scale = np.abs(z).max()
+    # the parts that the mirror symmetry forbids vanish to the solver's accuracy
+    assert np.abs(z[:, 0].real).max() < 1e-7 * scale
+    assert np.abs(z[:, 1].imag).max() < 1e-7 * scale
+    q = wall_frame(c, t["theta_wall_true"]) * np.sign(s["u"] * s["y_c"]).to_numpy()[:, None,
+                                                                                     None]
+    assert np.all(np.sign(q) == np.sign(q[0]))  # one sign per mode over the whole set
+
+
+def test_surrogate_reproduces_held_out_patterns(flow, fitted):
+    s, t, f = _data(flow, "test")
+    est = fitted.with_test_error(f, t["theta_wall_true"], np.sign(s["u"] * s["y_c"]),
+                                 s["u"].to_numpy(), t["relative_position_true"],
+                                 t["diameter_true"])
+    worst, median = est.surrogate.test_error
+    # far below the thermal noise of one mode at the longest default average (50 s): the
+    # mode noise is 0.378 Pa / sqrt(2 n) / sqrt(1e4) = 5e-4 Pa against patterns of ~1 Pa
+    assert worst < 5e-3 and median < 1e-3
+
+
+def test_noise_free_readings_give_the_true_directions(flow, fitted):
+    s, t, f = _data(flow, "test")
+    for method in ("posterior", "ml"):
+        e = fitted.estimate(f, method=method)
+        for key in ("theta_wall", "theta_motion"):
+            err = angle_error(e[key], t[f"{key}_true"].to_numpy())
+            assert np.abs(err).max() < 1e-6
+    a = fitted.direction(f)
+    assert np.abs(angle_error(a["theta_wall"], t["theta_wall_true"].to_numpy())).max() < 1e-6
+
+
+def test_turning_the_sensors_by_whole_sensors_turns_the_estimate(flow, fitted):
+    _, _, f = _data(flow, "test")
+    f = f[:20] + np.random.default_rng(3).normal(0.0, 0.2, (20, 2, N))
+    base = fitted.estimate(f, noise_sd=[0.2, 0.2])["theta_wall"]
+    rolled = fitted.estimate(np.roll(f, -4, axis=-1), noise_sd=[0.2, 0.2])["theta_wall"]
+    # sensor j + 4 sits where sensor j was: the pattern is seen 4 sensors earlier
+    assert np.allclose(angle_error(rolled, base - 2 * np.pi * 4 / N), 0.0, atol=1e-9)
+
+
+def test_direction_errors_reach_the_cramer_rao_bound_at_high_snr(flow, fitted):
+    s = flow.split("test").iloc[[3, 57, 120]]
+    t = truth(s)
+    modes = flow.modes[flow.rows(s.index)]
+    d_rp, d_d = mode_sensitivities(flow, s)
+    deriv = frozen_derivatives(modes, s["psi"].to_numpy(), N, d_rp, d_d, s["u"].to_numpy())
+    sd = 0.02  # Pa: direction bounds of a few tenths of a degree, no wrong side
+    crb = cramer_rao(fisher_information(deriv, [sd, sd]))[:, 0]
+    f = flow.stresses(s.index, N)
+    draws = 2000
+    rng = np.random.default_rng(11)
+    k = scipy.stats.chi2.ppf([ALPHA / 2, 1 - ALPHA / 2], draws) / draws
+    for g in range(len(s)):
+        noisy = f[g] + sd * rng.standard_normal((draws, 2, N))
+        e = fitted.estimate(noisy, noise_sd=[sd, sd])["theta_wall"]
+        err = angle_error(e, t["theta_wall_true"].iloc[g])
+        ratio = np.mean(err**2) / crb[g] ** 2
+        # ratio * draws ~ chi2(draws) for an efficient unbiased estimator
+        assert ratio / k[1] <= 1.0 <= ratio / k[0], (g, ratio, np.degrees(crb[g]))
+
+
+def test_json_round_trip_and_checksum(fitted):
+    text = fitted.to_json()
+    back = EfficientEstimator.from_json(text)
+    assert np.array_equal(back.surrogate.coefficients, fitted.surrogate.coefficients)
+    d = json.loads(text)
+    d.pop("sha256")
+    with pytest.raises(ValueError, match="no sha256 checksum"):
+        EfficientEstimator.from_json(json.dumps(d))
+    d = json.loads(text)
+    d["modes"] = 5
+    with pytest.raises(ValueError, match="checksum mismatch"):
+        EfficientEstimator.from_json(json.dumps(d))
+
+
+def test_malformed_input_is_refused_by_name(fitted):
+    good = np.ones((2, N)) + np.cos(2 * np.pi * np.arange(N) / N)
+    with pytest.raises(ValueError, match="f must hold readings of n = 30"):
+        fitted.estimate(np.ones((2, 20)))
+    with pytest.raises(ValueError, match="noise_sd must be two positive"):
+        fitted.estimate(good, noise_sd=[0.1, -1.0])
+    with pytest.raises(ValueError, match="method must be one of"):
+        fitted.estimate(good, method="mean")
+    with pytest.raises(ValueError, match="dt .s. is required"):
+        fitted.estimate(good, good)
+
+
+def test_operation_counts_name_every_estimator():
+    ops = operation_counts()
+    assert set(ops) == {"paper (|f_t| peak, PCA, GLMs)", "efficient direction (a)",
+                        "joint ML (b)"}
+    assert all(v > 0 for v in ops.values())

@@ -1,0 +1,58 @@
+"""Information bounds of a design on the stored geometries (noisekit.study.information).
+
+Known answers: the bound falls as 1/sqrt(t) once the averaging time is far above the sensor's
+relaxation time (the reading variance is then sigma^2 / (omega^4 t) to 1e-6); with the robot
+frozen it does not depend on the robot's orientation (up to the aliasing of modes above n/2,
+below 1e-6 Pa for n = 30); the direction's bound does not change when rp, d and u become
+known (the symmetric pattern's shape derivatives are orthogonal to the rotation's); the
+wrong-side probability lies between its lower (largest single hypothesis) and union bounds.
+"""
+
+import numpy as np
+
+from noisekit.sensor.design import SensorDesign
+from noisekit.study.information import bound_summary, bounds_per_geometry
+from noisekit.study.sensor_array import SensorArray
+
+DESIGN = SensorDesign.from_coverage(30, 0.5, 1e-6)
+
+
+def _bounds(flow, t, rotation=False, psi_shift=0.0, count=40):
+    s = flow.split("test").iloc[:count]
+    s = s.assign(psi=s["psi"] + psi_shift)
+    return bounds_per_geometry(flow, SensorArray(DESIGN, t, rotation=rotation), s), s
+
+
+def test_bound_falls_as_one_over_sqrt_time(flow):
+    a, _ = _bounds(flow, 0.02)
+    b, _ = _bounds(flow, 0.08)
+    for col in ("crb_direction_deg", "crb_rp", "crb_diameter_um", "crb_distance_um"):
+        np.testing.assert_allclose(b[col] / a[col], 0.5, rtol=1e-5)
+
+
+def test_frozen_bound_does_not_depend_on_orientation(flow):
+    a, _ = _bounds(flow, 0.02)
+    b, _ = _bounds(flow, 0.02, psi_shift=1.234)
+    np.testing.assert_allclose(b["crb_direction_deg"], a["crb_direction_deg"], rtol=1e-6)
+    np.testing.assert_allclose(b["crb_rp"], a["crb_rp"], rtol=1e-6)
+
+
+def test_direction_bound_is_orthogonal_to_the_shape_parameters(flow):
+    from noisekit.estimation.bounds import cramer_rao
+
+    a, _ = _bounds(flow, 0.02)
+    j = np.stack(a["J"].to_numpy())
+    known = np.degrees(cramer_rao(j, nuisance=False)[:, 0])
+    np.testing.assert_allclose(a["crb_direction_deg"], known, rtol=1e-6)
+
+
+def test_wrong_side_between_its_bounds_and_summary_keys(flow):
+    a, s = _bounds(flow, 5e-3, count=200)
+    assert np.all(a["wrong_side_largest"] <= a["wrong_side_union"] + 1e-15)
+    assert np.all(a["wrong_side_union"] <= 2 * a["wrong_side_largest"] + 1e-15)
+    summary = bound_summary(a, s)
+    # the local bounds exceed the prior ranges at 5 ms while the Bayesian bound cannot
+    assert summary["rp_rms"] > 1.0 > summary["rp_rms_van_trees"]
+    assert summary["diameter_rms_van_trees"] < 5 / np.sqrt(12)  # below the prior's own sd, um
+    turning, _ = _bounds(flow, 5e-3, rotation=True)
+    assert np.all(np.isfinite(turning["crb_omega"]))
