@@ -86,16 +86,26 @@ def read_dataset(parquet_path: Path, verify: bool = True) -> tuple[pd.DataFrame,
         raise DatasetError(f"sample set {parquet_path} not found; run `flowdata generate`")
     if not side.exists():
         raise DatasetError(f"metadata sidecar {side} not found")
+    for f in (parquet_path, side):
+        if not f.is_file():
+            raise DatasetError(f"{f} is not a regular file")
     try:
-        meta = json.loads(side.read_text())
-    except json.JSONDecodeError as exc:
+        meta = json.loads(side.read_bytes().decode("utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DatasetError(f"metadata {side} is not valid JSON: {exc}") from exc
+    except OSError as exc:
+        raise DatasetError(f"metadata {side} cannot be read: {exc}") from exc
+    if not isinstance(meta, dict):
+        raise DatasetError(f"metadata {side} is not a JSON object")
     ver = meta.get("schema_version")
     if ver != SCHEMA_VERSION:
         raise DatasetError(f"{side}: schema_version {ver!r} is not supported "
                            f"(this flowdata reads version {SCHEMA_VERSION})")
     if verify:
-        digest = sha256_file(parquet_path)
+        try:
+            digest = sha256_file(parquet_path)
+        except OSError as exc:
+            raise DatasetError(f"{parquet_path} cannot be read: {exc}") from exc
         if digest != meta.get("sha256"):
             raise DatasetError(f"{parquet_path}: SHA-256 {digest} does not match the recorded "
                                f"{meta.get('sha256')} (file truncated or altered)")
@@ -109,7 +119,11 @@ def read_dataset(parquet_path: Path, verify: bool = True) -> tuple[pd.DataFrame,
     if len(df) != meta.get("n_rows"):
         raise DatasetError(f"{parquet_path}: {len(df)} rows, metadata says {meta.get('n_rows')}")
     n_phi = meta.get("n_phi")
-    lens = df["fn"].map(len).to_numpy()
-    if not np.all(lens == n_phi) or not np.all(df["ft"].map(len).to_numpy() == n_phi):
+    try:
+        lens = df["fn"].map(len).to_numpy()
+        lens_t = df["ft"].map(len).to_numpy()
+    except TypeError as exc:
+        raise DatasetError(f"{parquet_path}: stress columns are not arrays") from exc
+    if not np.all(lens == n_phi) or not np.all(lens_t == n_phi):
         raise DatasetError(f"{parquet_path}: stress arrays do not all have n_phi = {n_phi}")
     return df, meta

@@ -9,7 +9,7 @@ import pytest
 
 import flowdata
 from flowdata.cli import main
-from flowdata.generate import generate
+from flowdata.generate import DEFAULT_SEED, cache_dir, cache_key, generate, task_records
 from flowdata.sampling import MIN_GAP, draw_geometry, sample_streams
 from flowdata.store import DatasetError, write_dataset
 
@@ -53,9 +53,10 @@ def test_same_output_for_any_worker_count_and_resume(tiny, tmp_path):
     m1 = generate(4, 1, seed=7, workers=1, out=other, progress=False)
     assert m1["sha256"] == meta["sha256"]
     # resume: remove one cached task and regenerate -> identical file
-    cache = other.parent / ".generate-7"
-    (cache / "task_00002.pkl").unlink()
+    cache = cache_dir(other, 7, cache_key(4, 1, 7, flowdata.PRODUCTION))
+    (cache / "task_00002.json").unlink()
     assert generate(4, 1, seed=7, workers=1, out=other, progress=False)["sha256"] == m1["sha256"]
+    assert sorted(p.name for p in cache.iterdir()) == [f"task_{k:05d}.json" for k in range(5)]
 
 
 def test_loader_rejects_truncated_altered_and_wrong_version(tiny, tmp_path):
@@ -120,3 +121,23 @@ def test_stored_set_if_present():
     assert len(s.train) == 800 and len(s.test) == 200 and len(s.motion_pairs) == 100
     assert s.meta["n_phi"] >= 720
     assert s.samples["force_residual"].max() < 1e-8
+
+
+def test_stored_rows_are_reproduced_by_regeneration():
+    """Rows of the stored set (never rewritten) are reproduced by today's code: the sample
+    with the smallest gap (0.5 um floor of the recipe) and sample 0, to 1e-10."""
+    if not flowdata.dataset.DEFAULT_PATH.exists():
+        pytest.skip("stored set not generated")
+    s = flowdata.load()
+    t = s.table.set_index("sample_id")
+    geo = t[t["split"].isin(["train", "test"])]
+    gaps = geo["d"] / 2 - geo["y_c"].abs() - 1.0
+    for k in (int(gaps.idxmin()), 0):
+        (rec,) = task_records(k, DEFAULT_SEED, 1000, 100, flowdata.PRODUCTION)
+        row = t.loc[k]
+        assert rec["split"] == row["split"] and rec["d"] == row["d"] and rec["y_c"] == row["y_c"]
+        for c in ("vx", "omega"):
+            assert abs(rec[c] - row[c]) <= 1e-10 * abs(row[c])
+        scale = np.max(np.abs(row["fn"]))
+        assert np.max(np.abs(rec["fn"] - row["fn"])) <= 1e-10 * scale
+        assert np.max(np.abs(rec["ft"] - row["ft"])) <= 1e-10 * scale
