@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..validation import require_count, require_in_range, require_physical
+from ..validation import require_count, require_in_range, require_physical, require_positive
 from .constants import BOLTZMANN, SHAPE_FACTORS, WATER_DENSITY
 
 AXES = ("normal", "tangential")
@@ -73,6 +73,10 @@ class Oscillator:
     area: float  # m^2, s^2
     thermal_energy: float  # J, kB T
 
+    def __post_init__(self):
+        for f in ("mass", "gamma", "omega", "sigma", "stiffness", "area", "thermal_energy"):
+            object.__setattr__(self, f, require_positive(f, getattr(self, f)))
+
     @property
     def omega2(self) -> float:
         """omega^2 = k / m, 1/s^2."""
@@ -113,6 +117,15 @@ class Oscillator:
     def rms_displacement(self) -> float:
         """Root-mean-square thermal displacement sqrt(kB T / k), m."""
         return math.sqrt(self.thermal_energy / self.stiffness)
+
+
+def check_oscillator(osc, name: str = "osc") -> Oscillator:
+    """Return ``osc`` if it is an :class:`Oscillator` (e.g. ``SensorDesign.oscillator()``)."""
+    if not isinstance(osc, Oscillator):
+        hint = " (call its .oscillator())" if isinstance(osc, SensorDesign) else ""
+        raise ValueError(f"{name} must be an Oscillator (SensorDesign.oscillator()); got "
+                         f"{type(osc).__name__}{hint}")
+    return osc
 
 
 @dataclass(frozen=True)

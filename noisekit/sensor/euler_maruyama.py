@@ -36,7 +36,7 @@ import scipy.linalg
 from tqdm import tqdm
 
 from ..validation import require_positive
-from .design import Oscillator
+from .design import Oscillator, check_oscillator
 from .readings import Readings
 from .stress_history import stress_history
 from .theory import check_start
@@ -214,6 +214,7 @@ def simulate_em(
     progress : bool
         Show a progress bar over blocks of oscillators (does not change the readings).
     """
+    check_oscillator(osc)
     check_start(start)
     most = numba.config.NUMBA_NUM_THREADS
     if threads is not None and (isinstance(threads, bool) or int(threads) != threads

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from .design import Oscillator
+from .design import Oscillator, check_oscillator
 from .propagator import transition
 from .readings import Readings
 from .stress_history import StressHistory, stress_history
@@ -55,6 +55,7 @@ def simulate_exact(
     ``stress`` (Pa) has shape (batch,) for constant stress or (batch, K) on ``times``
     (piecewise linear); ``seed`` is an int, SeedSequence, Generator or None.
     """
+    check_oscillator(osc)
     history = stress_history(stress, time, times)
     a_mean = mean_response(osc, history, start)
     rng = np.random.default_rng(seed)

@@ -19,12 +19,13 @@ import scipy.stats
 
 from ..validation import require_count, require_in_range, require_physical
 from .constants import BOLTZMANN
-from .design import Oscillator
+from .design import Oscillator, check_oscillator
 from .theory import reading_mean, reading_variance
 
 
 def snr_oscillator(osc: Oscillator, stress: float, time: float) -> float:
     """Eq. "signal to noise": alpha^2 t / sigma^2 (dimensionless)."""
+    check_oscillator(osc)
     time = require_physical("time", time)
     stress = require_physical("stress", stress)
     return float(osc.alpha(stress) ** 2 * time / osc.sigma**2)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..validation import require_physical
-from .design import Oscillator
+from .design import Oscillator, check_oscillator
 from .propagator import transition
 
 STARTS = ("rest", "equilibrium")
@@ -55,6 +55,7 @@ def initial_covariance(osc: Oscillator, start: str) -> np.ndarray:
 
 def displacement_variance(osc: Oscillator, time: float, start: str = "equilibrium") -> float:
     """Exact Var[A(t)/t], m^2, for an averaging time ``time`` (s)."""
+    check_oscillator(osc)
     time = require_physical("time", time)
     tr = transition(osc, time)
     p0 = initial_covariance(osc, start)
@@ -64,6 +65,7 @@ def displacement_variance(osc: Oscillator, time: float, start: str = "equilibriu
 
 def reading_variance(osc: Oscillator, time: float, start: str = "equilibrium") -> float:
     """Exact variance of one calibrated reading k A(t) / (t s^2), Pa^2."""
+    check_oscillator(osc)
     return osc.calibration**2 * displacement_variance(osc, time, start)
 
 
@@ -74,6 +76,7 @@ def reading_mean(osc: Oscillator, stress: float, time: float, start: str = "equi
     giving p (1 - [b_V + gamma b_X] / t) with b the step response of (V, X) (module
     :mod:`noisekit.sensor.propagator`), about p (1 - gamma / (omega^2 t)) for t >> relaxation time.
     """
+    check_oscillator(osc)
     time = require_physical("time", time)
     stress = require_physical("stress", stress)
     tr = transition(osc, time)
@@ -84,6 +87,7 @@ def reading_mean(osc: Oscillator, stress: float, time: float, start: str = "equi
 
 def equilibrium_reading_variance(osc: Oscillator, time: float) -> float:
     """The paper's long-time variance of a calibrated reading, calib^2 sigma^2/(omega^4 t), Pa^2."""
+    check_oscillator(osc)
     time = require_physical("time", time)
     return osc.calibration**2 * osc.sigma**2 / (osc.omega2**2 * time)
 
@@ -94,5 +98,6 @@ def finite_time_correction(osc: Oscillator, time: float) -> float:
     Exact / equilibrium = 1 - (gamma / omega^2 - 1 / gamma) / t + O(e^{-t/tau}) (module
     docstring); returns the second term, (gamma / omega^2 - 1 / gamma) / t.
     """
+    check_oscillator(osc)
     time = require_physical("time", time)
     return (osc.gamma / osc.omega2 - 1.0 / osc.gamma) / time

@@ -102,3 +102,23 @@ def test_relaxation_time_of_a_very_soft_spring():
     d = SensorDesign(size=1e-2, density=1e5, stiffness=1e-12, fluid=Fluid(1e-3, 1e3))
     osc = d.oscillator()
     assert osc.relaxation_time == pytest.approx(osc.gamma / osc.omega2, rel=1e-12)
+
+
+@pytest.mark.parametrize("osc", [None, "abc", 1.0, SensorDesign(size=1e-7)])
+def test_entries_taking_an_oscillator_refuse_anything_else(osc):
+    """Found by tests/test_fuzz.py: a SensorDesign (or None) passed for the oscillator gave
+    AttributeError deep inside; now a ValueError naming osc, with a hint for a design."""
+    from noisekit import reading_mean, reading_variance, simulate_em, simulate_exact, snr_exact
+
+    for call in (lambda: reading_mean(osc, 1.0, 5e-3), lambda: reading_variance(osc, 5e-3),
+                 lambda: snr_exact(osc, 1.0, 5e-3), lambda: simulate_exact(osc, [1.0], 5e-3),
+                 lambda: simulate_em(osc, [1.0], 1e-9)):
+        with pytest.raises(ValueError, match="osc must be an Oscillator"):
+            call()
+
+
+def test_oscillator_fields_must_be_positive_numbers():
+    osc = SensorDesign(size=1e-7).oscillator()
+    for bad in (0.0, -1.0, float("nan"), "abc", None):
+        with pytest.raises(ValueError, match="gamma"):
+            type(osc)(**{**osc.__dict__, "gamma": bad})
