@@ -33,11 +33,16 @@ def require_physical(name: str, value: float, quantity: str | None = None) -> fl
     return value
 
 
+def _is_bool(value) -> bool:
+    """True for a Python or numpy bool (numpy.bool_ is named "bool" since numpy 2)."""
+    kind = type(value)
+    return isinstance(value, bool) or (kind.__module__ == "numpy"
+                                       and kind.__name__ in ("bool_", "bool"))
+
+
 def require_bool(name: str, value) -> bool:
     """Return ``value`` if it is a bool (numpy bools too); strings and numbers are refused."""
-    if isinstance(value, bool):
-        return value
-    if type(value).__name__ == "bool_":  # numpy.bool_ without importing numpy here
+    if _is_bool(value):
         return bool(value)
     raise ValueError(f"{name} must be True or False; got {value!r}")
 
@@ -75,7 +80,8 @@ def require_in_range(
 def require_count(name: str, value: int, minimum: int = 1) -> int:
     """Return ``value`` if it is an integer >= ``minimum``, else raise ``ValueError``."""
     try:
-        integral = (not isinstance(value, (bool, str, bytes)) and int(value) == value)
+        integral = (not isinstance(value, (str, bytes)) and not _is_bool(value)
+                    and int(value) == value)
     except (TypeError, ValueError, OverflowError):
         integral = False
     if not integral:
@@ -86,7 +92,7 @@ def require_count(name: str, value: int, minimum: int = 1) -> int:
 
 
 def _as_float(name: str, value: float) -> float:
-    if isinstance(value, (str, bytes, bool)) or value is None:
+    if isinstance(value, (str, bytes)) or _is_bool(value) or value is None:
         raise ValueError(f"{name} must be a real number; got {value!r}")
     try:
         value = float(value)

@@ -81,3 +81,18 @@ def test_the_public_entries_still_check_their_input(flow):
     with pytest.raises(ValueError, match="f must have shape"):
         fit_on_readings(train, np.zeros((20, 3, 30)))
     assert noisekit.SensorArray is SensorArray
+
+
+def test_numpy_booleans_are_booleans_not_numbers():
+    """Found by tests/test_fuzz.py: under numpy 2 (numpy.bool_ is named "bool") a numpy bool
+    was refused as a flag, and taken as the count 1 or the number 1.0 (silent coercion)."""
+    from noisekit.validation import require_bool, require_count, require_physical
+
+    assert require_bool("rotation", np.True_) is True
+    assert require_bool("rotation", np.False_) is False
+    with pytest.raises(ValueError, match="count must be an integer"):
+        require_count("count", np.True_)
+    with pytest.raises(ValueError, match="time must be a real number"):
+        require_physical("time", np.True_)
+    assert not SensorArray(SensorDesign.from_coverage(30, 0.5, 1e-6), 5e-3,
+                           rotation=np.False_).rotation  # accepted, not refused
