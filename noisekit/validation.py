@@ -55,6 +55,18 @@ def require_seed(name: str, value) -> int:
     return value
 
 
+def require_random_state(name: str, value, generator: bool = True):
+    """Return ``value`` if it is None, an integer seed in [0, 2**63), a numpy SeedSequence or
+    (``generator``) a numpy Generator; booleans, fractions and strings are refused."""
+    import numpy as np
+
+    kinds = (np.random.SeedSequence, np.random.Generator) if generator else \
+        (np.random.SeedSequence,)
+    if value is None or isinstance(value, kinds):
+        return value
+    return require_seed(name, value)
+
+
 def require_positive(name: str, value: float) -> float:
     """Return ``value`` as a float if it is finite and > 0, else raise ``ValueError``."""
     value = _as_float(name, value)

@@ -35,7 +35,7 @@ import numpy as np
 import scipy.linalg
 from tqdm import tqdm
 
-from ..validation import require_positive
+from ..validation import require_positive, require_random_state
 from .design import Oscillator, check_oscillator
 from .readings import Readings
 from .stress_history import stress_history
@@ -216,6 +216,7 @@ def simulate_em(
     """
     check_oscillator(osc)
     check_start(start)
+    require_random_state("seed", seed, generator=False)
     most = numba.config.NUMBA_NUM_THREADS
     if threads is not None and (isinstance(threads, bool) or int(threads) != threads
                                 or not 1 <= threads <= most):

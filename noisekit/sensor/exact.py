@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from ..validation import require_random_state
 from .design import Oscillator, check_oscillator
 from .propagator import transition
 from .readings import Readings
@@ -58,7 +59,7 @@ def simulate_exact(
     check_oscillator(osc)
     history = stress_history(stress, time, times)
     a_mean = mean_response(osc, history, start)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(require_random_state("seed", seed))
     sd = math.sqrt(displacement_variance(osc, history.duration, start))
     displacement = rng.standard_normal(history.batch)
     displacement *= sd

@@ -34,7 +34,13 @@ import numpy as np
 from ..sensor.design import AXES, SensorDesign
 from ..sensor.response import mean_reading_factor
 from ..sensor.theory import reading_variance
-from ..validation import require_bool, require_count, require_physical, require_positive
+from ..validation import (
+    require_bool,
+    require_count,
+    require_physical,
+    require_positive,
+    require_random_state,
+)
 from .patterns import _evaluate_modes
 
 __all__ = ["SensorArray", "MOTION_INTERVAL"]
@@ -138,8 +144,8 @@ class SensorArray:
             raise ValueError(f"modes must be (G, 2, K + 1) with psi and omega of shape (G,); "
                              f"got {shape}, {psi.shape}, {omega.shape}")
         speed_scale = require_positive("speed_scale", speed_scale)
-        return self._readings(np.asarray(modes), psi, omega, realizations,
-                              np.random.default_rng(rng), speed_scale)
+        rng = np.random.default_rng(require_random_state("rng", rng))
+        return self._readings(np.asarray(modes), psi, omega, realizations, rng, speed_scale)
 
     def _readings(self, modes: np.ndarray, psi: np.ndarray, omega: np.ndarray,
                   realizations: int, rng: np.random.Generator, speed_scale: float):

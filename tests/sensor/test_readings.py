@@ -190,3 +190,15 @@ def test_bad_history_shapes():
         simulate_exact(OSC, np.ones((3, 5)), 1e-6, times=np.linspace(0, 1e-6, 4))
     with pytest.raises(ValueError, match="finite"):
         simulate_exact(OSC, np.array([1.0, np.nan]), 1e-6)
+
+
+@pytest.mark.parametrize("seed", [True, np.True_, -1, 1.5, "3", 2**63, [1, 2]])
+def test_seeds_are_integers_seed_sequences_or_generators(seed):
+    """Found by tests/test_fuzz.py: simulate_exact(seed=True) ran with seed 1 (silent
+    coercion) and other bad seeds raised numpy's unnamed errors; now all name the seed."""
+    osc = SensorDesign(size=1e-7).oscillator()
+    with pytest.raises(ValueError, match="seed must be an integer"):
+        simulate_exact(osc, [1.0], 5e-3, seed=seed)
+    with pytest.raises(ValueError, match="seed must be an integer"):
+        simulate_em(osc, [1.0], 1e-9, seed=seed)
+    assert simulate_exact(osc, [1.0], 5e-3, seed=np.random.default_rng(1)).stress.shape == (1,)
