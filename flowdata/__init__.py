@@ -11,7 +11,14 @@ Public API: ``solve_vessel`` (one geometry), ``solve_boundaries`` (general bodie
 __version__ = "0.1.0"
 
 from .dataset import DatasetError, SampleSet, load  # noqa: E402
-from .vessel import FINE, PRODUCTION, Resolution, VesselSolution, solve_vessel  # noqa: E402
+from .vessel import (  # noqa: E402
+    FINE,
+    PRODUCTION,
+    Resolution,
+    SolveError,
+    VesselSolution,
+    solve_vessel,
+)
 
 __all__ = ["solve_vessel", "Resolution", "PRODUCTION", "FINE", "VesselSolution", "load",
-           "SampleSet", "DatasetError", "__version__"]
+           "SampleSet", "DatasetError", "SolveError", "__version__"]

@@ -38,6 +38,18 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+def _require_finite(obj, where: str = "") -> None:
+    """Raise ValueError at the first NaN or infinity anywhere in ``obj`` (dicts, lists)."""
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            _require_finite(v, f"{where}.{k}" if where else str(k))
+    elif isinstance(obj, (list, tuple, np.ndarray)):
+        for i, v in enumerate(obj):
+            _require_finite(v, f"{where}[{i}]")
+    elif isinstance(obj, (float, np.floating)) and not math.isfinite(obj):
+        raise ValueError(f"non-finite result ({where} = {obj}); nothing printed")
+
+
 def _emit(obj: dict, as_json: bool, text: str) -> None:
     if as_json:
         text = json.dumps(obj, allow_nan=False)  # ValueError (-> exit 2) if anything is NaN
@@ -131,8 +143,6 @@ def _cmd_solve(a) -> int:
     ft = np.empty(a.points)
     for i in range(0, a.points, _POINT_CHUNK):
         fn[i:i + _POINT_CHUNK], ft[i:i + _POINT_CHUNK] = sol.traction_at(phi[i:i + _POINT_CHUNK])
-    if not (np.isfinite(fn).all() and np.isfinite(ft).all()):
-        raise ValueError("the interpolated tractions are not finite; nothing printed")
     mag = np.hypot(fn, ft)
     out = sol.summary()
     m = relative_magnitudes(fn, ft, min(6, (a.points - 1) // 2)) if a.points >= 13 else None
@@ -141,6 +151,7 @@ def _cmd_solve(a) -> int:
     if m is not None:
         out["relative_magnitudes_normal"] = m[:, 0].tolist()
         out["relative_magnitudes_tangential"] = m[:, 1].tolist()
+    _require_finite(out)
     nodes = "" if sol.nodes is None else (
         f", near contact: {sol.nodes['n']} robot nodes clustered toward the wall "
         f"(k = {sol.nodes['k']:.3f})")

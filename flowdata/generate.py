@@ -259,9 +259,10 @@ def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED
         except CacheEntryError as exc:
             warnings.warn(f"flowdata generate: cache entry {path} {exc}; recomputing it",
                           stacklevel=2)
-            if path.is_dir() and not path.is_symlink():
-                raise ValueError(f"cache entry {path} is a directory; remove it") from exc
-            path.unlink(missing_ok=True)
+            if path.is_dir() and not path.is_symlink():  # not ours to delete: move aside
+                os.replace(path, path.with_name(f"{path.name}.broken-{os.getpid()}"))
+            else:
+                path.unlink(missing_ok=True)
             todo.append(k)
     t0 = time.perf_counter()
     saved = {v: os.environ.get(v) for v in _THREAD_VARS}

@@ -174,8 +174,9 @@ def test_read_task_refuses_every_kind_of_damage(reference, tmp_path):
 
 
 def test_damaged_cache_entries_are_recomputed_with_a_warning(reference, tmp_path):
-    """Damage random entries (rng seed CORRUPT_SEED) in four ways and leave a damaged output;
-    the rerun warns for each entry, recomputes them and writes the byte-identical file."""
+    """Damage the entries (in an order drawn with rng seed CORRUPT_SEED) in four ways, put a
+    directory in place of the fifth and leave a damaged output; the rerun warns for each
+    entry, recomputes them and writes the byte-identical file."""
     ref_out, ref_sha, _ = reference
     out = tmp_path / "s.parquet"
     key = cache_key(4, 1, 7, CHEAP)
@@ -185,19 +186,23 @@ def test_damaged_cache_entries_are_recomputed_with_a_warning(reference, tmp_path
         (dst / f.name).write_bytes(f.read_bytes())
     (dst / "task_00001.json.partial999999999").write_bytes(b"left by a killed run")
     rng = np.random.default_rng(CORRUPT_SEED)
-    tasks = rng.permutation(5)[:4]
+    order = rng.permutation(5)
     kinds = ["truncate", "flip", "edit", "no-checksum"]
-    for k, how in zip(tasks, kinds, strict=True):
+    for k, how in zip(order[:4], kinds, strict=True):
         _damage(dst / f"task_{k:05d}.json", how, rng)
+    blocked = dst / f"task_{order[4]:05d}.json"  # a directory where an entry should be
+    blocked.unlink()
+    blocked.mkdir()
     out.write_bytes(b"PAR1 left half-written")  # a damaged earlier output is replaced
     out.with_suffix(".json").write_text("{")
     with pytest.warns(UserWarning, match="recomputing") as rec:
         meta = generate(4, 1, seed=7, workers=1, out=out, resolution=CHEAP, progress=False)
-    assert len([w for w in rec if "recomputing" in str(w.message)]) == 4
+    assert len([w for w in rec if "recomputing" in str(w.message)]) == 5
     assert meta["sha256"] == ref_sha and _sha(out) == ref_sha
     for k in range(5):
         read_task(dst / f"task_{k:05d}.json", key, k)  # repaired
     assert not list(dst.glob("*.partial*"))
+    assert len(list(dst.glob(f"{blocked.name}.broken-*"))) == 1  # moved aside, not deleted
 
 
 def test_cache_is_keyed_on_every_setting(tmp_path):
