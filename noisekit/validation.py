@@ -115,6 +115,21 @@ def _as_float(name: str, value: float) -> float:
     return value
 
 
+def require_real_array(name: str, value):
+    """Return ``value`` as a float array if it holds real numbers (integers or floats);
+    strings, booleans, complex numbers, ragged lists and other objects are refused."""
+    import numpy as np
+
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):  # a ragged nesting
+        arr = None
+    if arr is None or arr.dtype.kind not in "iuf":
+        what = "a ragged sequence" if arr is None else f"{type(value).__name__} of {arr.dtype}"
+        raise ValueError(f"{name} must be an array of real numbers; got {what}")
+    return arr.astype(float, copy=False)
+
+
 def require_stress_array(name: str, value, n_min: int = 1):
     """Return ``value`` as a float array of shape (..., 2, n), n >= ``n_min``, all finite.
 
@@ -122,7 +137,7 @@ def require_stress_array(name: str, value, n_min: int = 1):
     """
     import numpy as np
 
-    arr = np.asarray(value, dtype=float)
+    arr = require_real_array(name, value)
     if arr.ndim < 2 or arr.shape[-2] != 2:
         raise ValueError(
             f"{name} must have shape (..., 2, n) (normal and tangential component of n "

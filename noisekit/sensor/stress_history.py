@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..validation import PHYSICAL_RANGES, require_physical
+from ..validation import PHYSICAL_RANGES, require_physical, require_real_array
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,7 @@ def stress_history(stress, time: float, times=None) -> StressHistory:
     (shape (K,), K >= 2, strictly increasing from 0 to ``time``) it has shape (batch, K).
     """
     time = require_physical("time", time)
-    values = np.asarray(stress, dtype=float)
+    values = require_real_array("stress", stress)
     low, high = PHYSICAL_RANGES["stress"]
     if not np.all(np.isfinite(values)):
         raise ValueError("stress must be finite everywhere")
@@ -58,7 +58,7 @@ def stress_history(stress, time: float, times=None) -> StressHistory:
         values = np.atleast_1d(values)[:, None]
         grid = np.array([0.0, time])
         return StressHistory(times=grid, values=values)
-    grid = np.asarray(times, dtype=float)
+    grid = require_real_array("times", times)
     if grid.ndim != 1 or grid.size < 2:
         raise ValueError("times must be a 1-D grid with at least 2 points")
     if grid[0] != 0.0 or not np.isclose(grid[-1], time, rtol=1e-12, atol=0.0):

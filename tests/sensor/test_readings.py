@@ -202,3 +202,16 @@ def test_seeds_are_integers_seed_sequences_or_generators(seed):
     with pytest.raises(ValueError, match="seed must be an integer"):
         simulate_em(osc, [1.0], 1e-9, seed=seed)
     assert simulate_exact(osc, [1.0], 5e-3, seed=np.random.default_rng(1)).stress.shape == (1,)
+
+
+@pytest.mark.parametrize("stress, times", [
+    ("abc", None), ({}, None), ([[1.0, 2.0], [3.0]], None), (True, None), ([1 + 1j], None),
+    (np.ones((1, 2)), "abc"), (np.ones((1, 2)), [False, True]),
+])
+def test_stress_and_times_must_be_real_numbers(stress, times):
+    """Found by tests/test_fuzz.py: strings and ragged lists raised numpy's unnamed errors,
+    True was taken as 1 Pa and a complex stress lost its imaginary part."""
+    osc = SensorDesign(size=1e-7).oscillator()
+    name = "stress" if times is None else "times"
+    with pytest.raises(ValueError, match=f"{name} must be an array of real numbers"):
+        simulate_exact(osc, stress, 5e-3, times=None if times is None else times)
