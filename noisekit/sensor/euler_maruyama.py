@@ -35,7 +35,13 @@ import numpy as np
 import scipy.linalg
 from tqdm import tqdm
 
-from ..validation import require_positive, require_random_state
+from ..validation import (
+    require_bool,
+    require_count,
+    require_in_range,
+    require_physical,
+    require_random_state,
+)
 from .design import Oscillator, check_oscillator
 from .readings import Readings
 from .stress_history import stress_history
@@ -99,7 +105,8 @@ def em_seconds(osc: Oscillator, batch: int, time: float, dt: float | None = None
 
 def check_dt(osc: Oscillator, dt: float, max_bias: float = 0.05) -> float:
     """Refuse a step that makes the scheme unstable or biased by more than ``max_bias``."""
-    dt = require_positive("dt", dt)
+    dt = require_physical("dt", dt, "time")
+    max_bias = require_in_range("max_bias", max_bias, 0.0, 1.0)
     gdt, wdt = osc.gamma * dt, osc.omega * dt
     safe = default_dt(osc)
     if spectral_radius(osc, dt) >= 1.0:
@@ -217,9 +224,10 @@ def simulate_em(
     check_oscillator(osc)
     check_start(start)
     require_random_state("seed", seed, generator=False)
+    progress = require_bool("progress", progress)
+    max_bias = require_in_range("max_bias", max_bias, 0.0, 1.0)
     most = numba.config.NUMBA_NUM_THREADS
-    if threads is not None and (isinstance(threads, bool) or int(threads) != threads
-                                or not 1 <= threads <= most):
+    if threads is not None and require_count("threads", threads, 1) > most:
         raise ValueError(f"threads must be an integer in [1, {most}]; got {threads!r}")
     history = stress_history(stress, time, times)
     dt = default_dt(osc) if dt is None else check_dt(osc, dt, max_bias)

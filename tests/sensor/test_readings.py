@@ -4,6 +4,8 @@ Each assertion helper in ``_stats`` has false-alarm probability ALPHA = 1e-5 for
 seed; a test with c checks therefore has false-alarm probability at most c * 1e-5.
 """
 
+import math
+
 import numpy as np
 import pytest
 import scipy.stats
@@ -215,3 +217,17 @@ def test_stress_and_times_must_be_real_numbers(stress, times):
     name = "stress" if times is None else "times"
     with pytest.raises(ValueError, match=f"{name} must be an array of real numbers"):
         simulate_exact(osc, stress, 5e-3, times=None if times is None else times)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(dt=1e-300), "dt must lie in"),  # ran ~1e291 steps (for ever)
+    (dict(threads="abc"), "threads must be an integer"),  # "invalid literal for int()"
+    (dict(threads=[1]), "threads must be an integer"),
+    (dict(max_bias="abc"), "max_bias must"),  # "'>' not supported between ..."
+    (dict(dt=1e-11, max_bias=math.nan), "max_bias must"),  # accepted any stable step
+    (dict(progress="no"), "progress must be True or False"),  # a truthy string
+])
+def test_em_options_are_checked(kwargs, match):
+    """Found by tests/test_fuzz.py (the comments say what each did before)."""
+    with pytest.raises(ValueError, match=match):
+        simulate_em(SensorDesign(size=1e-7).oscillator(), [1.0], 1e-9, **kwargs)
