@@ -45,9 +45,11 @@ def stress_history(stress, time: float, times=None) -> StressHistory:
     time = require_physical("time", time)
     values = require_real_array("stress", stress)
     low, high = PHYSICAL_RANGES["stress"]
+    if values.size == 0:
+        raise ValueError("stress must hold at least one value (one per oscillator)")
     if not np.all(np.isfinite(values)):
         raise ValueError("stress must be finite everywhere")
-    if values.size and not (low <= values.min() and values.max() <= high):
+    if not (low <= values.min() and values.max() <= high):
         raise ValueError(f"stress must lie in [{low:g}, {high:g}] Pa (physical range); got "
                          f"values from {values.min():g} to {values.max():g}")
     if times is None:

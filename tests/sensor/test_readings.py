@@ -231,3 +231,12 @@ def test_em_options_are_checked(kwargs, match):
     """Found by tests/test_fuzz.py (the comments say what each did before)."""
     with pytest.raises(ValueError, match=match):
         simulate_em(SensorDesign(size=1e-7).oscillator(), [1.0], 1e-9, **kwargs)
+
+
+def test_an_empty_batch_is_refused():
+    """Found by tests/test_fuzz.py: simulate_em of no stress raised 'range() arg 3 must not
+    be zero' (simulate_exact returned no readings)."""
+    osc = SensorDesign(size=1e-7).oscillator()
+    for simulate in (simulate_exact, simulate_em):
+        with pytest.raises(ValueError, match="stress must hold at least one value"):
+            simulate(osc, [], 1e-9)
