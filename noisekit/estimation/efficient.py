@@ -48,6 +48,7 @@ METHODS = ("posterior", "ml")
 #: The noise assumed when none is given, Pa: far below any pattern (and above the
 #: surrogate's 4e-4 Pa error at 1000 um/s), i.e. noise-free readings.
 NOISE_FREE_SD = 1e-3
+GRID_D_STEP = 0.25  # um: the posterior grid's spacing in d (40 nodes in rp / rp_max(d))
 _J = np.array([1j, 1.0])  # j_s: normal modes imaginary, tangential real in the wall frame
 
 
@@ -218,6 +219,16 @@ class EfficientEstimator:
         post = np.exp(logp, out=logp)
         total = post.sum(axis=-1)
         rp, d = (post @ rr) / total, (post @ dd) / total
+        # Where the posterior is narrower than the grid, its mean is the grid's: there the
+        # likelihood is sharp and the prior flat, so the ML (Gauss-Newton from the mean) is
+        # the posterior mean to the grid's resolution.
+        sd_d = np.sqrt(np.maximum((post @ dd**2) / total - d**2, 0.0))
+        sd_rp = np.sqrt(np.maximum((post @ rr**2) / total - rp**2, 0.0))
+        sharp = sd_d < GRID_D_STEP
+        if np.any(sharp):
+            fit = _gauss_newton(c[sharp], w, self.surrogate, theta0[sharp], rp[sharp],
+                                d[sharp], self._rp_limit)
+            rp[sharp], d[sharp] = fit["rp"], fit["d"]
         shape = self.surrogate.evaluate(rp, d)  # (B, 2, M)
         theta, amp = _refine(c, shape, w, theta0)
         flip, amp_flip = _refine(c, shape, w, theta0 + np.pi)
@@ -227,7 +238,7 @@ class EfficientEstimator:
         return {"theta_wall": theta, "theta_motion": _motion(theta, amp),
                 "relative_position": rp, "diameter": d,
                 "distance_to_wall": d / 2.0 - rp * (d / 2.0 - self.radius),
-                "flow_speed": np.abs(amp)}
+                "flow_speed": np.abs(amp), "relative_position_sd": sd_rp, "diameter_sd": sd_d}
 
     def _prior_grid(self):
         """Grid nodes (rp, d) with the sampling prior's weight (uniform d, rp | d uniform on
@@ -235,7 +246,7 @@ class EfficientEstimator:
         surrogate's shapes there (G, 2, M); computed once per estimator."""
         cached = getattr(self, "_grid_cache", None)
         if cached is None:
-            d = np.linspace(*DIAMETER_RANGE, 21)
+            d = np.arange(DIAMETER_RANGE[0], DIAMETER_RANGE[1] + 1e-9, GRID_D_STEP)
             dd, frac = np.meshgrid(d, (np.arange(40) + 0.5) / 40, indexing="ij")
             rr = (frac * self._rp_limit(dd)).ravel()
             dd = dd.ravel()
@@ -424,8 +435,11 @@ def operation_counts(n: int = 30, modes: int = 6) -> dict[str, int]:
     surrogate = 3 * 66 * 2 * modes * 2  # R and its two derivatives, 66 terms each
     gn_step = surrogate + 2 * modes * 4 * 4 * 2 + 4**3
     grid = 6 * 21 * 2 * modes * 2
+    nodes = 21 * 40  # the posterior grid over (rp, d)
+    posterior = nodes * (2 * 2 * modes + 30) + 2 * NEWTON * 3 * modes * 8
     return {
         "paper (|f_t| peak, PCA, GLMs)": fft + 2 * 64 * modes * 8 + 4 * modes * 8 + 40,
         "efficient direction (a)": fft + matched,
+        "efficient, posterior rp and d (default)": fft + matched + posterior,
         "joint ML (b)": fft + matched + grid + 2 * GAUSS_NEWTON * gn_step,
     }

@@ -9,6 +9,8 @@ from pathlib import Path
 
 from ..sensor.design import SensorDesign
 from ..storage import check_output_folder, write_text_atomic
+from ..study.efficiency import efficiency_study
+from ..study.flow import load_flow
 from ..study.reproduce import reproduce
 from ..study.sweep import (
     SweepConfig,
@@ -17,11 +19,16 @@ from ..study.sweep import (
     run_sweep,
     shortest_times,
 )
+from ..study.tracking import tracking_study
 from .design_report import answer, answer_table, shortest_table, write_design_report
 from .finite_time_report import write_finite_time_report
+from .information_report import write_information_report
 from .reproduction_report import write_reproduction_report
 
-__all__ = ["run_report"]
+__all__ = ["run_report", "EFFICIENCY_TIMES", "TRACKING_REALIZATIONS"]
+
+EFFICIENCY_TIMES = (5e-3, 2e-2, 0.1, 1.0)  # s, the frozen robot's efficiency study
+TRACKING_REALIZATIONS = 10  # noise draws per geometry and window count in the tracking study
 
 
 def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=None,
@@ -46,8 +53,16 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
                                  command=f"noisekit report --out {out} --realizations "
                                          f"{realizations} --seed {seed}",
                                  seed=seed, version=version, seconds=sweep_s)
-    write_finite_time_report(SensorDesign.from_coverage(30, 0.5, 1e-6), out,
-                             f"noisekit report --out {out}", version)
+    reference = SensorDesign.from_coverage(30, 0.5, 1e-6)
+    write_finite_time_report(reference, out, f"noisekit report --out {out}", version)
+    flow = load_flow()
+    efficiency, per_geometry = efficiency_study(flow, reference, EFFICIENCY_TIMES,
+                                                realizations=realizations, seed=seed)
+    tracking, _ = tracking_study(flow, reference, realizations=TRACKING_REALIZATIONS,
+                                 seed=seed)
+    limit = write_information_report(efficiency, per_geometry, tracking, table, out,
+                                     command=f"noisekit report --out {out}", seed=seed,
+                                     version=version)
 
     ans = answer(shortest)
     lines = [
@@ -75,6 +90,9 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
         "",
         f"- [Paper reproduction]({page_rep.name}): every number of the paper beside ours "
         "(noise-free estimators), with figures.",
+        f"- [At the information limit]({Path(limit['page']).name}): the efficient "
+        "estimators against the bound geometry by geometry; tracking a turning robot over "
+        "a sequence of windows; operations per estimate.",
         f"- [Design tables]({Path(design['page']).name}): SNR and end-to-end errors over sensor "
         "count, size, shape, averaging time and flow speed; shortest times; rotation cost; "
         "plausibility flag.",
@@ -84,9 +102,10 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
         "",
         "## Figures",
         "",
-        *[f"![{k}]({v})" for k, v in design["figures"].items()],
+        *[f"![{k}]({v})" for k, v in {**design["figures"], **limit["figures"]}.items()],
         "",
     ]
     index = write_text_atomic(out / "README.md", "\n".join(lines))
     return {"index": str(index), "reproduction": str(page_rep), **design,
+            "information_limit": limit["page"],
             "answer": ans, "seconds": time.perf_counter() - t0}

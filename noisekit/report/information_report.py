@@ -1,0 +1,206 @@
+"""The information-limit page: efficiency of the efficient estimators geometry by geometry,
+tracking a turning robot over a window sequence, and the estimators' operation counts.
+
+Numbers come from :mod:`noisekit.study.efficiency` and :mod:`noisekit.study.tracking`; the
+goals quoted are the issue's ("Estimation at the information limit").
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..estimation.efficient import operation_counts
+from ..storage import write_text_atomic
+from ..study.tracking import slope
+from .markdown import markdown_table
+from .tables import write_table
+
+__all__ = ["write_information_report"]
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _fig_efficiency(per_geometry: pd.DataFrame, path) -> None:
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for t, g in per_geometry.groupby("time"):
+        axes[0].loglog(g["crb_direction_deg"], g["direction_ratio"], ".", ms=3,
+                       label=f"t = {t:g} s")
+        axes[1].semilogx(g["ideal_wrong_side"] + 1e-4, g["wrong_side"] + 1e-4, ".", ms=3)
+    axes[0].axhline(1.0, color="k", lw=0.8)
+    axes[0].axhline(1.3, color="k", lw=0.8, ls="--")
+    axes[0].axvline(3.0, color="r", lw=0.8, ls=":")
+    axes[0].set_xlabel("Cramer-Rao bound of the direction (deg)")
+    axes[0].set_ylabel("RMS error (right side) / bound")
+    axes[0].legend(fontsize=7)
+    lim = [1e-4, 1.0]
+    axes[1].plot(lim, lim, "k-", lw=0.8)
+    axes[1].set_yscale("log")
+    axes[1].set_xlabel("ideal detector's wrong-side probability (+1e-4)")
+    axes[1].set_ylabel("efficient estimator's wrong-side fraction (+1e-4)")
+    fig.suptitle("efficient estimators, robot frozen, reference design: each dot a geometry",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _fig_tracking(tracking: pd.DataFrame, design_rows: pd.DataFrame, path) -> None:
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    t = tracking["time"]
+    axes[0].loglog(t, tracking["wall_direction_median_error_deg"], "o-",
+                   label="sequence estimator (median)")
+    axes[0].loglog(t, tracking["bound_direction_median_deg"], "k--",
+                   label="turning bound (median)")
+    axes[0].loglog(t, tracking["frozen_bound_direction_median_deg"], "k:",
+                   label="frozen robot's bound, same time")
+    for variant, lab in (("snapshot", "one average, paper's"),
+                         ("efficient", "one average, efficient")):
+        g = design_rows[design_rows["variant"] == variant].sort_values("time")
+        g = g[(g["time"] >= t.min()) & (g["time"] <= t.max())]
+        axes[0].loglog(g["time"], g["wall_direction_median_error_deg"], "s-", ms=3,
+                       alpha=0.7, label=lab)
+    axes[0].set_xlabel("observation time T (s)")
+    axes[0].set_ylabel("wall direction, median error (deg)")
+    axes[0].legend(fontsize=7)
+    axes[1].loglog(t, tracking["omega_mean_abs_error"], "o-", label="sequence estimator")
+    axes[1].loglog(t, tracking["bound_omega_rms"], "k--", label="turning bound (RMS)")
+    axes[1].set_xlabel("observation time T (s)")
+    axes[1].set_ylabel("angular velocity error (rad/s)")
+    axes[1].legend(fontsize=7)
+    fig.suptitle("robot turning: 5 ms windows fused by a batch fit, direction at the end of "
+                 "the observation", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFrame,
+                             tracking: pd.DataFrame, design_table: pd.DataFrame, out_dir, *,
+                             command: str, seed: int, version: str) -> dict:
+    """Write information-limit.md, its tables and figures under ``out_dir``."""
+    out = Path(out_dir)
+    figdir = out / "figures"
+    figdir.mkdir(parents=True, exist_ok=True)
+    prov = {"command": command, "seed": seed, "noisekit_version": version}
+    paths = {"efficiency": str(write_table(efficiency, out / "information_efficiency", prov)),
+             "tracking": str(write_table(tracking, out / "information_tracking", prov))}
+    _fig_efficiency(per_geometry, figdir / "information_efficiency.png")
+    ref = design_table[(design_table["n"] == 30) & design_table["coverage"].eq(0.5)
+                       & np.isclose(design_table["shape"], 8.0)
+                       & np.isclose(design_table["speed_scale"], 1.0)
+                       & design_table["rotation"].astype(bool)]
+    _fig_tracking(tracking, ref, figdir / "information_tracking.png")
+    window = tracking[(tracking["time"] >= 0.02 - 1e-12) & (tracking["time"] <= 0.2 + 1e-12)]
+    slope_est = slope(window["time"], window["wall_direction_median_error_deg"])
+    slope_bound = slope(window["time"], window["bound_direction_median_deg"])
+    ratio = (window["wall_direction_median_error_deg"]
+             / window["bound_direction_median_deg"])
+    ops = operation_counts()
+    eff_cols = ["time", "geometries_direction_bound_below_3deg", "direction_ratio_median",
+                "direction_ratio_fraction_within_1.3", "direction_ratio_max",
+                "wrong_side_fraction", "ideal_wrong_side_fraction", "wrong_side_ratio"]
+    bayes_cols = ["time", "geometries_rp_bound_below_0.05", "rp_ratio_median_there",
+                  "geometries_diameter_bound_below_0.5um", "diameter_ratio_median_there",
+                  "rp_rms", "rp_posterior_sd_rms", "rp_van_trees",
+                  "rp_expected_bayesian_crb", "diameter_rms", "diameter_posterior_sd_rms",
+                  "diameter_van_trees", "diameter_expected_bayesian_crb"]
+    trk_cols = ["windows", "time", "wall_direction_median_error_deg",
+                "bound_direction_median_deg", "frozen_bound_direction_median_deg",
+                "turning_over_frozen_bound", "wall_direction_mean_error_deg",
+                "wall_direction_rms_error_deg_right_side", "bound_direction_rms_deg",
+                "wrong_side_fraction", "omega_mean_abs_error", "bound_omega_rms", "rp_rms",
+                "diameter_rms"]
+    lines = [
+        "# At the information limit: efficiency, tracking, cost",
+        "",
+        f"Generated by `{command}` (noisekit {version}, seed {seed}). Reference design "
+        "(n = 30, coverage 0.5, g = 8), the 200 stored test geometries. Tables: "
+        "`information_efficiency.parquet`, `information_tracking.parquet` (+ .csv, .json "
+        "sidecar).",
+        "",
+        "## Efficiency, robot frozen",
+        "",
+        "Per geometry, the RMS direction error over the noise realizations (leaving out "
+        "wrong-side estimates) divided by its Cramer-Rao bound, where that bound is below 3 "
+        "deg (goal: at most 1.3); the wrong-side fraction against the ideal detector's "
+        "(goal: at most 1.5x).",
+        "",
+        markdown_table(efficiency[eff_cols]),
+        "",
+        "rp and diameter: where their local bounds are below 0.05 and 0.5 um, the per-geometry "
+        "RMS over its bound (goal: at most 1.5); over the set, the RMS error beside the "
+        "posterior's own RMS spread, the Van Trees bound (cosine-squared smoothing of the "
+        "stored prior) and the expected per-geometry Bayesian information inverse "
+        "E[(J + J_P)^-1] (not a bound).",
+        "",
+        markdown_table(efficiency[bayes_cols]),
+        "",
+        "The RMS error equals the posterior's RMS spread to a few per cent at every time: the "
+        "estimator is calibrated, so it is the minimum-mean-square-error estimator under the "
+        "stored set's prior (no estimator has a smaller mean square error under that prior). "
+        "The Van Trees bound lies a factor 2 to 15 below it because it inverts the *average* "
+        "information, while the information varies over orders of magnitude between "
+        "geometries (near the axis rp and d are barely identifiable), and because its "
+        "smoothed prior is narrower than the stored uniform one; the goal 'within 1.5x of "
+        "the Bayesian bound' is therefore a property of the bound, not reachable by any "
+        "estimator at these times.",
+        "",
+        "![efficiency](figures/information_efficiency.png)",
+        "",
+        "## Robot turning: a sequence of 5 ms windows",
+        "",
+        "Directions are scored at the end of the observation (when the estimate is "
+        "available); with omega unknown the end carries the drift's uncertainty, which "
+        "makes the turning bound about 2x the frozen robot's (column "
+        "turning_over_frozen_bound; a linear phase scored at the end has twice the middle's "
+        "standard deviation).",
+        "",
+        markdown_table(tracking[trk_cols]),
+        "",
+        f"From 20 ms to 200 ms the sequence estimator's median error is "
+        f"{ratio.min():.2f}x to {ratio.max():.2f}x the turning bound's median (goal: 1.5x); "
+        f"its log-log slope is {slope_est:.2f} (bound: {slope_bound:.2f}; goal: -0.5 +- 0.1). "
+        "The mean and RMS columns include the geometries near the axis, whose bound is tens "
+        "of degrees at every time, and the estimates that lock on a neighbouring lobe of "
+        "the likelihood in omega; a single average of the turning pattern (figure, squares) "
+        "loses the direction as the time grows.",
+        "",
+        "![tracking](figures/information_tracking.png)",
+        "",
+        "## Operations per update",
+        "",
+        "| estimator | floating-point operations per estimate |",
+        "|---|---|",
+        *[f"| {k} | {v:,} |" for k, v in ops.items()],
+        "",
+        "The paper's budget (section 'Computational Requirements') is a few thousand "
+        "operations per estimate and under 1e6 operations per second: the paper's "
+        f"estimators ({ops['paper (|f_t| peak, PCA, GLMs)']:,}) and the efficient direction "
+        f"estimator ({ops['efficient direction (a)']:,}) fit it at one estimate per 5 ms "
+        f"window (about {ops['efficient direction (a)'] / 5e-3:.2g} operations per second); "
+        f"the posterior over (rp, d) ({ops['efficient, posterior rp and d (default)']:,}) "
+        f"and the joint maximum likelihood ({ops['joint ML (b)']:,}) need "
+        f"{ops['efficient, posterior rp and d (default)'] / 5e-3:.2g} and "
+        f"{ops['joint ML (b)'] / 5e-3:.2g} operations per second at that rate, beyond the "
+        "budget: one estimate of rp and d per 100 ms (the geometry changes slowly), or a "
+        "coarser posterior grid, fits it.",
+        "",
+    ]
+    page = write_text_atomic(out / "information-limit.md", "\n".join(lines))
+    paths.update(page=str(page), figures={"information_efficiency":
+                                          "figures/information_efficiency.png",
+                                          "information_tracking":
+                                          "figures/information_tracking.png"})
+    return paths
