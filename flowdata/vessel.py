@@ -134,6 +134,7 @@ def robot_nodes(d: float, y_c: float, radius: float = RADIUS,
                 resolution: Resolution | None = None) -> dict:
     """Robot-node layout: uniform (production) or clustered toward a nearby wall.
 
+    Gaps are in units of the robot radius (the constants are for r = RADIUS = 1 um).
     For a robot-wall gap g >= NEAR_CONTACT_GAP the robot has ``n_robot`` nodes uniform in
     phi (production, unchanged). Below it the lubrication region has angular width
     ~ sqrt(2 g / r); the nodes are clustered toward the wall by ``cluster_angle`` with
@@ -145,10 +146,11 @@ def robot_nodes(d: float, y_c: float, radius: float = RADIUS,
     res = PRODUCTION if resolution is None else resolution
     gap = d / 2 - abs(y_c) - radius
     far = d / 2 + abs(y_c) - radius
-    if gap >= NEAR_CONTACT_GAP:
+    switch = NEAR_CONTACT_GAP * radius / RADIUS  # the angular width scales with g / r
+    if gap >= switch:
         return {"n": res.n_robot, "phi0": 0.0, "k": 1.0, "m": 0, "gap": gap}
-    k = math.sqrt(max(gap, 0.0) / NEAR_CONTACT_GAP)
-    m = 2 if far < NEAR_CONTACT_GAP else 1
+    k = math.sqrt(max(gap, 0.0) / switch)
+    m = 2 if far < switch else 1
     phi0 = 0.5 * math.pi if y_c >= 0 else -0.5 * math.pi
     return {"n": NEAR_CONTACT_NODES * res.n_robot, "phi0": phi0, "k": k, "m": m, "gap": gap}
 
@@ -239,7 +241,7 @@ def solve_vessel(d: float, y_c: float, u: float, x_c: float = 0.0, *,
     u: signed maximum Poiseuille speed (um/s), x_c: axial position (um, irrelevant for the
     infinite vessel). With ``free=False`` the robot moves with ``velocity`` (vx, vy, omega).
     """
-    validate_geometry(d, y_c, u, x_c, radius, min_gap=MIN_SOLVE_GAP * radius)
+    validate_geometry(d, y_c, u, x_c, radius, min_gap=MIN_SOLVE_GAP * radius / RADIUS)
     for name, v in zip(("vx", "vy", "omega"), velocity, strict=True):
         _number(f"velocity {name}", v)
     validate_resolution(resolution)
