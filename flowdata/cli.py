@@ -101,7 +101,7 @@ def _check_solve_options(a) -> None:
                          f"{2 * RADIUS:g} um plus the smallest solvable gap {MIN_SOLVE_GAP:g} "
                          f"um on each side), got {a.diameter:g}")
     y_lim = a.diameter / 2 - RADIUS - MIN_SOLVE_GAP
-    if abs(a.yc) > y_lim:
+    if abs(a.yc) > y_lim + 8 * np.finfo(float).eps * a.diameter:
         gap = a.diameter / 2 - abs(a.yc) - RADIUS
         raise ValueError(f"--yc must satisfy |y_c| <= d/2 - r - {MIN_SOLVE_GAP:g} = {y_lim:g} "
                          f"um for --diameter {a.diameter:g} (robot-wall gap {gap:.3g} um; "

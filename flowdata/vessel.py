@@ -107,7 +107,7 @@ def validate_geometry(d, y_c, u, x_c=0.0, radius=RADIUS, min_gap=0.0):
             f"y_c must satisfy |y_c| < d/2 - r = {lim:g} um (robot would touch or cross "
             f"the wall), got {y_c}")
     gap = d / 2 - abs(y_c) - radius
-    if gap < min_gap:
+    if gap < min_gap - 8 * np.finfo(float).eps * d:  # rounding of d/2 - |y_c| - r allowed
         raise ValueError(
             f"y_c = {y_c} leaves a robot-wall gap d/2 - |y_c| - r = {gap:.3g} um, below the "
             f"smallest gap this solver resolves, {min_gap:g} um: need |y_c| <= "
