@@ -137,11 +137,25 @@ def default_grid(times=DEFAULT_TIMES) -> list[DesignPoint]:
 def design_grid(n=(30,), time=(5e-3,), coverage=(0.5,), shape=(8.0,), speed_scale=(1.0,),
                 rotation=(True,), size=None) -> list[DesignPoint]:
     """All combinations (``size`` values, if given, replace the coverages)."""
-    sizes = [None] if size is None else list(size)
-    covers = list(coverage) if size is None else [None]
+    n, time, shape, speed_scale, rotation = (
+        _grid_values(k, v) for k, v in [("n", n), ("time", time), ("shape", shape),
+                                         ("speed_scale", speed_scale), ("rotation", rotation)])
+    sizes = [None] if size is None else _grid_values("size", size)
+    covers = _grid_values("coverage", coverage) if size is None else [None]
     return [DesignPoint(n=nn, time=t, coverage=c, size=s, shape=g, speed_scale=u, rotation=r)
             for nn in n for c in covers for s in sizes for g in shape for t in time
             for u in speed_scale for r in rotation]
+
+
+def _grid_values(name: str, values) -> list:
+    """The values of one grid axis: a non-empty sequence (a bare number or string refused)."""
+    if isinstance(values, (str, bytes, dict)) or not hasattr(values, "__iter__"):
+        hint = f", e.g. ({values!r},)" if isinstance(values, (int, float)) else ""
+        raise ValueError(f"{name} must be a sequence of values{hint}; got {values!r}")
+    values = list(values)
+    if not values:
+        raise ValueError(f"{name} must hold at least one value")
+    return values
 
 
 _FLOW_CACHE: dict = {}

@@ -97,3 +97,17 @@ def test_cli_design_refuses_bad_input(tmp_path, args, match):
     r = _cli("design", *args, "--out", str(tmp_path), "--workers", "1")
     assert r.returncode == 2
     assert match in r.stderr
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(n=30), "n must be a sequence of values, e.g. \\(30,\\)"),
+    (dict(time=None), "time must be a sequence of values"),
+    (dict(size=1e-7), "size must be a sequence"),
+    (dict(n="15"), "n must be a sequence"),
+    (dict(rotation=()), "rotation must hold at least one value"),
+])
+def test_design_grid_wants_sequences(kwargs, match):
+    """Found by tests/test_fuzz.py: design_grid(n=30) raised "'int' object is not iterable"
+    and design_grid(n="15") iterated the characters."""
+    with pytest.raises(ValueError, match=match):
+        design_grid(**kwargs)
