@@ -48,7 +48,8 @@ METHODS = ("posterior", "ml")
 #: The noise assumed when none is given, Pa: far below any pattern (and above the
 #: surrogate's 4e-4 Pa error at 1000 um/s), i.e. noise-free readings.
 NOISE_FREE_SD = 1e-3
-GRID_D_STEP = 0.25  # um: the posterior grid's spacing in d (40 nodes in rp / rp_max(d))
+GRID_D_STEP = 0.5  # um: the posterior grid's spacing in d
+GRID_RP_NODES = 24  # posterior grid nodes in rp / rp_max(d)
 _J = np.array([1j, 1.0])  # j_s: normal modes imaginary, tangential real in the wall frame
 
 
@@ -247,7 +248,8 @@ class EfficientEstimator:
         cached = getattr(self, "_grid_cache", None)
         if cached is None:
             d = np.arange(DIAMETER_RANGE[0], DIAMETER_RANGE[1] + 1e-9, GRID_D_STEP)
-            dd, frac = np.meshgrid(d, (np.arange(40) + 0.5) / 40, indexing="ij")
+            dd, frac = np.meshgrid(d, (np.arange(GRID_RP_NODES) + 0.5) / GRID_RP_NODES,
+                                   indexing="ij")
             rr = (frac * self._rp_limit(dd)).ravel()
             dd = dd.ravel()
             cached = (rr, dd, np.full(dd.size, 1.0 / dd.size), self.surrogate.evaluate(rr, dd))
@@ -435,7 +437,7 @@ def operation_counts(n: int = 30, modes: int = 6) -> dict[str, int]:
     surrogate = 3 * 66 * 2 * modes * 2  # R and its two derivatives, 66 terms each
     gn_step = surrogate + 2 * modes * 4 * 4 * 2 + 4**3
     grid = 6 * 21 * 2 * modes * 2
-    nodes = 21 * 40  # the posterior grid over (rp, d)
+    nodes = 11 * GRID_RP_NODES  # the posterior grid over (rp, d)
     posterior = nodes * (2 * 2 * modes + 30) + 2 * NEWTON * 3 * modes * 8
     return {
         "paper (|f_t| peak, PCA, GLMs)": fft + 2 * 64 * modes * 8 + 4 * modes * 8 + 40,

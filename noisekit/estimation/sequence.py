@@ -38,7 +38,7 @@ __all__ = ["sequence_estimate", "REFERENCES", "OMEGA_GRID"]
 REFERENCES = ("start", "middle", "end")
 OMEGA_GRID = 21  # trial angular velocities of each refining grid
 MAX_OMEGA_NODES = 401  # of the first, coarse grid
-OMEGA_STAGES = 7
+OMEGA_STAGES = 3
 
 
 def sequence_estimate(est: EfficientEstimator, f, window: float, noise_sd,
@@ -75,24 +75,21 @@ def _fit(est, f, window, w, reference):
         omega0 = np.zeros(b)
     # 2. the profiled likelihood over omega, coarse to fine: first a grid over the pairwise
     #    estimate's ambiguity (a quarter turn of the highest mode within one window) with
-    #    nodes a quarter of the likelihood's main lobe (pi / (M T)) apart, then finer grids
+    #    nodes half the likelihood's main lobe (pi / (M T)) apart, then two finer grids
     #    around the best node (each 5x finer), each closed by a parabola through the best
-    #    three nodes; the last reaches 1e-4 of the lobe
+    #    three nodes (to a few per cent of the lobe, where step 4 takes over)
     lobe = np.pi / (m * window * nw)
     span = max(0.5 * np.pi / (m * window), lobe)
-    count = min(MAX_OMEGA_NODES, 2 * int(np.ceil(4.0 * span / lobe)) + 1)
-    omega, step = _refine_omega(c, centres, omega0, span, count, window, w, est.template)
-    # 3. theta_0 and the shape posterior on the stack at that omega; then omega again with
-    #    that shape (the training-mean template biases the likelihood's peak in omega by a
-    #    shape mismatch of order 1/T^2) and the direction refined with it
+    count = min(MAX_OMEGA_NODES, 2 * int(np.ceil(2.0 * span / lobe)) + 1)
+    omega, _ = _refine_omega(c, centres, omega0, span, count, window, w, est.template)
+    # 3. theta_0 and the shape posterior on the stack at that omega
     stack, atten = _stack(c, centres, omega, window, k)
     theta0, _ = _matched_filter(stack, est.template * atten, w)
     rp, d = _posterior_shape(est, stack, theta0, atten, w, nw)
     shape0 = est.surrogate.evaluate(rp, d)
-    omega, _ = _refine_omega(c, centres, omega, 10.0 * step, OMEGA_GRID, window, w, shape0,
-                             stages=OMEGA_STAGES - 2)
     # 4. the joint maximum likelihood of (theta_0, omega, rp, d) over all windows, from
-    #    there: it removes the bias that the posterior shape's own error puts on omega
+    #    there: it removes the bias that the template's and the posterior shape's own errors
+    #    put on omega (of order 1/T^2), and the grid's resolution
     theta0, _ = _matched_filter(_stack(c, centres, omega, window, k)[0],
                                 shape0 * _stack(c, centres, omega, window, k)[1], w)
     theta0, omega = _joint_fit(est, c, centres, window, w, theta0, omega, rp, d)
@@ -176,9 +173,15 @@ def _joint_fit(est, c, centres, window, w, theta, omega, rp, d, iterations: int 
 
 def _stack(c, centres, omega, window, k):
     """S_k(omega) = sum_j c_{k,j} exp(i k omega tau_j) (B, 2, M) and sinc(k omega t_w / 2)
-    (B, 1, M)."""
-    rot = np.exp(1j * k[None, None, :] * (omega[:, None, None] * centres[None, :, None]))
-    stack = np.sum(c * rot[:, :, None, :], axis=1)
+    (B, 1, M). The windows are back to back (tau_j = (j + 1/2) t_w), so the sum is a
+    polynomial in z_k = exp(i k omega t_w), evaluated by Horner's rule (no exponentials
+    per window)."""
+    z = np.exp(1j * k[None, :] * omega[:, None] * window)[:, None, :]  # (B, 1, M)
+    stack = c[:, -1].copy()
+    for j in range(c.shape[1] - 2, -1, -1):
+        stack *= z
+        stack += c[:, j]
+    stack *= np.exp(1j * k[None, :] * omega[:, None] * centres[0])[:, None, :]
     atten = np.sinc(k[None, :] * omega[:, None] * window / (2.0 * np.pi))[:, None, :]
     return stack, atten
 
