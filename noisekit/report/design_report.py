@@ -280,16 +280,21 @@ def _fig_feasibility(shortest, path) -> bool:
         x = np.arange(len(labels)) + (i - 1) * width
         ax.bar(x, vals, width, label=lab)
     combined = 1.0
-    for name, factor in SNR_KNOBS.items():
+    for i, (name, factor) in enumerate(SNR_KNOBS.items()):
         ax.axhline(factor, lw=0.8, ls=":", color="grey")
-        ax.text(len(labels) - 0.4, factor, name, fontsize=7, va="bottom", ha="right")
+        ax.text(-0.5 + 1.6 * i, factor * 1.05, name, fontsize=6, va="bottom", ha="left",
+                color="grey")
         combined *= factor if "x 5" not in name else 1.0
     ax.axhline(combined, lw=1.0, ls="--", color="k")
-    ax.text(len(labels) - 0.4, combined, "all knobs (flow x 2)", fontsize=7, va="bottom",
-            ha="right")
+    ax.text(len(labels) - 0.5, combined * 1.05, "all knobs together (flow x 2)", fontsize=7,
+            va="bottom", ha="right")
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_yscale("log")
-    ax.set_xticks(np.arange(len(labels)), [f"{t}\n<= {v:g}" for t, v in labels], fontsize=7)
+    short = {"wall_direction_median_error_deg": "direction\nmedian (deg)",
+             "wrong_side_fraction": "wrong side", "rp_rms": "rp RMS",
+             "diameter_rms": "diameter\nRMS (um)", "speed_mean_rel_error": "speed\n(relative)"}
+    ax.set_xticks(np.arange(len(labels)),
+                  [f"{short.get(t, t)}\n<= {v:g}" for t, v in labels], fontsize=7)
     ax.set_ylabel("SNR factor needed at the 1-diameter horizon")
     ax.legend(fontsize=7)
     _finish(fig, "feasibility: the SNR beyond the reference design (n = 30, coverage 0.5, "

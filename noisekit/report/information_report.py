@@ -74,8 +74,12 @@ def _fig_tracking(tracking: pd.DataFrame, design_rows: pd.DataFrame, path) -> No
     axes[0].set_xlabel("observation time T (s)")
     axes[0].set_ylabel("wall direction, median error (deg)")
     axes[0].legend(fontsize=7)
-    axes[1].loglog(t, tracking["omega_mean_abs_error"], "o-", label="sequence estimator")
+    axes[1].loglog(t, tracking["omega_mean_abs_error"], "o-", label="sequence estimator, mean")
+    axes[1].loglog(t, tracking["omega_median_abs_error"], "s-",
+                   label="sequence estimator, median")
     axes[1].loglog(t, tracking["bound_omega_rms"], "k--", label="turning bound (RMS)")
+    axes[1].loglog(t, 0.674 * tracking["bound_omega_rms"], "k:",
+                   label="0.674 x bound (a Gaussian's median |error|)")
     axes[1].set_xlabel("observation time T (s)")
     axes[1].set_ylabel("angular velocity error (rad/s)")
     axes[1].legend(fontsize=7)
@@ -120,7 +124,8 @@ def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFram
                 "bound_direction_median_deg", "frozen_bound_direction_median_deg",
                 "turning_over_frozen_bound", "wall_direction_mean_error_deg",
                 "wall_direction_rms_error_deg_right_side", "bound_direction_rms_deg",
-                "wrong_side_fraction", "omega_mean_abs_error", "bound_omega_rms", "rp_rms",
+                "wrong_side_fraction", "omega_mean_abs_error", "omega_median_abs_error",
+                "bound_omega_rms", "rp_rms",
                 "diameter_rms"]
     lines = [
         "# At the information limit: efficiency, tracking, cost",
@@ -148,8 +153,10 @@ def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFram
         markdown_table(efficiency[bayes_cols]),
         "",
         "The RMS error equals the posterior's RMS spread to a few per cent at every time: the "
-        "estimator is calibrated, so it is the minimum-mean-square-error estimator under the "
-        "stored set's prior (no estimator has a smaller mean square error under that prior). "
+        "estimator is calibrated, the mark of the minimum-mean-square-error estimator under "
+        "the stored set's prior, which no estimator beats under that prior (up to the "
+        "approximations of the posterior: the direction fixed at its matched-filter value, "
+        "the surrogate, the grid). "
         "The Van Trees bound lies a factor 2 to 15 below it because it inverts the *average* "
         "information, while the information varies over orders of magnitude between "
         "geometries (near the axis rp and d are barely identifiable), and because its "

@@ -89,8 +89,8 @@ _FLOWS: dict[int, FlowSet] = {}
 
 
 def mode_sensitivities(flow: FlowSet, samples: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    """(dD/drp in Pa, dD/dd in Pa/um) of the vessel-frame modes of ``samples``, shaped like
-    ``flow.modes`` rows (zero above ``SENSITIVITY_MODES``), at the samples' flow speeds."""
+    """(dD/drp in Pa, dD/dd in Pa/um) of the vessel-frame modes k = 0..``SENSITIVITY_MODES``
+    of ``samples`` (len(samples), 2, SENSITIVITY_MODES + 1), at the samples' flow speeds."""
     _FLOWS[id(flow)] = flow
     surrogate = _surrogate(id(flow))
     y = samples["y_c"].to_numpy()
@@ -103,7 +103,7 @@ def mode_sensitivities(flow: FlowSet, samples: pd.DataFrame) -> tuple[np.ndarray
     k = np.arange(1, SENSITIVITY_MODES + 1)
     for q in (d_rp, d_d):  # q = (Im z_n, Re z_t) per unit |u|  ->  z  ->  D = conj(z) e^{-ik phi}
         z = scale * np.stack([1j * q[:, 0], q[:, 1]], axis=1)
-        dmodes = np.zeros((len(samples), 2, flow.modes.shape[-1]), dtype=complex)
+        dmodes = np.zeros((len(samples), 2, SENSITIVITY_MODES + 1), dtype=complex)
         dmodes[..., 1: SENSITIVITY_MODES + 1] = np.conj(z) * np.exp(
             -1j * k * phi_wall[:, None, None])
         out.append(dmodes)
@@ -115,7 +115,9 @@ def bounds_per_geometry(flow: FlowSet, array: SensorArray, samples: pd.DataFrame
     """One row per sample: CRB of direction (deg), rp, d (um), distance (um), flow speed
     (relative), omega (rad/s), and the ideal detector's wrong-side probability (the union
     bound over the two wrong-side hypotheses, and the larger single one, a lower bound)."""
-    modes = flow.modes[flow.rows(samples.index)] * speed_scale
+    # modes above SENSITIVITY_MODES are below 5e-9 Pa in the stored set: truncating there
+    # changes no bound visibly and makes every derivative four times cheaper
+    modes = flow.modes[flow.rows(samples.index)][..., : SENSITIVITY_MODES + 1] * speed_scale
     psi = samples["psi"].to_numpy()
     omega = samples["omega"].to_numpy() * speed_scale
     u = samples["u"].to_numpy() * speed_scale

@@ -105,6 +105,7 @@ def tracking_study(flow: FlowSet, design: SensorDesign, *, window: float = 5e-3,
             "wall_direction_rms_error_deg_right_side": float(np.sqrt(np.nanmean(kept**2))),
             "wrong_side_fraction": float(wrong.mean()),
             "omega_mean_abs_error": float(omega_err.mean()),
+            "omega_median_abs_error": float(np.median(omega_err)),
             "rp_rms": float(np.sqrt(np.mean((e["relative_position"]
                                              - t["relative_position_true"].to_numpy()[:, None])
                                             ** 2))),

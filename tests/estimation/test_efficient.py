@@ -25,7 +25,7 @@ from noisekit.estimation.fourier import fourier_coefficients
 from noisekit.estimation.orientation import angle_error
 from noisekit.estimation.reading_derivatives import frozen_derivatives
 from noisekit.estimation.surrogate import wall_frame
-from noisekit.study.information import mode_sensitivities
+from noisekit.study.information import SENSITIVITY_MODES, mode_sensitivities
 from tests._stats import ALPHA
 
 N = 30
@@ -94,7 +94,7 @@ def test_turning_the_sensors_by_whole_sensors_turns_the_estimate(flow, fitted):
 def test_direction_errors_reach_the_cramer_rao_bound_at_high_snr(flow, fitted):
     s = flow.split("test").iloc[[3, 57, 120]]
     t = truth(s)
-    modes = flow.modes[flow.rows(s.index)]
+    modes = flow.modes[flow.rows(s.index)][..., : SENSITIVITY_MODES + 1]
     d_rp, d_d = mode_sensitivities(flow, s)
     deriv = frozen_derivatives(modes, s["psi"].to_numpy(), N, d_rp, d_d, s["u"].to_numpy())
     sd = 0.02  # Pa: direction bounds of a few tenths of a degree, no wrong side

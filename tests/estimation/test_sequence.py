@@ -20,7 +20,7 @@ from noisekit.estimation.reading_derivatives import (
 )
 from noisekit.estimation.sequence import sequence_estimate
 from noisekit.sensor.design import AXES, SensorDesign
-from noisekit.study.information import mode_sensitivities
+from noisekit.study.information import SENSITIVITY_MODES, mode_sensitivities
 from noisekit.study.montecarlo import efficient_on_array
 from noisekit.study.sensor_array import SensorArray
 from tests._stats import ALPHA
@@ -34,7 +34,7 @@ def setup(flow):
     est = efficient_on_array(flow, SensorArray(DESIGN, WINDOW, rotation=False))
     s = flow.split("test").iloc[[10, 150]]
     chi = oscillator_susceptibility(*(DESIGN.oscillator(a) for a in AXES))
-    return est, s, flow.modes[flow.rows(s.index)], chi
+    return est, s, flow.modes[flow.rows(s.index)][..., : SENSITIVITY_MODES + 1], chi
 
 
 def _windows(setup, nw):
