@@ -123,3 +123,24 @@ def test_design_stem_may_not_leave_out(tmp_path, capsys, stem):
     assert main(["design", "--stem", stem, "--out", str(out), "--workers", "1"]) == 2
     assert "--stem must be a plain file-name stem" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_em_job_of_an_hour_is_refused_with_its_estimate(capsys):
+    # Regression: 10 trials of 10 s by Euler-Maruyama started a job of about an hour.
+    assert main(["simulate", "--integrator", "em", "--trials", "10", "--time", "10",
+                 "--json"]) == 2
+    out = capsys.readouterr()
+    msg = json.loads(out.out)["error"]
+    assert "would take about" in msg and "--integrator exact" in msg and "--force" in msg
+    assert len(out.err.strip().splitlines()) == 1
+
+
+def test_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    # port 9 (discard) on the loopback: nothing listens, the connection is refused
+    code = main(["design", "--n", "15", "--time", "1e-2", "--realizations", "1",
+                 "--max-samples", "2", "--rotation", "off", "--scheduler",
+                 "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "unreachable" in err
