@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..validation import require_count, require_stress_array
+from ..validation import require_count, require_real_array, require_stress_array
 
 __all__ = [
     "DEFAULT_MODES",
@@ -47,12 +47,31 @@ def _coefficients(f: np.ndarray, modes: int) -> np.ndarray:
 
 def check_coefficients(c) -> np.ndarray:
     """Return ``c`` as an array if it has shape (..., 2, M + 1), M >= 1, and is finite."""
-    c = np.asarray(c)
+    c = _numeric_array("c", c)
     if c.ndim < 2 or c.shape[-2] != 2 or c.shape[-1] < 2:
         raise ValueError(f"c must have shape (..., 2, M + 1) with M >= 1; got shape {c.shape}")
     if not np.all(np.isfinite(c)):
         raise ValueError("c must be finite (no NaN or inf)")
     return c
+
+
+def _numeric_array(name: str, value) -> np.ndarray:
+    """``value`` as an array of real or complex numbers (no strings, booleans or objects)."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):  # a ragged nesting
+        arr = None
+    if arr is None or arr.dtype.kind not in "iufc":
+        what = "a ragged sequence" if arr is None else f"{type(value).__name__} of {arr.dtype}"
+        raise ValueError(f"{name} must be an array of numbers; got {what}")
+    return arr
+
+
+def _check_angles(theta) -> np.ndarray:
+    theta = require_real_array("theta", theta)
+    if not np.all(np.isfinite(theta)):
+        raise ValueError("theta must be finite (rad)")
+    return theta
 
 
 def interpolate(c, theta) -> np.ndarray:
@@ -61,13 +80,13 @@ def interpolate(c, theta) -> np.ndarray:
     ``c``: coefficients (..., 2, M + 1); ``theta``: angles from the front (rad), either a 1-D
     array shared by the batch or an array broadcastable to (..., 2, len). Returns (..., 2, L).
     """
-    return _interpolate(check_coefficients(c), theta, derivative=0)
+    return _interpolate(check_coefficients(c), _check_angles(theta), derivative=0)
 
 
 def interpolate_derivative(c, theta, order: int = 1) -> np.ndarray:
     """d^order f_s / d theta^order of the interpolation, in units of f per rad^order."""
     order = require_count("order", order, 1)
-    return _interpolate(check_coefficients(c), theta, derivative=order)
+    return _interpolate(check_coefficients(c), _check_angles(theta), derivative=order)
 
 
 def _interpolate(c: np.ndarray, theta, derivative: int) -> np.ndarray:
@@ -104,12 +123,19 @@ def _relative_magnitudes(c: np.ndarray) -> np.ndarray:
 
 def feature_vector(m) -> np.ndarray:
     """Flatten relative magnitudes (..., 2, M) to (..., 2M): normal k=1..M, then tangential."""
-    m = np.asarray(m, dtype=float)
+    m = require_real_array("m", m)
+    if m.ndim < 2 or m.shape[-2] != 2 or m.shape[-1] < 1:
+        raise ValueError(f"m must have shape (..., 2, M) with M >= 1; got shape {m.shape}")
+    return _feature_vector(m)
+
+
+def _feature_vector(m: np.ndarray) -> np.ndarray:
     return m.reshape(*m.shape[:-2], -1)
 
 
 def feature_names(modes: int = DEFAULT_MODES) -> list[str]:
     """Names matching ``feature_vector``: m_n1 .. m_nM, m_t1 .. m_tM."""
+    modes = require_count("modes", modes, 1)
     return [f"m_{s}{k}" for s in "nt" for k in range(1, modes + 1)]
 
 

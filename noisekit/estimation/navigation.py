@@ -17,7 +17,7 @@ import numpy as np
 
 from ..validation import require_count, require_in_range, require_positive, require_stress_array
 from .angular_velocity import _angular_velocity
-from .fourier import DEFAULT_MODES, _coefficients, _relative_magnitudes, feature_vector
+from .fourier import DEFAULT_MODES, _coefficients, _feature_vector, _relative_magnitudes
 from .orientation import _direction_of_motion, _direction_to_wall
 from .pca import PrincipalComponents, fit_principal_components
 from .regression import GLMFit, fit_diameter, fit_relative_position
@@ -37,7 +37,7 @@ def features(f, modes: int = DEFAULT_MODES):
 
 def _features(f: np.ndarray, modes: int):
     c = _coefficients(f, modes)
-    return c, feature_vector(_relative_magnitudes(c))
+    return c, _feature_vector(_relative_magnitudes(c))
 
 
 @dataclass(frozen=True)

@@ -816,3 +816,20 @@ def test_relative_magnitudes_match_flowdatas_independent_implementation(flow):
         assert_allclose(ours[i].T, theirs, rtol=0, atol=1e-13)
 
 
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda: interpolate(GOOD_C, [np.nan]), "theta must be finite"),  # NaN out
+    (lambda: interpolate(GOOD_C, "abc"), "theta must be an array of real numbers"),
+    (lambda: interpolate(GOOD_C, None), "theta must be an array"),  # einsum error
+    (lambda: interpolate([["a", "b"], ["c", "d"]], [0.0]), "c must be an array of"),
+    (lambda: interpolate(np.ones((2, 3), bool), [0.0]), "c must be an array of"),
+    (lambda: feature_vector([1.0, 2.0]), "m must have shape"),  # flattened silently
+    (lambda: feature_names(1.5), "modes must be an integer"),  # bare TypeError
+    (lambda: feature_names(True), "modes must be an integer"),  # taken as 1
+    (lambda: feature_names(-1), "modes must be an integer"),  # an empty list
+])
+def test_fourier_entries_name_their_bad_input(call, match):
+    """Found by tests/test_fuzz.py (the comments say what each did before)."""
+    with pytest.raises(ValueError, match=match):
+        call()
