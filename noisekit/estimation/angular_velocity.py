@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..validation import require_positive
-from .fourier import check_coefficients, maximise_trigonometric
+from .fourier import _maximise_trigonometric, check_coefficients
 from .orientation import angle_error
 
 __all__ = ["pattern_shift", "angular_velocity"]
@@ -43,7 +43,7 @@ def _pattern_shift(c0: np.ndarray, c1: np.ndarray):
     if np.any(norm == 0):
         raise ValueError("c0, c1: pattern shift is undefined for a pattern with no mode k >= 1")
     poly = np.concatenate([np.zeros_like(a[..., :1]), np.conj(a) * b], axis=-1)
-    shift, value = maximise_trigonometric(poly / norm[..., None])
+    shift, value = _maximise_trigonometric(poly / norm[..., None])
     return angle_error(shift, 0.0), value
 
 

@@ -107,7 +107,11 @@ def relative_magnitudes(c) -> np.ndarray:
     not the "root-mean-square" of the text). Returns shape (..., 2, M), dimensionless, with
     sum of squares 1. Raises ``ValueError`` when all modes k >= 1 vanish (no pattern).
     """
-    return _relative_magnitudes(check_coefficients(c))
+    c = check_coefficients(c)
+    # Scale-free, so divide by the largest |c| first: squares of huge (or tiny) coefficients
+    # would overflow to inf (or underflow to 0).
+    peak = np.max(np.abs(c), axis=(-2, -1), keepdims=True)
+    return _relative_magnitudes(c / np.where(peak > 0.0, peak, 1.0))
 
 
 def _relative_magnitudes(c: np.ndarray) -> np.ndarray:
@@ -150,7 +154,28 @@ def maximise_trigonometric(b, grid: int | None = None, iterations: int = 6):
     squares each step, so 6 steps reach rounding), and the best refined point wins, so two
     lobes of nearly equal height are both examined. Returns (theta in [0, 2 pi), g(theta)).
     """
-    b = np.asarray(b, dtype=complex)
+    b = _numeric_array("b", b)
+    if b.ndim < 1 or b.shape[-1] < 1 or not np.all(np.isfinite(b)):
+        raise ValueError(f"b must be a finite array of shape (..., K + 1), K >= 0; got shape "
+                         f"{b.shape}" + ("" if np.all(np.isfinite(b)) else " with NaN or inf"))
+    if grid is not None:
+        grid = require_count("grid", grid, 3)
+        if grid > MAX_GRID:
+            raise ValueError(f"grid must be an integer in [3, {MAX_GRID}]; got {grid}")
+    iterations = require_count("iterations", iterations, 0)
+    if iterations > MAX_ITERATIONS:
+        raise ValueError(f"iterations must be an integer in [0, {MAX_ITERATIONS}] (6 reach "
+                         f"rounding); got {iterations}")
+    return _maximise_trigonometric(b.astype(complex), grid, iterations)
+
+
+#: Largest grid and number of Newton steps :func:`maximise_trigonometric` accepts.
+MAX_GRID = 2**20
+MAX_ITERATIONS = 100
+
+
+def _maximise_trigonometric(b: np.ndarray, grid: int | None = None, iterations: int = 6):
+    """:func:`maximise_trigonometric` on a checked complex array (internal callers)."""
     shape, width = b.shape[:-1], b.shape[-1]
     flat = b.reshape(-1, width)
     k = np.arange(width)

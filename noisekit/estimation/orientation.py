@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fourier import _interpolate, check_coefficients, maximise_trigonometric
+from .fourier import _interpolate, _maximise_trigonometric, check_coefficients
 
 __all__ = ["direction_to_wall", "direction_of_motion", "angle_error"]
 
@@ -31,8 +31,8 @@ def direction_to_wall(c) -> np.ndarray:
 
 def _direction_to_wall(c: np.ndarray) -> np.ndarray:
     b = _component_polynomial(c, 1)
-    theta_max, f_max = maximise_trigonometric(b)
-    theta_min, f_min = maximise_trigonometric(-b)  # the most negative f_t
+    theta_max, f_max = _maximise_trigonometric(b)
+    theta_min, f_min = _maximise_trigonometric(-b)  # the most negative f_t
     return np.where(f_max >= f_min, theta_max, theta_min)
 
 

@@ -833,3 +833,26 @@ def test_fourier_entries_name_their_bad_input(call, match):
     """Found by tests/test_fuzz.py (the comments say what each did before)."""
     with pytest.raises(ValueError, match=match):
         call()
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(b=[1.0, np.nan]), "b must be a finite array"),  # IndexError
+    (dict(b=[]), "b must be a finite array"),  # "cannot reshape array of size 0"
+    (dict(b=1.0), "b must be a finite array"),  # IndexError
+    (dict(b=[1.0, 0.5], grid=0), "grid must be an integer >= 3"),  # ZeroDivisionError
+    (dict(b=[1.0, 0.5], grid=1.5), "grid must be an integer"),  # taken as 1
+    (dict(b=[1.0, 0.5], grid=1e300), "grid must be an integer in"),  # "Maximum allowed size"
+    (dict(b=[1.0, 0.5], iterations="abc"), "iterations must be an integer"),  # TypeError
+])
+def test_maximise_trigonometric_checks_its_input(kwargs, match):
+    """Found by tests/test_fuzz.py (the comments say what each did before)."""
+    with pytest.raises(ValueError, match=match):
+        maximise_trigonometric(**kwargs)
+
+
+@pytest.mark.parametrize("scale", [1e-300, 1e200])
+def test_relative_magnitudes_of_tiny_and_huge_coefficients(scale):
+    """Found by tests/test_fuzz.py: the squares overflowed (all magnitudes 0) or underflowed
+    (refused as a pattern without modes); the magnitudes do not depend on the scale."""
+    assert_allclose(relative_magnitudes(GOOD_C * scale), relative_magnitudes(GOOD_C),
+                    rtol=1e-12)
