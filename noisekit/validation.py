@@ -131,7 +131,8 @@ def require_real_array(name: str, value):
 
 
 def require_stress_array(name: str, value, n_min: int = 1):
-    """Return ``value`` as a float array of shape (..., 2, n), n >= ``n_min``, all finite.
+    """Return ``value`` as a float array of shape (..., 2, n), n >= ``n_min``, all finite and
+    within ``PHYSICAL_RANGES["stress"]`` (Pa).
 
     Axis -2 is the stress component s (0: normal, 1: tangential), axis -1 the sensor index j.
     """
@@ -147,4 +148,8 @@ def require_stress_array(name: str, value, n_min: int = 1):
         raise ValueError(f"{name} needs n >= {n_min} sensors; got n = {arr.shape[-1]}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite (no NaN or inf)")
+    low, high = PHYSICAL_RANGES["stress"]
+    if arr.size and not (low <= arr.min() and arr.max() <= high):
+        raise ValueError(f"{name} must lie in [{low:g}, {high:g}] Pa (physical range); got "
+                         f"values from {arr.min():g} to {arr.max():g}")
     return arr

@@ -2,8 +2,8 @@
 
 Stress arrays have shape (..., 2, n): axis -2 is the component s (0: normal, 1: tangential),
 axis -1 the sensor j at theta_j = 2 pi j / n from the robot's front (DESIGN.md conventions).
-Any leading axes are a batch. Stresses are in Pa (or any consistent unit: the relative
-magnitudes are dimensionless).
+Any leading axes are a batch. Stresses are in Pa, within the physical range of
+``noisekit.validation.PHYSICAL_RANGES`` (the relative magnitudes are dimensionless).
 """
 
 from __future__ import annotations

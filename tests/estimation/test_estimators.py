@@ -856,3 +856,12 @@ def test_relative_magnitudes_of_tiny_and_huge_coefficients(scale):
     (refused as a pattern without modes); the magnitudes do not depend on the scale."""
     assert_allclose(relative_magnitudes(GOOD_C * scale), relative_magnitudes(GOOD_C),
                     rtol=1e-12)
+
+
+def test_stress_readings_beyond_the_physical_range_are_refused():
+    """Found by tests/test_fuzz.py: readings near the float limit (1e308 Pa) gave infinite
+    Fourier coefficients; stress arrays now keep to PHYSICAL_RANGES["stress"]."""
+    f = np.ones((2, 15)) + np.arange(15)
+    with pytest.raises(ValueError, match="f must lie in"):
+        fourier_coefficients(f * 1e307, 6)
+    assert np.all(np.isfinite(fourier_coefficients(f / f.max() * 1e9, 6)))
