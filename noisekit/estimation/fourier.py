@@ -166,7 +166,16 @@ def maximise_trigonometric(b, grid: int | None = None, iterations: int = 6):
     if iterations > MAX_ITERATIONS:
         raise ValueError(f"iterations must be an integer in [0, {MAX_ITERATIONS}] (6 reach "
                          f"rounding); got {iterations}")
-    return _maximise_trigonometric(b.astype(complex), grid, iterations)
+    # The maximiser does not depend on a positive scale of b: work at max |b_k| = 1 so that
+    # huge coefficients do not overflow on the way (g itself is bounded by sum |b_k|).
+    with np.errstate(over="ignore"):
+        bound = np.sum(np.abs(b), axis=-1)
+    if not np.all(np.isfinite(bound)):
+        raise ValueError("b is too large: the sum of its magnitudes exceeds the float range")
+    peak = np.max(np.abs(b), axis=-1)
+    peak = np.where(peak > 0.0, peak, 1.0)
+    theta, value = _maximise_trigonometric(b / peak[..., None], grid, iterations)
+    return theta, np.asarray(value * peak)
 
 
 #: Largest grid and number of Newton steps :func:`maximise_trigonometric` accepts.

@@ -865,3 +865,15 @@ def test_stress_readings_beyond_the_physical_range_are_refused():
     with pytest.raises(ValueError, match="f must lie in"):
         fourier_coefficients(f * 1e307, 6)
     assert np.all(np.isfinite(fourier_coefficients(f / f.max() * 1e9, 6)))
+
+
+def test_maximise_trigonometric_of_huge_coefficients():
+    """Found by tests/test_fuzz.py: coefficients near the float limit overflowed inside and
+    raised IndexError; the maximiser is scale-free and the maximum scales with b."""
+    b = np.array([0.3, 1.0 - 0.5j, 0.25j])
+    theta, value = maximise_trigonometric(b)
+    theta_big, value_big = maximise_trigonometric(b * 1e306)
+    assert theta_big == pytest.approx(theta, abs=1e-12)
+    assert value_big == pytest.approx(value * 1e306, rel=1e-12)
+    with pytest.raises(ValueError, match="b is too large"):
+        maximise_trigonometric([1.7e308, 1.7e308])
