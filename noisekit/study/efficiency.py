@@ -20,6 +20,7 @@ from .flow import FlowSet
 from .information import bound_summary, bounds_per_geometry
 from .montecarlo import monte_carlo
 from .sensor_array import SensorArray
+from .tracking import rms_right_side
 
 __all__ = ["efficiency_study"]
 
@@ -37,14 +38,13 @@ def efficiency_study(flow: FlowSet, design: SensorDesign, times, *, realizations
         bounds = bounds_per_geometry(flow, array, samples)
         wall = e["wall_direction_error_deg"].to_numpy().reshape(len(samples), realizations)
         wrong = wall > 90.0
-        kept = np.where(wrong, np.nan, wall)
         rp_err = e["rp_error"].to_numpy().reshape(len(samples), realizations)
         d_err = e["diameter_error"].to_numpy().reshape(len(samples), realizations)
         g = pd.DataFrame({
             "time": float(t), "sample_id": samples["sample_id"].to_numpy(),
             "relative_position_true": samples["relative_position"].to_numpy(),
             "crb_direction_deg": bounds["crb_direction_deg"].to_numpy(),
-            "direction_ratio": np.sqrt(np.nanmean(kept**2, axis=1))
+            "direction_ratio": rms_right_side(wall, wrong)
             / bounds["crb_direction_deg"].to_numpy(),
             "wrong_side": wrong.mean(axis=1),
             "ideal_wrong_side": bounds["wrong_side_union"].to_numpy(),

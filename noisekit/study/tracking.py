@@ -31,7 +31,7 @@ from ..estimation.sequence import REFERENCES, sequence_estimate
 from ..sensor.design import AXES, SensorDesign
 from ..validation import require_count, require_physical, require_seed
 from .flow import FlowSet
-from .information import _mixture_median, mode_sensitivities
+from .information import SENSITIVITY_MODES, _mixture_median, mode_sensitivities
 from .montecarlo import efficient_on_array
 from .sensor_array import SensorArray
 
@@ -64,6 +64,7 @@ def tracking_study(flow: FlowSet, design: SensorDesign, *, window: float = 5e-3,
     psi, omega = samples["psi"].to_numpy(), samples["omega"].to_numpy()
     u = samples["u"].to_numpy()
     d_rp, d_d = mode_sensitivities(flow, samples)
+    low = modes[..., : SENSITIVITY_MODES + 1]  # the bounds' modes (as in study.information)
     chi = oscillator_susceptibility(*(design.oscillator(a) for a in AXES))
     short = SensorArray(design, window, rotation=False)
     est = efficient_on_array(flow, short)
@@ -82,14 +83,14 @@ def tracking_study(flow: FlowSet, design: SensorDesign, *, window: float = 5e-3,
         wall = np.abs(np.degrees(angle_error(e["theta_wall"],
                                              t["theta_wall_true"].to_numpy()[:, None])))
         wrong = wall > 90.0
-        deriv = turning_derivatives(modes, psi, omega, n, d_rp, d_d, u, reference=t_ref, **kw)
+        deriv = turning_derivatives(low, psi, omega, n, d_rp, d_d, u, reference=t_ref, **kw)
         crb = cramer_rao(fisher_information(deriv, sd, window_correlation=0.0))
         crb_deg = np.degrees(crb[:, 0])
         frozen_sd = SensorArray(design, span, rotation=False).noise_sd()
         frozen = np.degrees(cramer_rao(fisher_information(
-            frozen_derivatives(modes, psi, n, d_rp, d_d, u), frozen_sd))[:, 0])
+            frozen_derivatives(low, psi, n, d_rp, d_d, u), frozen_sd))[:, 0])
         kept = np.where(wrong, np.nan, wall)
-        rms_g = np.sqrt(np.nanmean(kept**2, axis=1))
+        rms_g = rms_right_side(wall, wrong)
         omega_err = np.abs(e["omega"] - omega[:, None])
         per_geometry.append(pd.DataFrame({
             "windows": nw, "time": span, "sample_id": samples["sample_id"].to_numpy(),
@@ -124,4 +125,13 @@ def tracking_study(flow: FlowSet, design: SensorDesign, *, window: float = 5e-3,
 def slope(times, values) -> float:
     """Least-squares slope of log(values) against log(times)."""
     x, y = np.log(np.asarray(times, float)), np.log(np.asarray(values, float))
+    if np.unique(x).size < 2:
+        return float("nan")  # a slope needs two distinct times
     return float(np.polyfit(x, y, 1)[0])
+
+
+def rms_right_side(wall: np.ndarray, wrong: np.ndarray) -> np.ndarray:
+    """Per row, the RMS of the errors (deg) that are on the right side; NaN where none is."""
+    count = (~wrong).sum(axis=1)
+    total = np.where(wrong, 0.0, wall**2).sum(axis=1)
+    return np.sqrt(np.where(count > 0, total / np.maximum(count, 1), np.nan))
