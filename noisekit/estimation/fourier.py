@@ -218,7 +218,11 @@ def _maximise_trigonometric(b: np.ndarray, grid: int | None = None, iterations: 
         theta = theta + np.clip(step, -h, h)
     refined = np.real(np.sum(bc * powers(theta), axis=-1))
     start = g[owner, j]
-    better = refined >= start  # keep the grid point where Newton did not improve (flat top)
+    # Keep the grid point where Newton did not improve (flat top); a refined value below the
+    # grid value by no more than the rounding of g still wins (a shift smaller than rounding
+    # from a grid node would otherwise snap back to the node).
+    rounding = 16.0 * np.finfo(float).eps * np.sum(np.abs(bc), axis=-1)
+    better = refined >= start - rounding
     theta = np.where(better, theta, nodes[j])
     vals = np.where(better, refined, start)
     # best candidate of each batch element: sort by owner, then by value descending

@@ -877,3 +877,15 @@ def test_maximise_trigonometric_of_huge_coefficients():
     assert value_big == pytest.approx(value * 1e306, rel=1e-12)
     with pytest.raises(ValueError, match="b is too large"):
         maximise_trigonometric([1.7e308, 1.7e308])
+
+
+def test_a_shift_below_rounding_from_a_grid_node_is_kept():
+    """Found while running this module (a random draw of
+    test_angular_velocity_recovers_known_rotation): a pattern shifted by -5e-9 rad came back
+    as 0, because Newton's point lost to the grid node 0 by one rounding error."""
+    c = np.array([[0, 1, 0.125, -0.02600918 + 0.05683109j, 0], [0, 1, 0, 0, 0]], dtype=complex)
+    theta = sensor_angles(13)
+    c0 = fourier_coefficients(synth(c, theta), 4)
+    c1 = fourier_coefficients(synth(c, theta + 5e-9), 4)
+    shift, _ = pattern_shift(c0, c1)
+    assert_allclose(shift, [-5e-9, -5e-9], rtol=0, atol=1e-11)
