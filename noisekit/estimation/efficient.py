@@ -440,7 +440,7 @@ def operation_counts(n: int = 30, modes: int = 6) -> dict[str, int]:
     nodes = 11 * GRID_RP_NODES  # the posterior grid over (rp, d)
     posterior = nodes * (2 * 2 * modes + 30) + 2 * NEWTON * 3 * modes * 8
     return {
-        "paper (|f_t| peak, PCA, GLMs)": fft + 2 * 64 * modes * 8 + 4 * modes * 8 + 40,
+        "paper (peak of abs f_t, PCA, GLMs)": fft + 2 * 64 * modes * 8 + 4 * modes * 8 + 40,
         "efficient direction (a)": fft + matched,
         "efficient, posterior rp and d (default)": fft + matched + posterior,
         "joint ML (b)": fft + matched + grid + 2 * GAUSS_NEWTON * gn_step,

@@ -140,6 +140,6 @@ def test_malformed_input_is_refused_by_name(fitted):
 
 def test_operation_counts_name_every_estimator():
     ops = operation_counts()
-    assert set(ops) == {"paper (|f_t| peak, PCA, GLMs)", "efficient direction (a)",
+    assert set(ops) == {"paper (peak of abs f_t, PCA, GLMs)", "efficient direction (a)",
                         "efficient, posterior rp and d (default)", "joint ML (b)"}
     assert all(v > 0 for v in ops.values())
