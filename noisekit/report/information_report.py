@@ -194,7 +194,7 @@ def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFram
         "",
         "The paper's budget (section 'Computational Requirements') is a few thousand "
         "operations per estimate and under 1e6 operations per second: the paper's "
-        f"estimators ({ops['paper (|f_t| peak, PCA, GLMs)']:,}) and the efficient direction "
+        f"estimators ({ops['paper (peak of abs f_t, PCA, GLMs)']:,}) and the efficient direction "
         f"estimator ({ops['efficient direction (a)']:,}) fit it at one estimate per 5 ms "
         f"window (about {ops['efficient direction (a)'] / 5e-3:.2g} operations per second); "
         f"the posterior over (rp, d) ({ops['efficient, posterior rp and d (default)']:,}) "
