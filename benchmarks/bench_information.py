@@ -74,7 +74,7 @@ def main(argv=None) -> None:
     ids = rng.choice(test.index.to_numpy(), args.readings)
     f = flow.stresses(ids, 30) + sd[:, None] * rng.standard_normal((args.readings, 2, 30))
     base = best(lambda: direction_to_wall(fourier_coefficients(f, 6)), args.repeat)
-    rows.append(("paper's direction to the wall (|f_t| peak)", args.readings / base,
+    rows.append(("paper's direction to the wall (peak of abs f_t)", args.readings / base,
                  "estimates/s", 1.0))
     a = best(lambda: est.direction(f, noise_sd=sd), args.repeat)
     rows.append(("efficient direction (matched filter)", args.readings / a, "estimates/s",
