@@ -130,6 +130,8 @@ def feature_vector(m) -> np.ndarray:
     m = require_real_array("m", m)
     if m.ndim < 2 or m.shape[-2] != 2 or m.shape[-1] < 1:
         raise ValueError(f"m must have shape (..., 2, M) with M >= 1; got shape {m.shape}")
+    if not np.all(np.isfinite(m)):
+        raise ValueError("m must be finite (no NaN or inf)")
     return _feature_vector(m)
 
 
@@ -140,6 +142,8 @@ def _feature_vector(m: np.ndarray) -> np.ndarray:
 def feature_names(modes: int = DEFAULT_MODES) -> list[str]:
     """Names matching ``feature_vector``: m_n1 .. m_nM, m_t1 .. m_tM."""
     modes = require_count("modes", modes, 1)
+    if modes > MAX_GRID:
+        raise ValueError(f"modes must be an integer in [1, {MAX_GRID}]; got {modes}")
     return [f"m_{s}{k}" for s in "nt" for k in range(1, modes + 1)]
 
 
