@@ -75,7 +75,7 @@ def test_the_public_entries_still_check_their_input(flow):
         array.mean_readings(modes, [np.nan], [1.0])
     with pytest.raises(ValueError, match="modes must have shape"):
         array.mean_readings(modes[:, :1], [0.0], [1.0])
-    with pytest.raises(ValueError, match="speed_scale must be > 0"):
+    with pytest.raises(ValueError, match="speed_scale must lie in"):
         array.readings(modes, [0.0], [1.0], 2, 1, speed_scale=-1.0)
     train = flow.split("train").iloc[:20]
     with pytest.raises(ValueError, match="f must have shape"):
@@ -96,3 +96,21 @@ def test_numpy_booleans_are_booleans_not_numbers():
         require_physical("time", np.True_)
     assert not SensorArray(SensorDesign.from_coverage(30, 0.5, 1e-6), 5e-3,
                            rotation=np.False_).rotation  # accepted, not refused
+
+
+def test_sensor_array_checks_em_dt_modes_motion_and_speed(flow):
+    """Found by tests/test_fuzz.py: NaN modes and speed_scale=1e300 gave NaN or infinite
+    readings, psi='abc' numpy's unnamed error, em_dt=0 an error naming dt only at the draw."""
+    design = SensorDesign.from_coverage(30, 0.5, 1e-6)
+    with pytest.raises(ValueError, match="em_dt must lie in"):
+        SensorArray(design, 1e-9, integrator="em", em_dt=0.0)
+    array = SensorArray(design, 5e-3)
+    modes = flow.modes[:1]
+    for call, match in [
+        (lambda: array.mean_readings(modes * np.nan, [0.0], [1.0]), "modes must be finite"),
+        (lambda: array.mean_readings(modes, "abc", [1.0]), "psi must be an array of real"),
+        (lambda: array.mean_readings(modes, [0.0], [1.0], 1e300), "speed_scale must lie in"),
+        (lambda: array.readings([["a"]], [0.0], [1.0], 2, 1), "modes must be an array of"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            call()

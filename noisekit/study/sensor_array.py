@@ -35,11 +35,13 @@ from ..sensor.design import AXES, SensorDesign
 from ..sensor.response import mean_reading_factor
 from ..sensor.theory import reading_variance
 from ..validation import (
+    PHYSICAL_RANGES,
     require_bool,
     require_count,
+    require_in_range,
     require_physical,
-    require_positive,
     require_random_state,
+    require_real_array,
 )
 from .patterns import _evaluate_modes
 
@@ -77,6 +79,8 @@ class SensorArray:
             raise ValueError(f"integrator must be 'exact' or 'em'; got {self.integrator!r}")
         if self.interval is not None:
             require_physical("interval", self.interval)
+        if self.em_dt is not None:
+            require_physical("em_dt", self.em_dt, "time")
         require_count("em_knots", self.em_knots, 2)
         if self.integrator == "em" and not self.noise:
             raise ValueError("noise=False needs integrator='exact' (EM always has noise)")
@@ -111,8 +115,8 @@ class SensorArray:
         stored flow speed; ``omega``: the robot's angular velocity at that speed, rad/s;
         ``speed_scale`` multiplies the flow speed (stresses and omega scale with it).
         """
-        speed_scale = require_positive("speed_scale", speed_scale)
-        modes = np.asarray(modes)
+        speed_scale = require_in_range("speed_scale", speed_scale, 0.0, 1e3)
+        modes = _finite_modes(modes)
         if modes.ndim < 2 or modes.shape[-2] != 2:
             raise ValueError(f"modes must have shape (..., 2, K + 1); got {modes.shape}")
         return self._mean_readings(modes, *_finite_motion(psi, omega), speed_scale)
@@ -137,13 +141,14 @@ class SensorArray:
         (2 windows, G, R, 2, n), so a result depends on the seed alone.
         """
         realizations = require_count("realizations", realizations, 1)
+        modes = _finite_modes(modes)
         psi, omega = _finite_motion(psi, omega)
         shape = np.shape(modes)
         if len(shape) != 3 or shape[1] != 2 or psi.shape != (shape[0],) or \
                 omega.shape != psi.shape:
             raise ValueError(f"modes must be (G, 2, K + 1) with psi and omega of shape (G,); "
                              f"got {shape}, {psi.shape}, {omega.shape}")
-        speed_scale = require_positive("speed_scale", speed_scale)
+        speed_scale = require_in_range("speed_scale", speed_scale, 0.0, 1e3)
         rng = np.random.default_rng(require_random_state("rng", rng))
         return self._readings(np.asarray(modes), psi, omega, realizations, rng, speed_scale)
 
@@ -187,10 +192,25 @@ class SensorArray:
         return out
 
 
+def _finite_modes(modes) -> np.ndarray:
+    """Vessel-frame modes as a numeric array, refused unless finite and within the stress
+    range (Pa)."""
+    try:
+        d = np.asarray(modes)
+    except (TypeError, ValueError):  # a ragged nesting
+        d = None
+    if d is None or d.dtype.kind not in "iufc":
+        raise ValueError("modes must be an array of numbers (complex vessel-frame modes, Pa)")
+    high = PHYSICAL_RANGES["stress"][1]
+    if not np.all(np.isfinite(d)) or (d.size and np.max(np.abs(d)) > high):
+        raise ValueError(f"modes must be finite with |modes| <= {high:g} Pa")
+    return d
+
+
 def _finite_motion(psi, omega) -> tuple[np.ndarray, np.ndarray]:
     """psi (rad) and omega (rad/s) as float arrays, refused unless finite."""
-    psi = np.asarray(psi, dtype=float)
-    omega = np.asarray(omega, dtype=float)
+    psi = require_real_array("psi", psi)
+    omega = require_real_array("omega", omega)
     if not (np.all(np.isfinite(psi)) and np.all(np.isfinite(omega))):
         raise ValueError("psi and omega must be finite")
     return psi, omega
