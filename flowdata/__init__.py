@@ -5,12 +5,14 @@ See ``../shared/DESIGN.md`` (flow problem, angle and stress-sign conventions) an
 ``flowdata/README.md`` (method, validation, stored schema).
 
 Public API: ``solve_vessel`` (one geometry), ``solve_boundaries`` (general bodies and walls),
-``load`` (stored sample set), ``generate`` (regenerate it).
+``load`` (stored sample set), ``generate`` (regenerate it), ``load_sensitivities`` (stored
+derivatives of the patterns in rp and d, ``flowdata.sensitivities``).
 """
 
 __version__ = "0.1.0"
 
 from .dataset import DatasetError, SampleSet, load  # noqa: E402
+from .sensitivities import SensitivityError, SensitivitySet, load_sensitivities  # noqa: E402
 from .vessel import (  # noqa: E402
     FINE,
     PRODUCTION,
@@ -21,4 +23,5 @@ from .vessel import (  # noqa: E402
 )
 
 __all__ = ["solve_vessel", "Resolution", "PRODUCTION", "FINE", "VesselSolution", "load",
-           "SampleSet", "DatasetError", "SolveError", "__version__"]
+           "SampleSet", "DatasetError", "SolveError", "load_sensitivities", "SensitivitySet",
+           "SensitivityError", "__version__"]

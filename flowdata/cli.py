@@ -1,11 +1,12 @@
 """Command-line interface ``flowdata`` (presentation layer).
 
-Commands: ``solve``, ``generate``, ``info``, ``plot``; each accepts ``--json``. Every command
-checks all of its options before it computes or writes anything. Bad input, unreadable or
-unwritable files and exhausted memory (ValueError, OSError, MemoryError, and argument errors)
-end in one line ``flowdata: error: ...`` on stderr and exit status 2; with ``--json`` the
-same message is also printed on stdout as ``{"error": ...}``. JSON output never contains NaN
-or Infinity (``allow_nan=False``); a non-finite solver result is an error, never printed.
+Commands: ``solve``, ``generate``, ``sensitivities``, ``info``, ``plot``; each accepts
+``--json``. Every command checks all of its options before it computes or writes anything.
+Bad input, unreadable or unwritable files and exhausted memory (ValueError, OSError,
+MemoryError, and argument errors) end in one line ``flowdata: error: ...`` on stderr and
+exit status 2; with ``--json`` the same message is also printed on stdout as
+``{"error": ...}``. JSON output never contains NaN or Infinity (``allow_nan=False``); a
+non-finite solver result is an error, never printed.
 """
 
 from __future__ import annotations
@@ -177,6 +178,17 @@ def _cmd_generate(a) -> int:
     return 0
 
 
+def _cmd_sensitivities(a) -> int:
+    from .sensitivities import compute_sensitivities, validate_options
+
+    out = validate_options(a.workers, Path(a.out) if a.out else None,
+                           names={"workers": "--workers", "out": "--out"})
+    meta = compute_sensitivities(out, a.workers, progress=not a.json)
+    _emit(meta, a.json, f"wrote {meta['n_rows']} rows to {out} ({meta['bytes']} bytes), "
+                        f"sha256 {meta['sha256']}")
+    return 0
+
+
 def _cmd_info(a) -> int:
     from .dataset import load
 
@@ -299,6 +311,30 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--out", default=None,
                    help="output .parquet path (default: the package's stored set, "
                         "flowdata/data/samples.parquet); the .json sidecar goes beside it")
+    from .sensitivities import H_D, H_RP, MIN_STENCIL_GAP, SPLITS
+
+    se = sub.add_parser(
+        "sensitivities", help="derivatives of the stored patterns in rp and d (resumable)",
+        description="For every stored geometry of the splits " + ", ".join(SPLITS) + " "
+                    "compute the derivatives of the vessel-frame stress pattern (f_n, f_t on "
+                    "the 720 stored angles) with respect to the relative position rp at "
+                    "fixed d (Pa per unit rp) and to the vessel diameter d at fixed rp (Pa/um; "
+                    "y_c = sign(y_c) rp (d/2 - r) moves with d), at the sample's flow speed, "
+                    "by central differences of free-robot solves with steps h_rp = "
+                    f"{H_RP:g} and h_d = {H_D:g} um (one-sided if a neighbour would leave a "
+                    f"robot-wall gap below {MIN_STENCIL_GAP:g} um). Four solves per geometry. "
+                    "Writes parquet + JSON sidecar (schema version, SHA-256). Finished "
+                    "geometries are kept beside --out in a directory keyed on every setting "
+                    "and on the code, each entry checksummed, so an interrupted run resumes "
+                    "and a damaged entry is recomputed (with a warning); the output is "
+                    "identical for any --workers.")
+    se.add_argument("--out", default=None,
+                    help="output .parquet path (default: the package's stored table, "
+                         "flowdata/data/sensitivities.parquet); the .json sidecar goes "
+                         "beside it")
+    se.add_argument("--workers", type=_integer(1, MAX_WORKERS), default=2,
+                    help=f"worker processes, an integer in [1, {MAX_WORKERS}] (default 2); "
+                         "the output does not depend on it")
     i = sub.add_parser("info", help="summarise and verify the stored sample set",
                        description="Verify the schema version and SHA-256 of a sample set "
                                    "and print its splits and parameter ranges.")
@@ -313,7 +349,7 @@ def _parser() -> argparse.ArgumentParser:
                          "<dir>/flow_sample<id>.png); the path written is reported (required)")
     pl.add_argument("--path", default=None,
                     help="parquet path of the sample set (default: the package's stored set)")
-    for sp in (s, g, i, pl):
+    for sp in (s, g, se, i, pl):
         sp.add_argument("--json", action="store_true",
                         help="print machine-readable JSON (errors as {\"error\": ...})")
     return p
@@ -325,7 +361,8 @@ def main(argv=None) -> int:
     try:
         args = _parser().parse_args(argv)
         as_json = getattr(args, "json", as_json)
-        cmd = {"solve": _cmd_solve, "generate": _cmd_generate, "info": _cmd_info,
+        cmd = {"solve": _cmd_solve, "generate": _cmd_generate,
+               "sensitivities": _cmd_sensitivities, "info": _cmd_info,
                "plot": _cmd_plot}[args.command]
         return cmd(args)
     except (ValueError, OSError, MemoryError) as exc:  # DatasetError, SolveError, bad --out
