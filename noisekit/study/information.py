@@ -19,11 +19,14 @@ Trees) bound of rp and d under the stored set's sampling prior.
 
 Pattern derivatives. The rotation derivative is exact (the angular derivative of the stored
 modes) and so is the flow speed's (f / u, Stokes linearity). The derivatives with respect
-to rp (at fixed d) and d (at fixed rp) come from the surrogate of the stored vessel-frame
-modes (:mod:`noisekit.estimation.surrogate`, ``SENSITIVITY_MODES`` modes, fitted on the
-training split; 2e-4 median relative error of the pattern itself), differentiated
-analytically. Modes above ``SENSITIVITY_MODES`` carry no rp or d information in this model
-(|D_k| < 1e-3 Pa there).
+to rp (at fixed d) and d (at fixed rp) are the solver's central differences of neighbouring
+geometries, stored by ``flowdata sensitivities`` for the test split and the motion pairs
+(``flowdata.load_sensitivities``, checksum verified). For other samples they come from the
+surrogate of the stored vessel-frame modes (:mod:`noisekit.estimation.surrogate`,
+``SENSITIVITY_MODES`` modes, fitted on the training split), differentiated analytically; on
+the test split the surrogate's derivatives agree with the solver's to 0.08 % (rp) and 0.4 %
+(d) median relative error (test). Modes above ``SENSITIVITY_MODES`` are below 5e-9 Pa in the
+stored set and are left out.
 """
 
 from __future__ import annotations
@@ -57,6 +60,7 @@ from ..estimation.side_flip import (
 from ..estimation.surrogate import PatternSurrogate, fit_surrogate
 from ..sensor.design import AXES
 from .flow import FlowSet
+from .patterns import vessel_modes
 from .sensor_array import SensorArray
 
 __all__ = ["SENSITIVITY_MODES", "mode_sensitivities", "bounds_per_geometry", "bound_summary"]
@@ -88,10 +92,40 @@ def _surrogate(flow_id: int) -> PatternSurrogate:
 _FLOWS: dict[int, FlowSet] = {}
 
 
-def mode_sensitivities(flow: FlowSet, samples: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+@lru_cache(maxsize=2)
+def _solver_table(flow_sha256: str | None) -> pd.DataFrame | None:
+    """The stored sensitivity table indexed by sample id, or None when there is none (it is
+    verified against the stored sample set on load)."""
+    import flowdata
+
+    try:
+        return flowdata.load_sensitivities().table.set_index("sample_id")
+    except (ValueError, OSError):
+        return None
+
+
+def mode_sensitivities(flow: FlowSet, samples: pd.DataFrame, source: str = "auto"
+                       ) -> tuple[np.ndarray, np.ndarray]:
     """(dD/drp in Pa, dD/dd in Pa/um) of the vessel-frame modes k = 0..``SENSITIVITY_MODES``
-    of ``samples`` (len(samples), 2, SENSITIVITY_MODES + 1), at the samples' flow speeds."""
+    of ``samples`` (len(samples), 2, SENSITIVITY_MODES + 1), at the samples' flow speeds.
+
+    ``source``: "solver" (the stored central differences; every sample must be in the
+    table), "surrogate", or "auto" (default: the solver's where the table holds every sample,
+    else the surrogate's)."""
+    if source not in ("auto", "solver", "surrogate"):
+        raise ValueError(f"source must be 'auto', 'solver' or 'surrogate'; got {source!r}")
     _FLOWS[id(flow)] = flow
+    if source != "surrogate":
+        table = _solver_table(flow.meta.get("sha256"))
+        ids = samples["sample_id"].to_numpy()
+        if table is not None and np.all(np.isin(ids, table.index)):
+            return tuple(vessel_modes(np.stack(table.loc[ids, f"d_fn_{x}"].to_numpy()),
+                                      np.stack(table.loc[ids, f"d_ft_{x}"].to_numpy()),
+                                      SENSITIVITY_MODES) for x in ("drp", "dd"))
+        if source == "solver":
+            raise ValueError("source='solver' needs the stored sensitivity table of every "
+                             "sample (flowdata sensitivities covers the test split and the "
+                             "motion pairs)")
     surrogate = _surrogate(id(flow))
     y = samples["y_c"].to_numpy()
     u = samples["u"].to_numpy()

@@ -56,3 +56,17 @@ def test_wrong_side_between_its_bounds_and_summary_keys(flow):
     assert summary["diameter_rms_van_trees"] < 5 / np.sqrt(12)  # below the prior's own sd, um
     turning, _ = _bounds(flow, 5e-3, rotation=True)
     assert np.all(np.isfinite(turning["crb_omega"]))
+
+
+def test_surrogate_derivatives_agree_with_the_solvers_central_differences(flow):
+    # The bounds use the solver's stored central differences on the test split; the
+    # surrogate's analytic derivatives (used elsewhere) must agree with them to the few per
+    # cent that matter for a bound.
+    from noisekit.study.information import mode_sensitivities
+
+    test = flow.split("test")
+    solver = mode_sensitivities(flow, test, source="solver")
+    surrogate = mode_sensitivities(flow, test, source="surrogate")
+    for a, b, median in zip(surrogate, solver, (5e-3, 2e-2), strict=True):
+        rel = np.linalg.norm(a - b, axis=(-2, -1)) / np.linalg.norm(b, axis=(-2, -1))
+        assert np.median(rel) < median and np.quantile(rel, 0.9) < 10 * median
