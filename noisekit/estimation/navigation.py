@@ -189,19 +189,16 @@ class NavigationEstimator:
         if missing:
             raise ValueError(f"serialised NavigationEstimator lacks the fields {missing}")
         modes = require_count("modes", d["modes"], 1)
-        try:
-            est = cls(
-                modes=modes,
-                n_sensors=require_count("n_sensors", d["n_sensors"], 2 * modes + 1),
-                radius=require_in_range("radius_um", d["radius_um"], 0.0, 1e4),
-                pca=PrincipalComponents.from_dict(d["pca"]),
-                relative_position=GLMFit.from_dict(d["relative_position"]),
-                diameter=GLMFit.from_dict(d["diameter"]),
-                speed_ratio=SpeedRatioFit.from_dict(d["speed_ratio"]),
-                p_range=np.asarray(d["p_range"], dtype=float),
-            )
-        except (KeyError, TypeError, AttributeError) as exc:
-            raise ValueError(f"malformed serialised NavigationEstimator: {exc!r}") from None
+        est = cls(
+            modes=modes,
+            n_sensors=require_count("n_sensors", d["n_sensors"], 2 * modes + 1),
+            radius=require_in_range("radius_um", d["radius_um"], 0.0, 1e4),
+            pca=_field("pca", PrincipalComponents.from_dict, d),
+            relative_position=_field("relative_position", GLMFit.from_dict, d),
+            diameter=_field("diameter", GLMFit.from_dict, d),
+            speed_ratio=_field("speed_ratio", SpeedRatioFit.from_dict, d),
+            p_range=_field("p_range", lambda v: np.asarray(v, dtype=float), d),
+        )
         est._check_fields()
         return est
 
@@ -244,6 +241,15 @@ class NavigationEstimator:
         if d.pop("sha256") != _payload_digest(d):
             raise ValueError("checksum mismatch: the serialised estimator was altered")
         return cls.from_dict(d)
+
+
+def _field(name: str, build, d: dict):
+    """``build(d[name])``, any failure reported as a malformed field ``name``."""
+    try:
+        return build(d[name])
+    except (KeyError, TypeError, AttributeError, ValueError, OverflowError, IndexError) as exc:
+        raise ValueError(f"malformed serialised NavigationEstimator: field {name} "
+                         f"({type(exc).__name__}: {exc})") from None
 
 
 _FIELDS = ("modes", "n_sensors", "radius_um", "pca", "relative_position", "diameter",

@@ -668,6 +668,11 @@ def test_navigation_estimator_from_json_requires_its_checksum(estimator):
     (lambda d: d["speed_ratio"].update(weighting="median"), "weighting must be one of"),
     (lambda d: d.pop("diameter"), "lacks the fields"),
     (lambda d: d["relative_position"].pop("params"), "malformed"),
+    # found by tests/test_fuzz.py: numpy's and int()'s own words, not naming the field
+    (lambda d: d["pca"].update(mean="abc"), "field pca"),
+    (lambda d: d["speed_ratio"].update(n_obs="abc"), "field speed_ratio"),
+    (lambda d: d.update(p_range=[[1.0, 2.0], [3.0]]), "field p_range"),
+    (lambda d: d["diameter"].update(n_obs=float("inf")), "field diameter"),  # OverflowError
 ])
 def test_navigation_estimator_validates_every_field(estimator, edit, match):
     d = json.loads(json.dumps(estimator.to_dict()))
