@@ -20,6 +20,7 @@ PHYSICAL_RANGES = {
     "shape": (0.1, 1e3),  # drag shape factor g (F = g eta s v): 3 pi for a sphere, 8 a disk
     "stress": (-1e9, 1e9),  # Pa: applied stress p (signed)
     "interval": (1e-12, 1e6),  # s: between window starts
+    "speed_scale": (1e-6, 1e3),  # multiple of the stored flow speeds (stresses scale with it)
 }
 
 

@@ -77,6 +77,10 @@ def test_simulate_refuses_coarse_step(capsys):
           "1", "--workers", "1"], "would need about"),
         # found by tests/test_fuzz.py: "cannot convert float infinity to integer"
         (["design", "--n", "1e400"], "argument --n: expected comma-separated integers"),
+        # found by tests/test_fuzz.py: "c: relative magnitudes are undefined ..." (the
+        # noise-free floor underflowed)
+        (["design", "--n", "15", "--time", "1e-2", "--speed-scale", "1e-300"],
+         "speed_scale must lie in [1e-06, 1000]"),
     ],
 )
 def test_bad_input_gives_message_and_nonzero_exit(capsys, argv, word):

@@ -36,7 +36,7 @@ from ..estimation.evaluation import errors, summary, truth
 from ..estimation.fitting import fit_efficient_on_readings, fit_on_readings
 from ..estimation.navigation import NavigationEstimator
 from ..sensor.snr import SNREstimate, snr_from_residuals, snr_single
-from ..validation import require_count, require_in_range, require_seed
+from ..validation import require_count, require_physical, require_seed
 from .flow import FlowSet
 from .reproduce import fit_on_train
 from .sensor_array import SensorArray
@@ -197,7 +197,7 @@ def monte_carlo(flow: FlowSet, array: SensorArray, *, realizations: int = 50, se
     if not isinstance(array, SensorArray):
         raise ValueError(f"array must be a SensorArray; got {type(array).__name__}")
     realizations = require_count("realizations", realizations, 1)
-    speed_scale = require_in_range("speed_scale", speed_scale, 0.0, 1e3)
+    speed_scale = require_physical("speed_scale", speed_scale)
     seed = require_seed("seed", seed)
     modes = require_count("modes", modes, 1)
     if 2 * modes + 1 > array.n:

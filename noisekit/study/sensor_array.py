@@ -38,7 +38,6 @@ from ..validation import (
     PHYSICAL_RANGES,
     require_bool,
     require_count,
-    require_in_range,
     require_physical,
     require_random_state,
     require_real_array,
@@ -115,7 +114,7 @@ class SensorArray:
         stored flow speed; ``omega``: the robot's angular velocity at that speed, rad/s;
         ``speed_scale`` multiplies the flow speed (stresses and omega scale with it).
         """
-        speed_scale = require_in_range("speed_scale", speed_scale, 0.0, 1e3)
+        speed_scale = require_physical("speed_scale", speed_scale)
         modes = _finite_modes(modes)
         if modes.ndim < 2 or modes.shape[-2] != 2:
             raise ValueError(f"modes must have shape (..., 2, K + 1); got {modes.shape}")
@@ -148,7 +147,7 @@ class SensorArray:
                 omega.shape != psi.shape:
             raise ValueError(f"modes must be (G, 2, K + 1) with psi and omega of shape (G,); "
                              f"got {shape}, {psi.shape}, {omega.shape}")
-        speed_scale = require_in_range("speed_scale", speed_scale, 0.0, 1e3)
+        speed_scale = require_physical("speed_scale", speed_scale)
         rng = np.random.default_rng(require_random_state("rng", rng))
         return self._readings(np.asarray(modes), psi, omega, realizations, rng, speed_scale)
 

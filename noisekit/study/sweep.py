@@ -78,7 +78,7 @@ class DesignPoint:
         set_("n", require_count("n", self.n, 3))
         set_("time", require_physical("time", self.time))
         set_("shape", require_physical("shape", self.shape))
-        set_("speed_scale", require_in_range("speed_scale", self.speed_scale, 0.0, 1e3))
+        set_("speed_scale", require_physical("speed_scale", self.speed_scale))
         set_("rotation", require_bool("rotation", self.rotation))
         if self.size is None:
             if self.coverage is None:
