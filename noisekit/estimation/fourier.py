@@ -86,6 +86,8 @@ def interpolate(c, theta) -> np.ndarray:
 def interpolate_derivative(c, theta, order: int = 1) -> np.ndarray:
     """d^order f_s / d theta^order of the interpolation, in units of f per rad^order."""
     order = require_count("order", order, 1)
+    if order > MAX_ORDER:  # k^order overflows long before any use
+        raise ValueError(f"order must be an integer in [1, {MAX_ORDER}]; got {order}")
     return _interpolate(check_coefficients(c), _check_angles(theta), derivative=order)
 
 
@@ -182,6 +184,8 @@ def maximise_trigonometric(b, grid: int | None = None, iterations: int = 6):
     return theta, np.asarray(value * peak)
 
 
+#: Highest derivative :func:`interpolate_derivative` computes.
+MAX_ORDER = 32
 #: Largest grid and number of Newton steps :func:`maximise_trigonometric` accepts.
 MAX_GRID = 2**20
 MAX_ITERATIONS = 100

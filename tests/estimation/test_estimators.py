@@ -835,6 +835,7 @@ def test_relative_magnitudes_match_flowdatas_independent_implementation(flow):
     (lambda: feature_names(-1), "modes must be an integer"),  # an empty list
     (lambda: feature_names(2**70), "modes must be an integer in"),  # ran out of memory
     (lambda: feature_vector(np.full((2, 3), np.inf)), "m must be finite"),  # inf out
+    (lambda: interpolate_derivative(GOOD_C, [0.0], 1e300), "order must be an integer in"),
 ])
 def test_fourier_entries_name_their_bad_input(call, match):
     """Found by tests/test_fuzz.py (the comments say what each did before)."""
