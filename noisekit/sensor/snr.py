@@ -86,6 +86,11 @@ class SNREstimate:
     samples: int
 
 
+#: t statistic beyond which scipy's noncentral t distribution returns NaN (measured at 1e6,
+#: with a cost linear in t: 1.6 s per call at 1e8); the normal approximation is used there.
+NCT_LIMIT = 1e6
+
+
 def snr_monte_carlo(readings, level: float = 0.95) -> SNREstimate:
     """SNR = mean^2 / variance of Gaussian readings, with an exact confidence interval.
 
@@ -112,6 +117,8 @@ def snr_monte_carlo(readings, level: float = 0.95) -> SNREstimate:
         f = lambda d: scipy.stats.nct.cdf(tstat, df, d) - prob  # noqa: E731
         lo, hi = tstat - 12.0 * spread, tstat + 12.0 * spread
         normal = tstat - scipy.stats.norm.ppf(prob) * spread
+        if tstat > NCT_LIMIT:
+            return normal  # where scipy's noncentral t gives NaN anyway, after seconds
         f_lo, f_hi = f(lo), f(hi)
         if not (math.isfinite(f_lo) and math.isfinite(f_hi)):
             return normal  # scipy's noncentral t gives up far out: normal approximation

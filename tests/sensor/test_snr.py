@@ -138,3 +138,17 @@ def test_zero_snr_is_minus_infinity_db():
         to_db(-1.0)
     with pytest.raises(ValueError, match="snr must be >= 0"):
         to_db(float("nan"))
+
+
+def test_monte_carlo_interval_of_a_huge_snr():
+    """Found by tests/test_fuzz.py: at t statistics beyond 1e6 scipy's noncentral t returns
+    NaN after seconds per call (13 s for noisekit simulate --size 0.01); the normal
+    approximation, which was the result anyway, is now used there directly."""
+    x = 1.0 + 1e-9 * np.random.default_rng(5).standard_normal(1000)
+    est = snr_monte_carlo(x)
+    assert est.low < est.snr < est.high
+    spread = math.sqrt(1.0 + 1000 * est.snr / (2.0 * 999))
+    t = math.sqrt(1000 * est.snr)
+    z = scipy.stats.norm.ppf(0.975)
+    assert est.low == pytest.approx((t - z * spread) ** 2 / 1000, rel=1e-12)
+    assert est.high == pytest.approx((t + z * spread) ** 2 / 1000, rel=1e-12)
