@@ -44,14 +44,21 @@ def load_table(path) -> tuple[pd.DataFrame, dict]:
         raise TableError(f"table {path} or its sidecar {side.name} is missing")
     try:
         meta = json.loads(side.read_text())
-    except ValueError as exc:
+    except ValueError as exc:  # UnicodeDecodeError too
         raise TableError(f"sidecar {side} is not valid JSON") from exc
+    if not isinstance(meta, dict):
+        raise TableError(f"sidecar {side} must hold a JSON object; got {type(meta).__name__}")
     if meta.get("schema_version") != TABLE_SCHEMA_VERSION:
         raise TableError(f"schema_version must be {TABLE_SCHEMA_VERSION}; "
                          f"got {meta.get('schema_version')!r} in {side}")
-    if file_sha256(path) != meta.get("sha256"):
+    if "sha256" not in meta:
+        raise TableError(f"sidecar {side} has no sha256 checksum of {path.name}: refused")
+    if file_sha256(path) != meta["sha256"]:
         raise TableError(f"checksum mismatch: {path} was altered or truncated")
-    frame = pd.read_parquet(path)
+    try:
+        frame = pd.read_parquet(path)
+    except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
+        raise TableError(f"{path} is not a readable parquet file: {exc}") from exc
     if len(frame) != meta.get("rows") or list(frame.columns) != meta.get("columns"):
         raise TableError(f"{path} does not hold the rows and columns its sidecar lists")
     return frame, meta
