@@ -3,30 +3,53 @@
 Every run after a fault either resumes to the byte-identical result or refuses with a clear
 error. The kill times are drawn from a fixed seed (20261215), as fractions of the measured
 duration of an uninterrupted run.
+
+Further below: a run killed as soon as its first cache entry exists resumes with that entry
+reused as it is; more kinds of damaged entry (a random byte of the records flipped, another
+design's entry, another schema, an empty file) are recomputed and rewritten byte for byte;
+each kind of damage to the stored design table and to a copy of the stored flow set is
+refused with an error naming it. Random choices come from ``default_rng([SEED, i])``.
 """
 
+import contextlib
 import hashlib
+import io
 import json
+import os
+import shutil
 import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from noisekit.cli import main
 from noisekit.report.tables import TableError, load_table
-from noisekit.study.sweep import SweepConfig, design_grid, run_sweep
+from noisekit.storage import file_sha256
+from noisekit.study.flow import load_flow
+from noisekit.study.sweep import SweepConfig, design_grid, read_cache_entry, run_sweep, task_key
 
 ARGS = ["design", "--n", "15", "--time", "1e-2,0.1,1", "--rotation", "off",
         "--realizations", "1", "--max-samples", "3", "--workers", "1", "--quiet", "--json"]
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _child_env() -> dict[str, str]:
+    """The environment of a child run: this checkout first on the path, whatever the cwd (an
+    installed noisekit elsewhere would otherwise be the code under test)."""
+    path = os.environ.get("PYTHONPATH")
+    return {**os.environ, "PYTHONPATH": str(ROOT) + (os.pathsep + path if path else "")}
 
 
 def _design(out: Path, **kw) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "noisekit.cli", *ARGS, "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, **kw)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_child_env(),
+                            **kw)
 
 
 def _digest(path: Path) -> str:
@@ -103,3 +126,187 @@ def test_damaged_table_files_are_refused(tmp_path):
     side.write_text("{")
     with pytest.raises(TableError, match="not valid JSON"):
         load_table(path)
+
+
+# --- more faults ----------------------------------------------------------------------------
+
+SEED = 20261215
+ARGS_2 = ["design", "--n", "15", "--time", "1e-2,0.1", "--rotation", "off", "--realizations",
+          "1", "--max-samples", "3", "--workers", "1", "--json", "--quiet"]
+TABLES = ("design-custom_table.csv", "design-custom_table.parquet")
+POINTS = design_grid(n=(15,), time=(1e-2, 0.1), rotation=(False,))
+CONFIG = SweepConfig(realizations=1, max_samples=3)
+
+
+def _tables(out: Path) -> dict[str, str]:
+    return {name: file_sha256(out / name) for name in TABLES}
+
+
+def _entries(out: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in (out / ".cache" / "sweep").glob("*.json")}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """``ARGS_2`` run uninterrupted in this process: its folder, table digests and entries."""
+    out = tmp_path_factory.mktemp("reference")
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main([*ARGS_2, "--out", str(out)]) == 0
+    assert len(_entries(out)) == len(POINTS)
+    return {"out": out, "tables": _tables(out), "entries": _entries(out)}
+
+
+def test_a_sweep_killed_after_its_first_cache_entry_resumes_from_it(reference, tmp_path):
+    """Killed (SIGKILL) as soon as one entry exists, then run again: the tables are those of
+    the uninterrupted run (run in this process), and the finished entry is reused as it is."""
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "noisekit.cli", *ARGS_2, "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            cwd=tmp_path, env=_child_env())
+    cache = out / ".cache" / "sweep"
+    while proc.poll() is None and not list(cache.glob("*.json")):
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    kept = _entries(out)
+    assert 1 <= len(kept) <= len(POINTS)
+    run = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, env=_child_env())
+    assert run.returncode == 0, run.stderr
+    assert "damaged" not in run.stderr, run.stderr  # a killed write leaves no half entry
+    assert _tables(out) == reference["tables"]
+    after = _entries(out)
+    assert all(after[name] == data for name, data in kept.items())
+    assert after == reference["entries"]
+
+
+@pytest.fixture(scope="module")
+def sweep_case(tmp_path_factory):
+    """``POINTS`` swept in this process with a cache: (table, {entry name: bytes})."""
+    cache = tmp_path_factory.mktemp("cache")
+    table = run_sweep(POINTS, CONFIG, workers=1, cache_dir=str(cache), progress=False)
+    return table, {p.name: p.read_bytes() for p in cache.glob("*.json")}
+
+
+def _flip_in_records(data: bytes, rng, other: bytes) -> bytes:
+    """One random byte inside the records XORed with a random nonzero value."""
+    start, end = data.index(b'"records"') + 12, data.index(b'"sha256"') - 3
+    buf = bytearray(data)
+    buf[int(rng.integers(start, end))] ^= int(rng.integers(1, 256))
+    return bytes(buf)
+
+
+def _other_schema(data: bytes, rng, other: bytes) -> bytes:
+    entry = json.loads(data)
+    entry["schema"] += 1
+    return json.dumps(entry).encode()
+
+
+ENTRY_DAMAGE = {
+    "a random byte of the records flipped": _flip_in_records,
+    "another design's entry": lambda data, rng, other: other,
+    "another schema": _other_schema,
+    "empty": lambda data, rng, other: b"",
+}
+
+
+@pytest.mark.parametrize("damage", list(ENTRY_DAMAGE))
+def test_more_damaged_cache_entries_are_recomputed_and_rewritten(sweep_case, tmp_path, damage):
+    table, pristine = sweep_case
+    rng = np.random.default_rng([SEED, list(ENTRY_DAMAGE).index(damage)])
+    for name, data in pristine.items():
+        (tmp_path / name).write_bytes(data)
+    names = sorted(pristine)
+    victim = names[int(rng.integers(len(names)))]
+    other = pristine[names[1 - names.index(victim)]]
+    (tmp_path / victim).write_bytes(ENTRY_DAMAGE[damage](pristine[victim], rng, other))
+    with pytest.warns(RuntimeWarning, match="damaged or stale; recomputing"):
+        again = run_sweep(POINTS, CONFIG, workers=1, cache_dir=str(tmp_path), progress=False)
+    pd.testing.assert_frame_equal(again, table, check_exact=True)
+    assert (tmp_path / victim).read_bytes() == pristine[victim]  # rewritten byte for byte
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert read_cache_entry(tmp_path / victim, victim.removesuffix(".json")) is not None
+
+
+def test_cache_entries_are_named_by_their_task_keys(sweep_case):
+    _, pristine = sweep_case
+    assert sorted(pristine) == sorted(f"{task_key(p, CONFIG)}.json" for p in POINTS)
+
+
+def _flip_any(data: bytes, rng) -> bytes:
+    buf = bytearray(data)
+    buf[int(rng.integers(len(buf)))] ^= int(rng.integers(1, 256))
+    return bytes(buf)
+
+
+def _edit_sidecar(path: Path, edit) -> None:
+    side = path.with_suffix(".json")
+    meta = json.loads(side.read_text())
+    edit(meta)
+    side.write_text(json.dumps(meta))
+
+
+TABLE_DAMAGE = {
+    "parquet truncated": (lambda p, rng: p.write_bytes(
+        p.read_bytes()[: int(rng.integers(0, p.stat().st_size))]), "checksum mismatch"),
+    "parquet byte flipped": (lambda p, rng: p.write_bytes(_flip_any(p.read_bytes(), rng)),
+                             "checksum mismatch"),
+    "sidecar checksum deleted": (lambda p, rng: _edit_sidecar(p, lambda m: m.pop("sha256")),
+                                 "has no sha256 checksum"),
+    "sidecar row count edited": (lambda p, rng: _edit_sidecar(
+        p, lambda m: m.update(rows=m["rows"] + 1)), "does not hold the rows"),
+    "sidecar truncated": (lambda p, rng: p.with_suffix(".json").write_text(
+        p.with_suffix(".json").read_text()[:40]), "not valid JSON"),
+    "sidecar a list": (lambda p, rng: p.with_suffix(".json").write_text("[]"),
+                       "must hold a JSON object"),
+    "sidecar deleted": (lambda p, rng: p.with_suffix(".json").unlink(), "is missing"),
+    "sidecar of another schema": (lambda p, rng: _edit_sidecar(
+        p, lambda m: m.update(schema_version=2)), "schema_version must be"),
+}
+
+
+@pytest.mark.parametrize("damage", list(TABLE_DAMAGE))
+def test_each_damage_to_the_design_table_is_named(reference, tmp_path, damage):
+    for suffix in (".parquet", ".csv", ".json"):
+        name = f"design-custom_table{suffix}"
+        shutil.copy(reference["out"] / name, tmp_path / name)
+    path = tmp_path / "design-custom_table.parquet"
+    assert len(load_table(path)[0]) > 0
+    corrupt, match = TABLE_DAMAGE[damage]
+    corrupt(path, np.random.default_rng([SEED, 100 + list(TABLE_DAMAGE).index(damage)]))
+    with pytest.raises(TableError, match=match):
+        load_table(path)
+
+
+FLOW_DAMAGE = {
+    "parquet truncated": lambda p, s, rng: p.write_bytes(
+        p.read_bytes()[: int(rng.integers(0, p.stat().st_size))]),
+    "parquet byte flipped": lambda p, s, rng: p.write_bytes(_flip_any(p.read_bytes(), rng)),
+    "checksum deleted": lambda p, s, rng: s.write_text(json.dumps(
+        {k: v for k, v in json.loads(s.read_text()).items() if k != "sha256"})),
+    "sidecar truncated": lambda p, s, rng: s.write_bytes(s.read_bytes()[:50]),
+}
+
+
+@pytest.mark.parametrize("damage", list(FLOW_DAMAGE))
+def test_a_damaged_flow_set_is_refused_by_load_flow_and_the_sweep(tmp_path, damage):
+    """A damaged copy of the stored flow set (the stored files are only read)."""
+    import flowdata.dataset
+
+    parquet = Path(flowdata.dataset.DEFAULT_PATH)
+    sidecar = parquet.with_suffix(".json")
+    before = file_sha256(parquet), file_sha256(sidecar)
+    copy = tmp_path / parquet.name
+    shutil.copy(parquet, copy)
+    shutil.copy(sidecar, copy.with_suffix(".json"))
+    FLOW_DAMAGE[damage](copy, copy.with_suffix(".json"),
+                        np.random.default_rng([SEED, 200 + list(FLOW_DAMAGE).index(damage)]))
+    with pytest.raises(ValueError) as exc:
+        load_flow(copy)
+    assert copy.stem in str(exc.value)  # names the damaged file
+    cache = tmp_path / "cache"
+    config = SweepConfig(realizations=1, max_samples=3, flow_path=str(copy))
+    with pytest.raises(ValueError):
+        run_sweep(POINTS[:1], config, workers=1, cache_dir=str(cache), progress=False)
+    assert not cache.exists() or not list(cache.iterdir())
+    assert (file_sha256(parquet), file_sha256(sidecar)) == before
