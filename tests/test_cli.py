@@ -1,8 +1,10 @@
 """The ``noisekit`` command line: paper defaults, simulate vs theory, errors."""
 
 import json
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -114,8 +116,13 @@ def test_finite_time_report(tmp_path, capsys):
 ])
 def test_a_query_without_out_writes_nothing(tmp_path, argv):
     """Files are written only where --out says: run in an empty folder, it stays empty."""
+    # this checkout on the path: from another cwd, `python -m` would import whatever noisekit
+    # is installed (the editable install may point at another checkout)
+    root = str(Path(__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [root, *filter(None, [os.environ.get("PYTHONPATH")])])}
     r = subprocess.run([sys.executable, "-m", "noisekit.cli", *argv], cwd=tmp_path,
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)
     assert list(tmp_path.iterdir()) == []
