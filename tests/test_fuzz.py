@@ -58,6 +58,7 @@ import json
 import math
 import os
 import tempfile
+import warnings
 from dataclasses import fields, is_dataclass
 from pathlib import Path
 from unittest import mock
@@ -136,7 +137,9 @@ def run_cli(argv: list[str]) -> tuple[int, str, str]:
         old = os.getcwd()
         os.chdir(cwd)
         try:
-            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), \
+                    warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
                 try:
                     rc = main(argv)
                 except SystemExit as exc:  # argparse's --help, nothing else
@@ -151,6 +154,10 @@ def run_cli(argv: list[str]) -> tuple[int, str, str]:
         event("exit 0" if rc == 0 else "refused")
         if rc != 0:
             assert not new, f"{argv} refused but wrote {sorted(map(str, new))}"
+            # a warning shown on the way would make the error more than one line
+            shown = [w for w in caught if not issubclass(
+                w.category, (DeprecationWarning, PendingDeprecationWarning))]
+            assert not shown, f"{argv}: warnings before the error: {[str(w.message) for w in shown]}"
         for path in new:
             if path.is_file():
                 assert allowed is not None and path.resolve().is_relative_to(allowed), \
