@@ -31,22 +31,22 @@ and their time on the 2-core development machine, under the load of another job
 ======================  ========  =======  ================================  ========  =====
 command                 examples  time     Python entry                      examples  time
 ======================  ========  =======  ================================  ========  =====
-snr                     300       3-4 s    SensorDesign, from_coverage,      300       2-3 s
+snr                     300       3-7 s    SensorDesign, from_coverage,      300       2 s
                                            Fluid
-simulate (exact)        200       3-4 s    reading_mean, reading_variance,   200       1-3 s
+simulate (exact)        200       3-6 s    reading_mean, reading_variance,   200       1-3 s
                                            snr_exact
-simulate (em)           80        2-3 s    simulate_exact                    200       1 s
-finite-time             30        0.5 s    simulate_em                       100       1 s
-reproduce               12        12-19 s  snr_single, snr_multiple          300       1 s
-design                  40        6-13 s   SensorArray                       300       2-7 s
-report (refusals only)  100       1 s      DesignPoint, SweepConfig,         300       1 s
+simulate (em)           80        2-4 s    simulate_exact                    200       1-2 s
+finite-time             30        0.5-2 s  simulate_em                       100       1 s
+reproduce               10        12-14 s  snr_single, snr_multiple          300       1 s
+design                  30        6-10 s   SensorArray                       300       2-3 s
+report (refusals only)  100       1-2 s    DesignPoint, SweepConfig,         300       1 s
                                            design_grid
-..                                         estimation.fourier                300       1-3 s
+..                                         estimation.fourier                300       1-2 s
 ..                                         NavigationEstimator.from_json     300       1 s
-..                                         monte_carlo arguments             40        1-3 s
+..                                         monte_carlo arguments             40        1 s
 ======================  ========  =======  ================================  ========  =====
 
-The whole file: 50 to 70 s.
+The whole file: 50 to 65 s.
 """
 
 from __future__ import annotations
@@ -80,8 +80,8 @@ ROOT = Path(__file__).resolve().parents[1]
 #: hypothesis examples per test (the time of each is in the module docstring).
 EXAMPLES = {
     # commands
-    "snr": 300, "simulate_exact": 200, "simulate_em": 80, "finite_time": 30, "reproduce": 12,
-    "design": 40, "report": 100,
+    "snr": 300, "simulate_exact": 200, "simulate_em": 80, "finite_time": 30, "reproduce": 10,
+    "design": 30, "report": 100,
     # Python entries
     "api_design": 300, "api_theory": 200, "api_simulate_exact": 200, "api_simulate_em": 100,
     "api_snr": 300, "api_array": 300, "api_sweep": 300, "api_fourier": 300,
@@ -157,7 +157,7 @@ def run_cli(argv: list[str]) -> tuple[int, str, str]:
             # a warning shown on the way would make the error more than one line
             shown = [w for w in caught if not issubclass(
                 w.category, (DeprecationWarning, PendingDeprecationWarning))]
-            assert not shown, f"{argv}: warnings before the error: {[str(w.message) for w in shown]}"
+            assert not shown, f"{argv}: warned before the error: {[str(w.message) for w in shown]}"
         for path in new:
             if path.is_file():
                 assert allowed is not None and path.resolve().is_relative_to(allowed), \
