@@ -212,7 +212,8 @@ def _fig_efficiency(table, path) -> bool:
     keys = ["n", "coverage", "size", "shape", "speed_scale", "time"]
     eff = frozen[frozen["variant"] == "efficient"].set_index(keys)
     bnd = frozen[frozen["variant"] == "bound"].set_index(keys)
-    both = eff.join(bnd, lsuffix="_eff", rsuffix="_bnd", how="inner")
+    both = eff.merge(bnd, left_index=True, right_index=True, how="inner",
+                     suffixes=("_eff", "_bnd"))
     if len(both) < 3:
         return False
     plt = _plt()
