@@ -34,6 +34,7 @@ import numpy as np
 
 from ..validation import require_count, require_positive, require_stress_array
 from .fourier import _coefficients
+from .navigation import check_readings
 from .orientation import angle_error
 from .surrogate import DIAMETER_RANGE, PatternSurrogate, fit_surrogate, wall_frame
 
@@ -119,16 +120,10 @@ class EfficientEstimator:
                              f"got {noise_sd!r}")
         return 1.0 / sd**2
 
-    def _check(self, name: str, f) -> np.ndarray:
-        f = require_stress_array(name, f, n_min=2 * self.modes + 1)
-        if f.shape[-1] != self.n_sensors:
-            raise ValueError(f"{name} must hold readings of n = {self.n_sensors} sensors; got "
-                             f"n = {f.shape[-1]}")
-        return f
-
     def direction(self, f, noise_sd=None) -> dict[str, np.ndarray]:
         """Estimator (a): theta_wall and theta_motion (rad) and the amplitude a (um/s)."""
-        return self._direction(self._check("f", f), self._weights(noise_sd))
+        f = check_readings(f, None, None, self.modes, self.n_sensors)[0]
+        return self._direction(f, self._weights(noise_sd))
 
     def _direction(self, f: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
         c = _coefficients(f, self.modes)[..., 1:]
@@ -149,15 +144,7 @@ class EfficientEstimator:
         diameter, distance_to_wall, flow_speed [, omega, speed]."""
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}; got {method!r}")
-        f = self._check("f", f)
-        if f_next is not None:
-            if dt is None:
-                raise ValueError("dt (s) is required with f_next")
-            dt = require_positive("dt", dt)
-            f_next = self._check("f_next", f_next)
-            if f_next.shape != f.shape:
-                raise ValueError(f"f_next must have the shape of f {f.shape}; "
-                                 f"got {f_next.shape}")
+        f, f_next, dt = check_readings(f, f_next, dt, self.modes, self.n_sensors)
         weights = self.n_sensors * self._weights(noise_sd)
         return self._estimate(f, f_next, dt, weights, method)
 

@@ -23,10 +23,33 @@ from .pca import PrincipalComponents, fit_principal_components
 from .regression import GLMFit, fit_diameter, fit_relative_position
 from .speed import WEIGHTINGS, SpeedRatioFit, fit_speed_ratio, speed
 
-__all__ = ["NavigationEstimator", "features", "SCHEMA_VERSION"]
+__all__ = ["NavigationEstimator", "features", "check_readings", "SCHEMA_VERSION"]
 
 SCHEMA_VERSION = 1
 ROBOT_RADIUS_UM = 1.0
+
+
+def check_readings(f, f_next, dt, modes: int, n_sensors: int):
+    """(f, f_next, dt) checked at an estimator's door: readings (..., 2, n) of the estimator's
+    n sensors, enough for its M modes; ``f_next`` (optional) of the same shape, with the
+    interval ``dt`` > 0 s between them."""
+    def one(name, value):
+        value = require_stress_array(name, value, n_min=2 * modes + 1)
+        if value.shape[-1] != n_sensors:
+            raise ValueError(f"{name} must hold readings of n = {n_sensors} sensors (the "
+                             f"training count); got n = {value.shape[-1]}")
+        return value
+
+    f = one("f", f)
+    if f_next is None:
+        return f, None, dt
+    if dt is None:
+        raise ValueError("dt (s) is required with f_next")
+    dt = require_positive("dt", dt)
+    f_next = one("f_next", f_next)
+    if f_next.shape != f.shape:
+        raise ValueError(f"f_next must have the shape of f {f.shape}; got {f_next.shape}")
+    return f, f_next, dt
 
 
 def features(f, modes: int = DEFAULT_MODES):
@@ -98,23 +121,7 @@ class NavigationEstimator:
         batch shape keyed by: theta_wall, theta_motion (rad), p1, p2, relative_position,
         diameter (um), distance_to_wall (um) [, omega (rad/s), correlation_n, correlation_t,
         speed_ratio, speed (um/s)]."""
-        f = self._check_readings("f", f)
-        if f_next is not None:
-            if dt is None:
-                raise ValueError("dt (s) is required with f_next")
-            dt = require_positive("dt", dt)
-            f_next = self._check_readings("f_next", f_next)
-            if f_next.shape != f.shape:
-                raise ValueError(f"f_next must have the shape of f {f.shape}; "
-                                 f"got {f_next.shape}")
-        return self._estimate(f, f_next, dt)
-
-    def _check_readings(self, name: str, f) -> np.ndarray:
-        f = require_stress_array(name, f, n_min=2 * self.modes + 1)
-        if f.shape[-1] != self.n_sensors:
-            raise ValueError(f"{name} must hold readings of n = {self.n_sensors} sensors (the "
-                             f"training count); got n = {f.shape[-1]}")
-        return f
+        return self._estimate(*check_readings(f, f_next, dt, self.modes, self.n_sensors))
 
     def _estimate(self, f: np.ndarray, f_next: np.ndarray | None = None,
                   dt: float | None = None) -> dict[str, np.ndarray]:
