@@ -37,6 +37,13 @@ import scipy
 from . import __version__
 from .sampling import MOTION_DT, N_PHI, compute_motion_pair, compute_sample, sample_streams
 from .store import DATA_DIR, write_dataset
+from .taskcache import (
+    CacheEntryError,
+    encode_entry,
+    read_entry_payload,
+    remove_stale_partials,
+    write_atomic,
+)
 from .vessel import PRODUCTION, Resolution, validate_resolution
 
 __all__ = ["generate", "DEFAULT_SEED", "task_records", "cache_key", "cache_dir", "code_digest",
@@ -51,10 +58,6 @@ MAX_WORKERS = 64
 MAX_SEED = 2**64 - 1
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 _PACKAGE_DIR = Path(__file__).resolve().parent
-
-
-class CacheEntryError(ValueError):
-    """A cache entry is unreadable, damaged or belongs to another run."""
 
 
 def code_digest() -> str:
@@ -110,9 +113,7 @@ def _encode(recs: list) -> bytes:
 
 
 def _entry(key: str, k: int, payload: bytes) -> bytes:
-    head = {"format": CACHE_FORMAT, "key": key, "task": k, "bytes": len(payload),
-            "sha256": hashlib.sha256(payload).hexdigest()}
-    return json.dumps(head, sort_keys=True).encode() + b"\n" + payload
+    return encode_entry(CACHE_FORMAT, key, ("task", k), payload)
 
 
 def _task_path(cache: Path, k: int) -> Path:
@@ -125,71 +126,17 @@ def read_task(path: Path, key: str, k: int) -> list:
     Raises CacheEntryError (saying what is wrong) unless the header parses, its format, key,
     task index, payload length and SHA-256 all match and the payload decodes.
     """
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise CacheEntryError(f"unreadable ({exc})") from exc
-    head_raw, sep, payload = data.partition(b"\n")
-    if not sep:
-        raise CacheEntryError("has no header line (truncated or foreign file)")
-    try:
-        head = json.loads(head_raw)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise CacheEntryError(f"has an unreadable header ({exc})") from exc
-    if not isinstance(head, dict):
-        raise CacheEntryError("has a header that is not a JSON object")
-    for name, want in (("format", CACHE_FORMAT), ("key", key), ("task", k)):
-        if head.get(name) != want:
-            raise CacheEntryError(f"has {name} {head.get(name)!r}, expected {want!r}")
-    digest = head.get("sha256")
-    if not isinstance(digest, str) or len(digest) != 64:
-        raise CacheEntryError("has no SHA-256 checksum in its header")
-    if head.get("bytes") != len(payload):
-        raise CacheEntryError(f"holds {len(payload)} payload bytes, header says "
-                              f"{head.get('bytes')!r} (truncated or extended)")
-    if hashlib.sha256(payload).hexdigest() != digest:
-        raise CacheEntryError("fails its SHA-256 check (altered payload)")
-    try:
-        recs = json.loads(payload)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:  # pragma: no cover - checksummed
-        raise CacheEntryError(f"has an undecodable payload ({exc})") from exc
+    recs = read_entry_payload(path, CACHE_FORMAT, key, ("task", k))
     if not isinstance(recs, list) or not all(isinstance(r, dict) for r in recs):
         raise CacheEntryError("payload is not a list of records")
     return recs
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + f".partial{os.getpid()}")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def _work(args):
     k, seed, n_samples, n_pairs, res, cache, key = args
     payload = _encode(task_records(k, seed, n_samples, n_pairs, res))
-    _write_atomic(_task_path(cache, k), _entry(key, k, payload))
+    write_atomic(_task_path(cache, k), _entry(key, k, payload))
     return k, payload
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:
-        return True
-    return True
-
-
-def _remove_stale_partials(cache: Path) -> None:
-    """Delete temporary files left by killed runs (their writer process no longer exists)."""
-    for f in cache.glob("task_*.json.partial*"):
-        pid = f.name.rsplit(".partial", 1)[1]
-        if pid.isdigit() and not _pid_alive(int(pid)):
-            f.unlink(missing_ok=True)
 
 
 def validate_options(n_samples, n_pairs, seed, workers, out, resolution,
@@ -245,7 +192,7 @@ def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED
     except OSError as exc:
         raise OSError(f"out: cannot create the cache directory {cache}: "
                       f"{exc.strerror or exc}") from exc
-    _remove_stale_partials(cache)
+    remove_stale_partials(cache, "task_*.json")
     n_tasks = n_samples + n_pairs
     records: dict[int, list] = {}
     todo = []

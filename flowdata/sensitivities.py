@@ -91,6 +91,13 @@ import scipy
 from . import __version__
 from .sampling import N_PHI
 from .store import DATA_DIR, DatasetError, sha256_file
+from .taskcache import (
+    CacheEntryError,
+    encode_entry,
+    read_entry_payload,
+    remove_stale_partials,
+    write_atomic,
+)
 from .vessel import (
     NEAR_CONTACT_GAP,
     PRODUCTION,
@@ -116,7 +123,7 @@ CACHE_FORMAT = "flowdata-sensitivity-v1"
 MAX_WORKERS = 64
 DEFAULT_PATH = DATA_DIR / "sensitivities.parquet"
 COMPUTE_SOURCES = ("sensitivities.py", "vessel.py", "solver.py", "geometry.py", "quadrature.py",
-                   "stokes.py")
+                   "stokes.py", "taskcache.py")
 ARRAY_COLUMNS = ["d_fn_drp", "d_ft_drp", "d_fn_dd", "d_ft_dd"]
 MOTION_COLUMNS = ["d_vx_drp", "d_vy_drp", "d_omega_drp", "d_vx_dd", "d_vy_dd", "d_omega_dd"]
 SCALAR_COLUMNS = ["sample_id", "split", "u", "d", "y_c", "relative_position", "h_rp", "h_d",
@@ -134,10 +141,6 @@ _STENCILS = {"central": ((-1, -0.5), (1, 0.5)),
 class SensitivityError(DatasetError):
     """The stored sensitivity table is missing, damaged, of another version or does not
     match the stored sample set."""
-
-
-class CacheEntryError(ValueError):
-    """A sensitivity cache entry is unreadable, damaged or belongs to another run."""
 
 
 def _gap(d: float, rp: float, radius: float = RADIUS) -> float:
@@ -340,9 +343,7 @@ def _plain(v):
 
 
 def _entry(key: str, sample_id: int, payload: bytes) -> bytes:
-    head = {"format": CACHE_FORMAT, "key": key, "sample_id": int(sample_id),
-            "bytes": len(payload), "sha256": hashlib.sha256(payload).hexdigest()}
-    return json.dumps(head, sort_keys=True).encode() + b"\n" + payload
+    return encode_entry(CACHE_FORMAT, key, ("sample_id", sample_id), payload)
 
 
 def read_entry(path: Path, key: str, sample_id: int) -> dict:
@@ -351,63 +352,10 @@ def read_entry(path: Path, key: str, sample_id: int) -> dict:
     Raises CacheEntryError (saying what is wrong) unless the header parses, its format, key,
     sample id, payload length and SHA-256 match and the payload decodes to a record.
     """
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise CacheEntryError(f"unreadable ({exc})") from exc
-    head_raw, sep, payload = data.partition(b"\n")
-    if not sep:
-        raise CacheEntryError("has no header line (truncated or foreign file)")
-    try:
-        head = json.loads(head_raw)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise CacheEntryError(f"has an unreadable header ({exc})") from exc
-    if not isinstance(head, dict):
-        raise CacheEntryError("has a header that is not a JSON object")
-    for name, want in (("format", CACHE_FORMAT), ("key", key), ("sample_id", int(sample_id))):
-        if head.get(name) != want:
-            raise CacheEntryError(f"has {name} {head.get(name)!r}, expected {want!r}")
-    digest = head.get("sha256")
-    if not isinstance(digest, str) or len(digest) != 64:
-        raise CacheEntryError("has no SHA-256 checksum in its header")
-    if head.get("bytes") != len(payload):
-        raise CacheEntryError(f"holds {len(payload)} payload bytes, header says "
-                              f"{head.get('bytes')!r} (truncated or extended)")
-    if hashlib.sha256(payload).hexdigest() != digest:
-        raise CacheEntryError("fails its SHA-256 check (altered payload)")
-    try:
-        rec = json.loads(payload)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:  # pragma: no cover
-        raise CacheEntryError(f"has an undecodable payload ({exc})") from exc
+    rec = read_entry_payload(path, CACHE_FORMAT, key, ("sample_id", sample_id))
     if not isinstance(rec, dict) or any(c not in rec for c in ARRAY_COLUMNS + MOTION_COLUMNS):
         raise CacheEntryError("payload is not a sensitivity record")
     return rec
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + f".partial{os.getpid()}")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:
-        return True
-    return True
-
-
-def _remove_stale_partials(cache: Path) -> None:
-    for f in cache.glob("sample_*.json.partial*"):
-        pid = f.name.rsplit(".partial", 1)[1]
-        if pid.isdigit() and not _pid_alive(int(pid)):
-            f.unlink(missing_ok=True)
 
 
 def _work(args):
@@ -415,7 +363,7 @@ def _work(args):
     rec = pattern_sensitivities(d, y_c, u, x_c, h_rp=h_rp, h_d=h_d, resolution=res)
     rec = {k: _plain(v) for k, v in rec.items()}
     payload = json.dumps(rec, allow_nan=False, separators=(",", ":")).encode()
-    _write_atomic(_entry_path(cache, sid), _entry(key, sid, payload))
+    write_atomic(_entry_path(cache, sid), _entry(key, sid, payload))
     return sid, payload
 
 
@@ -522,7 +470,7 @@ def compute_sensitivities(out: str | Path | None = None, workers: int = 2, *,
     except OSError as exc:
         raise OSError(f"out: cannot create the cache directory {cache}: "
                       f"{exc.strerror or exc}") from exc
-    _remove_stale_partials(cache)
+    remove_stale_partials(cache, "sample_*.json")
     records: dict[int, dict] = {}
     todo = []
     for sid in ids:
@@ -605,7 +553,7 @@ def write_sensitivities(df: pd.DataFrame, meta: dict, path: Path) -> dict:
     meta = dict(meta)
     meta.update(schema_version=SCHEMA_VERSION, file=path.name, sha256=sha256_file(path),
                 n_rows=int(len(df)), bytes=path.stat().st_size)
-    _write_atomic(path.with_suffix(".json"),
+    write_atomic(path.with_suffix(".json"),
                   (json.dumps(meta, indent=2, sort_keys=True, allow_nan=False) + "\n").encode())
     return meta
 
