@@ -21,8 +21,8 @@ import numpy as np
 
 from .quadrature import gauss_legendre
 
-__all__ = ["Body", "Segment", "Wall", "circle_body", "clustered_circle_body", "cluster_angle",
-           "cluster_parameter", "vessel_box", "graded_breakpoints"]
+__all__ = ["Body", "Segment", "Curve", "Wall", "circle_body", "clustered_circle_body",
+           "cluster_angle", "cluster_parameter", "vessel_box", "graded_breakpoints"]
 
 
 @dataclass(frozen=True)
@@ -34,7 +34,11 @@ class Body:
     ``velocity`` (vx, vy, omega) is prescribed (um/s, rad/s). ``param``, if given, is the
     exact parametrisation t -> (x(t), x'(t)) on arrays of t; the solver then evaluates
     upsampled geometry exactly instead of interpolating the nodes (used for reparametrised
-    curves, whose coordinates are not band-limited).
+    curves, whose coordinates are not band-limited). ``slip``, if given, is the (N,)
+    tangential surface velocity (um/s, along the counterclockwise tangent) that the body
+    imposes on the fluid at its nodes relative to its rigid motion (a treadmill or
+    squirmer); only circles sampled uniformly in the polar angle may carry slip
+    (``circle_body``), see ``solver.slip_traction``.
     """
 
     x: np.ndarray
@@ -43,10 +47,17 @@ class Body:
     free: bool = True
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     param: object = None
+    slip: np.ndarray | None = None
 
     @property
     def N(self) -> int:
         return self.x.shape[0]
+
+    @property
+    def tangent(self) -> np.ndarray:
+        """Unit counterclockwise tangent (N, 2), t = (-n_y, n_x)."""
+        s = self.speed
+        return self.dx / s[:, None]
 
     @property
     def speed(self) -> np.ndarray:
@@ -63,14 +74,24 @@ class Body:
         return (2.0 * np.pi / self.N) * self.speed
 
 
-def circle_body(center, radius: float, N: int, free: bool = True, velocity=(0.0, 0.0, 0.0)):
-    """Circle of given radius sampled at phi_j = 2 pi j / N (phi from +x, counterclockwise)."""
+def circle_body(center, radius: float, N: int, free: bool = True, velocity=(0.0, 0.0, 0.0),
+                slip=None):
+    """Circle of given radius sampled at phi_j = 2 pi j / N (phi from +x, counterclockwise).
+
+    ``slip``: optional tangential surface velocity (um/s) at the nodes, an (N,) array or a
+    function of phi (rad, vessel frame).
+    """
     phi = 2.0 * np.pi * np.arange(N) / N
     c = np.asarray(center, dtype=float)
     x = c + radius * np.column_stack([np.cos(phi), np.sin(phi)])
     dx = radius * np.column_stack([-np.sin(phi), np.cos(phi)])
+    if slip is not None:
+        slip = np.asarray(slip(phi) if callable(slip) else slip, dtype=float)
+        if slip.shape != (N,) or not np.isfinite(slip).all():
+            raise ValueError(f"slip must be {N} finite tangential speeds (um/s), "
+                             f"got shape {slip.shape}")
     return Body(x=x, dx=dx, center=(float(c[0]), float(c[1])), free=free,
-                velocity=tuple(float(v) for v in velocity))
+                velocity=tuple(float(v) for v in velocity), slip=slip)
 
 
 def _cluster_shift(theta: np.ndarray, k: float) -> np.ndarray:
@@ -140,6 +161,16 @@ class Segment:
         a = np.asarray(self.a)
         b = np.asarray(self.b)
         return np.broadcast_to(b - a, np.shape(tau) + (2,)).copy()
+
+
+@dataclass(frozen=True)
+class Curve:
+    """Smooth parametrised piece: ``position(tau)`` (..., 2) and ``derivative(tau)`` on
+    tau in [0, 1] (um), cut into panels at ``breaks`` (fractions of tau)."""
+
+    position: object
+    derivative: object
+    breaks: np.ndarray
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,12 @@ a body is minus the jump of traction: q = -(sigma . n_out) - p_in n_out. The phy
 traction of the fluid on the body is therefore f = -q up to a constant normal stress, which
 the rank-one completion (below) fixes so that the mean normal stress is zero.
 
+A body with surface slip s(phi) (velocity s t relative to its rigid motion, t the
+counterclockwise tangent; ``Body.slip``) has a non-rigid interior flow, so its traction is
+f = sigma_in . n - q with sigma_in . n the interior Stokes traction of the slip alone
+(``slip_traction``, closed form on a circle); force and torque balances are unchanged, since
+the interior stress exerts no net force or torque on its own boundary.
+
 Free bodies add unknowns (U_x, U_y, Omega) and the equations int f ds = 0 and
 int (x - x_b) x f ds = 0. Each closed boundary carries the completion
 n(x) int n . sigma ds / |B| that removes the single layer's null vector n (a pure pressure),
@@ -41,7 +47,8 @@ from .quadrature import (
 )
 from .stokes import stokeslet, stokeslet_pressure
 
-__all__ = ["BoundarySolution", "solve_boundaries", "near_body_factor", "NEAR_PANEL_RATIO"]
+__all__ = ["BoundarySolution", "solve_boundaries", "slip_traction", "near_body_factor",
+           "NEAR_PANEL_RATIO"]
 
 NEAR_PANEL_RATIO = 2.0  # targets closer than this many panel half-lengths get graded rules
 near_body_factor = 6.0  # targets closer than this many node spacings get upsampled rules
@@ -249,6 +256,36 @@ def _operator(targets: np.ndarray, B, R0: float, self_ids=None) -> np.ndarray:
     return A
 
 
+def slip_traction(body: Body, mu: float) -> np.ndarray:
+    """Interior traction sigma_in . n (N, 2) (Pa) of the Stokes flow inside a circle of radius
+    a whose boundary moves tangentially at the body's slip s(phi) (um/s), u_r = 0.
+
+    Closed form per Fourier mode (stream function (A r^k + B r^(k+2)) e^(i k phi)): for
+    s = cos(k phi) or sin(k phi), sigma_rphi = 2 mu k s / a and
+    sigma_rr = (2 mu / (a k)) ds/dphi (k >= 1), up to a constant pressure; the k = 0 mode is
+    a rigid rotation with no stress. Requires nodes uniform in the polar angle (N even).
+    """
+    rel = body.x - np.asarray(body.center)
+    radius = np.hypot(rel[:, 0], rel[:, 1])
+    a = float(radius.mean())
+    phi = np.arctan2(rel[:, 1], rel[:, 0])
+    N = body.N
+    uniform = np.angle(np.exp(1j * (phi - phi[0] - 2.0 * np.pi * np.arange(N) / N)))
+    if np.ptp(radius) > 1e-9 * a or np.abs(uniform).max() > 1e-9 or N % 2:
+        raise ValueError("surface slip is supported only on circles sampled uniformly in the "
+                         "polar angle with an even node count (flowdata.geometry.circle_body)")
+    c = np.fft.rfft(body.slip)
+    k = np.arange(len(c))
+    c[0] = 0.0  # rigid rotation: no stress
+    rr = np.fft.irfft(1j * c, N)  # sum_k (1/k) d s_k / d phi
+    rphi = np.fft.irfft(k * c, N)  # sum_k k s_k
+    s_rr = 2.0 * mu / a * rr
+    s_rphi = 2.0 * mu / a * rphi
+    nrm = body.normal
+    tan = np.column_stack([-nrm[:, 1], nrm[:, 0]])
+    return s_rr[:, None] * nrm + s_rphi[:, None] * tan
+
+
 def _closed(B) -> bool:
     return isinstance(B, Body) or bool(getattr(B, "closed", False))
 
@@ -314,6 +351,8 @@ def solve_boundaries(bodies, walls, background, wall_velocity=None, mu: float = 
             vx, vy, om = B.velocity
             data[offs[ib]:offs[ib + 1]] = np.column_stack(
                 [vx - om * rel[:, 1], vy + om * rel[:, 0]])
+        if B.slip is not None:
+            data[offs[ib]:offs[ib + 1]] += B.slip[:, None] * B.tangent
         data[offs[ib]:offs[ib + 1]] -= ub[offs[ib]:offs[ib + 1]]
     rhs[:2 * M] = data.ravel()
     sol = scipy.linalg.solve(A, rhs, overwrite_a=True, overwrite_b=True, check_finite=False)
@@ -328,6 +367,8 @@ def solve_boundaries(bodies, walls, background, wall_velocity=None, mu: float = 
         else:
             motion.append(tuple(B.velocity))
         f = -4.0 * np.pi * mu * sig[ib]
+        if B.slip is not None:
+            f = f + slip_traction(B, mu)
         nrm = B.normal
         w = B.weights
         fn_mean = np.sum(np.einsum("nc,nc->n", f, nrm) * w) / w.sum()
