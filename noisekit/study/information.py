@@ -38,6 +38,9 @@ import pandas as pd
 from scipy.special import ndtr
 
 from ..estimation.bounds import (
+    _axis_gram,
+    _correlation,
+    _whitener,
     cramer_rao,
     fisher_information,
     recipe_prior_information,
@@ -46,6 +49,8 @@ from ..estimation.bounds import (
 )
 from ..estimation.evaluation import truth
 from ..estimation.reading_derivatives import (
+    _SERIES_LIMIT,
+    _SERIES_TERMS,
     frozen_derivatives,
     mode_readings,
     oscillator_susceptibility,
@@ -63,7 +68,8 @@ from .flow import FlowSet
 from .patterns import vessel_modes
 from .sensor_array import SensorArray
 
-__all__ = ["SENSITIVITY_MODES", "mode_sensitivities", "bounds_per_geometry", "bound_summary"]
+__all__ = ["SENSITIVITY_MODES", "mode_sensitivities", "bounds_per_geometry", "bound_summary",
+           "bound_rows"]
 
 SENSITIVITY_MODES = 24
 ROBOT_RADIUS_UM = 1.0
@@ -205,9 +211,10 @@ def bounds_per_geometry(flow: FlowSet, array: SensorArray, samples: pd.DataFrame
 
 def _covariance(j: np.ndarray) -> np.ndarray:
     """J^-1 by the pseudo-inverse of the unit-diagonal scaling (stable for near-singular J)."""
-    scale = 1.0 / np.sqrt(np.maximum(np.einsum("gpp->gp", j), 1e-300))
-    js = j * scale[:, :, None] * scale[:, None, :]
-    return np.linalg.pinv(js, rcond=1e-12, hermitian=True) * scale[:, :, None] * scale[:, None, :]
+    scale = 1.0 / np.sqrt(np.maximum(np.einsum("...pp->...p", j), 1e-300))
+    js = j * scale[..., :, None] * scale[..., None, :]
+    return (np.linalg.pinv(js, rcond=1e-12, hermitian=True) * scale[..., :, None]
+            * scale[..., None, :])
 
 
 def _mixture_median(sd: np.ndarray) -> float:
@@ -259,3 +266,288 @@ def bound_summary(per_geometry: pd.DataFrame, samples: pd.DataFrame) -> dict:
         out["rp_rms_van_trees"] = out["diameter_rms_van_trees"] = float("nan")
     out["direction_bound_quantile_0.9_deg"] = float(np.quantile(g["crb_direction_deg"], 0.9))
     return out
+
+
+# --------------------------------------------------------------------------- batched rows
+#: Keys of :func:`bound_summary`'s groups: every sample, and those at least this far from
+#: the axis.
+_GROUPS = (("", None), (":rp>=0.5", 0.5), (":rp>=0.2", 0.2))
+
+
+def bound_rows(flow: FlowSet, designs, samples: pd.DataFrame) -> list[dict]:
+    """``bound_summary(bounds_per_geometry(flow, array, samples, speed_scale), samples)`` for
+    every ``(array, speed_scale)`` of ``designs``, batched (the sweep's bound family).
+
+    The same equations as the per-design path, arranged for many designs: the geometry (modes,
+    their sensitivities, the prior) is prepared once; a frozen robot's reading derivatives and
+    wrong-side differences depend on the sensor count and the flow-speed scale only, so their
+    per-axis Gram matrices are formed once per (n, speed_scale) and each design only weights
+    them by its sigma_s^-2; a turning robot's derivatives (which depend on the window and the
+    oscillators' response) are formed design by design without the public entries' checks;
+    the Cramer-Rao bounds, the covariances, the Van Trees bounds and the summaries are then
+    computed for all designs at once. No operation mixes designs, so a row does not depend on
+    the other designs of the batch (test: equal to the per-design path within 1e-10).
+    """
+    designs = [(a, float(s)) for a, s in designs]
+    geo = _Geometry(flow, samples)
+    out: list[dict | None] = [None] * len(designs)
+    groups: dict = {}
+    for i, (array, s) in enumerate(designs):
+        groups.setdefault((array.n, bool(array.rotation), s), []).append(i)
+    for (n, rotation, s), idx in groups.items():
+        arrays = [designs[i][0] for i in idx]
+        per = (_turning_batch if rotation else _frozen_batch)(geo, arrays, n, s)
+        for i, row in zip(idx, _summaries(geo, per), strict=True):
+            out[i] = row
+    return out
+
+
+class _Geometry:
+    """The samples' modes, sensitivities, truth and prior, prepared once per batch."""
+
+    def __init__(self, flow: FlowSet, samples: pd.DataFrame):
+        self.modes = flow.modes[flow.rows(samples.index)][..., : SENSITIVITY_MODES + 1]
+        self.psi = samples["psi"].to_numpy()
+        self.omega = samples["omega"].to_numpy()
+        self.u = samples["u"].to_numpy()
+        self.d_rp, self.d_d = mode_sensitivities(flow, samples)
+        self.d_true = samples["d"].to_numpy()
+        self.rp_true = samples["relative_position"].to_numpy()
+        t = truth(samples)
+        self.prior_weights = recipe_prior_weights(t["relative_position_true"],
+                                                  t["diameter_true"], self.u)
+        self.prior = recipe_prior_information()
+        self.masks = [np.ones(len(samples), bool) if low is None else self.rp_true >= low
+                      for _, low in _GROUPS]
+
+    def scaled(self, s: float):
+        """(modes, omega, u, d_rp, d_d) at the flow-speed scale s (as the per-design path)."""
+        return (self.modes * s, self.omega * s, self.u * s, self.d_rp * s, self.d_d * s)
+
+
+def _noise_sds(arrays) -> np.ndarray:
+    return np.stack([a.noise_sd() if a.noise else np.full(2, 1e-300) for a in arrays])
+
+
+def _frozen_batch(geo: _Geometry, arrays, n: int, s: float) -> dict:
+    modes, _, u, d_rp, d_d = geo.scaled(s)
+    deriv = frozen_derivatives(modes, geo.psi, n, d_rp, d_d, u)
+    mu = mode_readings(modes, geo.psi, n)
+    alt = wrong_side_alternatives(modes, geo.psi, n)
+    gram = _axis_gram(deriv, False, None)  # (G, 2, P, P)
+    delta = np.moveaxis(alt - mu, 0, -3)  # (G, A, 2, n)
+    gram_side = _axis_gram(delta, False, None)  # (G, 2, A, A)
+    sd = _noise_sds(arrays)  # (D, 2)
+    j = _weigh(gram[None], sd)
+    d2 = _weigh(np.diagonal(gram_side, axis1=-2, axis2=-1)[None, ..., None], sd)[..., 0]
+    crb = cramer_rao(j)
+    rho = np.array([a.window_correlation for a in arrays])
+    interval = np.array([a.window_interval for a in arrays])
+    omega_bound = crb[..., 0] * (np.sqrt(2.0 * (1.0 - rho)) / interval)[:, None]
+    return _finish(geo, j, crb, d2, omega_bound, u, ("theta", "rp", "d", "u"))
+
+
+#: Designs of a turning batch evaluated together (bounds the memory to about 30 MB).
+_TURNING_CHUNK = 8
+
+
+def _turning_batch(geo: _Geometry, arrays, n: int, s: float) -> dict:
+    """The turning robot's J and wrong-side distances, a chunk of designs at a time: the
+    equations of :func:`~noisekit.estimation.reading_derivatives.turning_derivatives`,
+    ``turning_readings`` and ``side_flip.turning_wrong_side_alternatives`` with the
+    per-design window, oscillators and noise as leading arrays, every row (five derivatives,
+    the mean readings, the two alternatives) evaluated at the sensors by one matrix product
+    (the same complex product as the per-design path: a real one changes the last digits,
+    which the near-singular J of the shortest windows amplifies to 1e-6)."""
+    modes, omega, u, d_rp, d_d = geo.scaled(s)
+    k = np.arange(modes.shape[-1])
+    phases = np.exp(1j * np.outer(k, 2.0 * np.pi * np.arange(n) / n))
+    js, d2s = [], []
+    by_interval: dict = {}
+    for i, a in enumerate(arrays):
+        by_interval.setdefault(a.window_interval, []).append(i)
+    order = [i for idx in by_interval.values() for i in idx]
+    for interval, idx in by_interval.items():
+        shared = _TurningShared(geo, modes, omega, interval, k)
+        for lo in range(0, len(idx), _TURNING_CHUNK):
+            chunk = [arrays[i] for i in idx[lo: lo + _TURNING_CHUNK]]
+            j, d2 = _turning_chunk(shared, chunk, n, modes, omega, u, d_rp, d_d, k, phases)
+            js.append(j)
+            d2s.append(d2)
+    back = np.argsort(order)
+    j = np.concatenate(js)[back]
+    crb = cramer_rao(j)
+    return _finish(geo, j, crb, np.concatenate(d2s)[back], crb[..., 1], u,
+                   ("theta", "omega", "rp", "d", "u"))
+
+
+class _TurningShared:
+    """What the designs of a turning batch with one window interval share: the windows'
+    phases exp(i k (psi_0 + omega t_j)) of the true and the two wrong-side orientations."""
+
+    WINDOWS = 2
+
+    def __init__(self, geo, modes, omega, interval, k):
+        self.starts = interval * np.arange(self.WINDOWS)
+
+        def phase(psi, om):  # (1, G, W, 1, K + 1)
+            return np.exp(1j * k * (psi[:, None, None, None] + om[:, None, None, None]
+                                    * self.starts[:, None, None]))[None]
+
+        self.w = np.where(k == 0, 1.0, 2.0)
+        self.phase = phase(geo.psi, omega)
+        self.phase_turned = phase(geo.psi + np.pi, omega)
+        self.phase_mirror = phase(geo.psi + np.pi, -omega)
+        self.d_w = modes[None, :, None]
+        self.omega_factor = self.d_w * self.w * k * self.phase  # (1, G, W, 2, K + 1)
+
+
+def _window_b_subset(x: np.ndarray) -> np.ndarray:
+    """:func:`~noisekit.estimation.reading_derivatives._window_b`, its series evaluated only
+    where it is used (the same operations element by element, so the same values)."""
+    small = np.abs(x) < _SERIES_LIMIT
+    out = np.empty(x.shape, dtype=complex)
+    xs = x[small]
+    series = np.zeros(xs.shape, dtype=complex)
+    term = np.ones(xs.shape, dtype=complex)
+    for m in range(_SERIES_TERMS):
+        series += term / (m + 2)
+        term = term * (1j * xs) / (m + 1)
+    out[small] = series
+    xl = x[~small]
+    e = np.exp(1j * xl)
+    out[~small] = e / (1j * xl) + (e - 1.0) / xl**2
+    return out
+
+
+def _turning_chunk(sh: _TurningShared, arrays, n, modes, omega, u, d_rp, d_d, k, phases):
+    osc = [[a.design.oscillator(x) for x in AXES] for a in arrays]
+    om2 = np.array([[o.omega2 for o in pair] for pair in osc])[:, None, :, None]  # (D,1,2,1)
+    gam = np.array([[o.gamma for o in pair] for pair in osc])[:, None, :, None]
+    t = np.array([a.time for a in arrays])[:, None, None, None]  # (D, 1, 1, 1)
+    sd = _noise_sds(arrays)  # (D, 2)
+    nu = (k * omega[:, None])[None, :, None, :]  # (1, G, 1, K + 1)
+    w = sh.w
+
+    def response(nu):  # chi and A (the window average): (D, G, 2 or 1, K + 1)
+        chi = om2 / (om2 - nu**2 + 1j * gam * nu)
+        half = 0.5 * nu * t
+        return chi, np.exp(1j * half) * np.sinc(half / np.pi)
+
+    chi, avg = response(nu)
+    lag = (sh.starts - t[:, 0, 0])[:, None, :, None, None]  # (D, 1, W, 1, 1), t_ref = t
+    chi_avg = chi * avg
+    common = (w * chi * avg)[:, :, None] * sh.phase  # (D, G, W, 2, K + 1)
+    dchi = chi**2 * (2.0 * nu - 1j * gam) / om2
+    drift = (1j * chi * t * _window_b_subset(nu * t))[:, :, None]
+    rows = np.empty(common.shape[:2] + (8,) + common.shape[2:], dtype=complex)
+    base = np.multiply(sh.d_w, common, out=rows[:, :, 5])
+    np.multiply(-1j * k, base, out=rows[:, :, 0])
+    np.multiply(sh.omega_factor, 1j * chi_avg[:, :, None] * lag + drift
+                + (dchi * avg)[:, :, None], out=rows[:, :, 1])
+    np.multiply(d_rp[None, :, None], common, out=rows[:, :, 2])
+    np.multiply(d_d[None, :, None], common, out=rows[:, :, 3])
+    np.divide(base, u[None, :, None, None, None], out=rows[:, :, 4])
+    # the wrong-side alternatives: turned by pi (same omega), and the mirror image (negated,
+    # turning at -omega)
+    np.multiply(sh.d_w, (chi_avg * w)[:, :, None] * sh.phase_turned, out=rows[:, :, 6])
+    chi_m, avg_m = response(-nu)
+    np.multiply(sh.d_w, (chi_m * avg_m * w)[:, :, None] * sh.phase_mirror, out=rows[:, :, 7])
+    np.negative(rows[:, :, 7], out=rows[:, :, 7])
+    # one product per design (a design's digits must not depend on the batch)
+    x = np.stack([np.real(r.reshape(-1, r.shape[-1]) @ phases).reshape(r.shape[:-1] + (n,))
+                  for r in rows])
+    # window whitening M (R, W), M^T M = C^+, per design
+    m = np.stack([_whitener(_correlation(a.window_correlation, sh.WINDOWS)) for a in arrays])
+    x = np.concatenate([x[:, :, :5], x[:, :, 6:] - x[:, :, 5:6]], axis=2)  # derivs, deltas
+    m = m[:, None, None, :, :, None, None]  # (D, 1, 1, R, W, 1, 1)
+    y = m[:, :, :, :, 0] * x[:, :, :, None, 0]
+    for i in range(1, sh.WINDOWS):
+        y = y + m[:, :, :, :, i] * x[:, :, :, None, i]  # (D, G, P + A, R, 2, n)
+    y = np.swapaxes(y, -3, -2)
+    y = np.swapaxes(y.reshape(*y.shape[:-2], -1), -3, -2)  # (D, G, 2, P + A, R n)
+    deriv = y[..., :5, :]
+    j = _weigh(deriv @ np.swapaxes(deriv, -1, -2), sd)
+    d2 = _weigh(np.sum(y[..., 5:, :] ** 2, axis=-1)[..., None], sd)[..., 0]
+    return j, d2
+
+
+def _weigh(gram: np.ndarray, sd: np.ndarray) -> np.ndarray:
+    """sum_s gram_s / sigma_s^2 for gram (D, G, 2, P, Q) and sd (D, 2): element by element,
+    so that a design's result does not depend on the others in the batch."""
+    inv_var = (1.0 / sd**2)[:, None, :, None, None]
+    return gram[:, :, 0] * inv_var[:, :, 0] + gram[:, :, 1] * inv_var[:, :, 1]
+
+
+def _finish(geo, j, crb, d2, omega_bound, u, names) -> dict:
+    """The per-geometry columns of :func:`bounds_per_geometry` for a stack of designs."""
+    cov = _covariance(j)
+    i_rp, i_d = names.index("rp"), names.index("d")
+    grad = np.zeros((len(geo.psi), len(names)))  # distance = d/2 - rp (d/2 - r)
+    grad[:, i_rp] = -(geo.d_true / 2.0 - ROBOT_RADIUS_UM)
+    grad[:, i_d] = 0.5 * (1.0 - geo.rp_true)
+    quad = np.sum(np.sum(cov * grad[:, None, :], axis=-1) * grad, axis=-1)
+    dist = np.sqrt(np.maximum(quad, 0.0))
+    pairwise = ndtr(-0.5 * np.sqrt(np.maximum(d2, 0.0)))
+    return {"crb_direction_deg": np.degrees(crb[..., 0]), "crb_rp": crb[..., i_rp],
+            "crb_diameter_um": crb[..., i_d], "crb_distance_um": dist,
+            "crb_flow_speed_rel": crb[..., names.index("u")] / np.abs(u),
+            "crb_omega": omega_bound,
+            "wrong_side_union": np.minimum(1.0, pairwise.sum(axis=-1)), "J": j}
+
+
+def _mixture_medians(sd: np.ndarray) -> np.ndarray:
+    """:func:`_mixture_median` of every row of ``sd`` (D, G), the bisections side by side."""
+    finite = np.all(np.isfinite(sd), axis=-1)
+    if not np.all(finite):  # rows with unidentifiable geometries: the per-row bisection
+        out = np.empty(len(sd))
+        out[~finite] = [_mixture_median(row) for row in sd[~finite]]
+        if np.any(finite):
+            out[finite] = _mixture_medians(sd[finite])
+        return out
+    lo = np.zeros(len(sd))
+    hi = 10.0 * sd.max(axis=-1)
+    live = np.arange(len(sd))
+    for _ in range(100):
+        mid = 0.5 * (lo[live] + hi[live])
+        # a row whose midpoint is one of its ends has converged: its later steps change
+        # nothing, so dropping it leaves the result of all 100 steps
+        moving = (mid != lo[live]) & (mid != hi[live])
+        live, mid = live[moving], mid[moving]
+        if not live.size:
+            break
+        below = np.mean(2.0 * ndtr(mid[:, None] / sd[live]) - 1.0, axis=-1) < 0.5
+        lo[live] = np.where(below, mid, lo[live])
+        hi[live] = np.where(below, hi[live], mid)
+    return 0.5 * (lo + hi)
+
+
+def _summaries(geo: _Geometry, per: dict) -> list[dict]:
+    """:func:`bound_summary` of each design of a stack of per-geometry columns (D, G)."""
+    mean_abs = np.sqrt(2.0 / np.pi)
+    cols: dict[str, np.ndarray] = {}
+    for (label, _), sel in zip(_GROUPS, geo.masks, strict=True):
+        # contiguous rows: a mean over a row is then numpy's pairwise sum of that row alone
+        # (a boolean selection on the last axis is laid out column by column)
+        c = {k: np.ascontiguousarray(per[k][:, sel])
+             for k in ("crb_direction_deg", "wrong_side_union", "crb_rp", "crb_diameter_um")}
+        cols[f"wall_direction_median_error_deg{label}"] = _mixture_medians(
+            c["crb_direction_deg"])
+        cols[f"wall_direction_mean_error_deg{label}"] = mean_abs * np.mean(
+            c["crb_direction_deg"], axis=-1)
+        cols[f"wrong_side_fraction{label}"] = np.mean(c["wrong_side_union"], axis=-1)
+        cols[f"rp_rms{label}"] = np.sqrt(np.mean(c["crb_rp"] ** 2, axis=-1))
+        cols[f"diameter_rms{label}"] = np.sqrt(np.mean(c["crb_diameter_um"] ** 2, axis=-1))
+    cols["distance_rms"] = np.sqrt(np.mean(per["crb_distance_um"] ** 2, axis=-1))
+    cols["omega_mean_abs_error"] = mean_abs * np.mean(per["crb_omega"], axis=-1)
+    cols["speed_mean_rel_error"] = mean_abs * np.mean(per["crb_flow_speed_rel"], axis=-1)
+    per = {k: np.ascontiguousarray(v) for k, v in per.items()}
+    j = per["J"]
+    if j.shape[-1] == 4:  # frozen robot: (theta, rp, d, u), the recipe's prior
+        vt = van_trees_bound(j, geo.prior, geo.prior_weights)
+        cols["rp_rms_van_trees"], cols["diameter_rms_van_trees"] = vt[:, 1], vt[:, 2]
+    else:
+        cols["rp_rms_van_trees"] = cols["diameter_rms_van_trees"] = np.full(len(j), np.nan)
+    cols["direction_bound_quantile_0.9_deg"] = np.quantile(per["crb_direction_deg"], 0.9,
+                                                           axis=-1)
+    return [{k: float(v[i]) for k, v in cols.items()} for i in range(len(j))]

@@ -219,10 +219,26 @@ def read_cache_entry(path: Path, key: str) -> list[dict] | None:
     return None
 
 
-def run_design(point: DesignPoint, config: SweepConfig) -> list[dict]:
-    """Monte Carlo and noise-free floor of one design: one record per estimator variant."""
+def bound_records(points, config: SweepConfig) -> list[dict]:
+    """The bound family's row of every design of ``points``, batched over the designs
+    (:func:`~noisekit.study.information.bound_rows`; a row does not depend on the others)."""
+    from .information import bound_rows
+    from .sensor_array import SensorArray
+
+    flow = _flow(config.flow_path)
+    samples = flow.split("test")
+    if config.max_samples is not None:
+        samples = samples.iloc[: config.max_samples]
+    designs = [(SensorArray(p.sensor_design(config.fluid), p.time, rotation=p.rotation),
+                p.speed_scale) for p in points]
+    return bound_rows(flow, designs, samples)
+
+
+def run_design(point: DesignPoint, config: SweepConfig, bound: dict | None = None
+               ) -> list[dict]:
+    """Monte Carlo and noise-free floor of one design: one record per estimator variant.
+    ``bound``: the design's bound row when computed already (:func:`bound_records`)."""
     from ..sensor.snr import to_db
-    from .information import bound_summary, bounds_per_geometry
     from .montecarlo import analytic_snr, monte_carlo
     from .sensor_array import SensorArray
 
@@ -235,11 +251,8 @@ def run_design(point: DesignPoint, config: SweepConfig) -> list[dict]:
     floor = monte_carlo(flow, SensorArray(design, point.time, rotation=point.rotation,
                                           noise=False), realizations=1, **kw)
     floor_rows = {r["variant"]: r for r in floor.summary().to_dict("records")}
-    samples = flow.split("test")
-    if config.max_samples is not None:
-        samples = samples.iloc[: config.max_samples]
-    bound = bound_summary(bounds_per_geometry(flow, array, samples, point.speed_scale),
-                          samples)
+    if bound is None:
+        bound = bound_records([point], config)[0]
     test = noisy.estimates.drop_duplicates("sample_id")
     snr_a = analytic_snr(array)
     records = []
@@ -262,16 +275,17 @@ def run_design(point: DesignPoint, config: SweepConfig) -> list[dict]:
     return records
 
 
-def _run_cached(point: DesignPoint, config: SweepConfig, cache_dir: str | None) -> list[dict]:
+def _run_cached(point: DesignPoint, config: SweepConfig, cache_dir: str | None,
+                bound: dict | None = None) -> list[dict]:
     if cache_dir is None:
-        return run_design(point, config)
+        return run_design(point, config, bound)
     key = task_key(point, config)
     path = Path(cache_dir) / f"{key}.json"
     records = read_cache_entry(path, key)
     if records is not None:
         return records
     # JSON round trip first, so that the digest covers exactly what a later read parses
-    records = json.loads(json.dumps(run_design(point, config), default=float))
+    records = json.loads(json.dumps(run_design(point, config, bound), default=float))
     write_text_atomic(path, json.dumps({"schema": CACHE_SCHEMA, "key": key,
                                         "point": asdict(point), "records": records,
                                         "sha256": _records_digest(records)}))
@@ -290,12 +304,25 @@ def run_sweep(points, config: SweepConfig = SweepConfig(), *, workers: int | Non
     if not isinstance(config, SweepConfig):
         raise ValueError(f"config must be a SweepConfig; got {type(config).__name__}")
     workers = check_parallel(workers, scheduler)
+    bounds = _bounds_to_compute(points, config, cache_dir)
     if scheduler is not None:
-        results = _run_dask(points, config, scheduler, cache_dir, progress)
+        results = _run_dask(points, config, scheduler, cache_dir, progress, bounds)
     else:
-        results = _run_local(points, config, workers, cache_dir, progress)
+        results = _run_local(points, config, workers, cache_dir, progress, bounds)
     table = pd.DataFrame([r for res in results for r in res])
     return table
+
+
+def _bounds_to_compute(points, config: SweepConfig, cache_dir: str | None) -> list:
+    """The bound rows of the designs without a cache entry, batched here in one go (a design
+    whose entry turns out damaged computes its own; the rows do not depend on the batch)."""
+    todo = [i for i, p in enumerate(points) if cache_dir is None
+            or not (Path(cache_dir) / f"{task_key(p, config)}.json").exists()]
+    bounds: list = [None] * len(points)
+    if todo:
+        for i, row in zip(todo, bound_records([points[i] for i in todo], config), strict=True):
+            bounds[i] = row
+    return bounds
 
 
 SCHEDULER_SCHEMES = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
@@ -324,12 +351,12 @@ def _bar(total: int, progress: bool, desc: str):
     return tqdm(total=total, disable=not progress, desc=desc, unit="design")
 
 
-def _run_local(points, config, workers, cache_dir, progress):
+def _run_local(points, config, workers, cache_dir, progress, bounds):
     results = [None] * len(points)
     with _bar(len(points), progress, "design sweep") as bar:
         if workers == 1:
             for i, p in enumerate(points):
-                results[i] = _run_cached(p, config, cache_dir)
+                results[i] = _run_cached(p, config, cache_dir, bounds[i])
                 bar.update()
             return results
         import multiprocessing as mp
@@ -343,7 +370,7 @@ def _run_local(points, config, workers, cache_dir, progress):
         try:
             with ProcessPoolExecutor(max_workers=workers,
                                      mp_context=mp.get_context("spawn")) as pool:
-                futures = {pool.submit(_run_cached, p, config, cache_dir): i
+                futures = {pool.submit(_run_cached, p, config, cache_dir, bounds[i]): i
                            for i, p in enumerate(points)}
                 for fut in as_completed(futures):
                     results[futures[fut]] = fut.result()
@@ -360,7 +387,7 @@ def _run_local(points, config, workers, cache_dir, progress):
 _BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def _run_dask(points, config, scheduler, cache_dir, progress):
+def _run_dask(points, config, scheduler, cache_dir, progress, bounds):
     try:
         from distributed import Client, as_completed
     except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -375,8 +402,8 @@ def _run_dask(points, config, scheduler, cache_dir, progress):
             raise OSError(f"scheduler {scheduler} is unreachable (no answer within "
                           f"{CONNECT_TIMEOUT} s): {exc}") from None
     try:
-        futures = client.map(_run_cached, points, config=config, cache_dir=cache_dir,
-                             pure=False)
+        futures = client.map(_run_cached, points, [config] * len(points),
+                             [cache_dir] * len(points), bounds, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         results = [None] * len(points)
         with _bar(len(points), progress, "design sweep (dask)") as bar:

@@ -70,3 +70,25 @@ def test_surrogate_derivatives_agree_with_the_solvers_central_differences(flow):
     for a, b, median in zip(surrogate, solver, (5e-3, 2e-2), strict=True):
         rel = np.linalg.norm(a - b, axis=(-2, -1)) / np.linalg.norm(b, axis=(-2, -1))
         assert np.median(rel) < median and np.quantile(rel, 0.9) < 10 * median
+
+
+def test_batched_bound_rows_match_the_per_design_path(flow):
+    from noisekit.study.information import bound_rows
+    from noisekit.study.sweep import design_grid
+
+    s = flow.split("test").iloc[:60]
+    points = (design_grid(n=(15, 30), time=(1e-3, 2e-2), rotation=(True, False))
+              + design_grid(n=(30,), coverage=(0.25,), shape=(3.0,), time=(0.5,),
+                            speed_scale=(2.0,), rotation=(True, False)))
+    designs = [(SensorArray(p.sensor_design(), p.time, rotation=p.rotation), p.speed_scale)
+               for p in points]
+    rows = bound_rows(flow, designs, s)
+    for (array, scale), row in zip(designs, rows, strict=True):
+        ref = bound_summary(bounds_per_geometry(flow, array, s, scale), s)
+        assert row.keys() == ref.keys()
+        np.testing.assert_allclose([row[k] for k in ref], list(ref.values()), rtol=1e-10,
+                                   equal_nan=True)
+    # a design's row does not depend on the other designs of the batch
+    for i in (0, 3, len(designs) - 1):
+        alone = bound_rows(flow, designs[i: i + 1], s)[0]
+        np.testing.assert_array_equal(list(alone.values()), list(rows[i].values()))
