@@ -1,0 +1,131 @@
+"""Stored scenarios of the paper's section "Generalizations": one parquet table and one JSON
+sidecar per scenario in ``flowdata/data/scenarios/`` (``SCENARIO_DIR``), written atomically
+with a SHA-256 checksum and validated on load, like the sample set (``store.py``).
+
+Schema (one row per body per solved state, ``SCENARIO_SCHEMA_VERSION`` = 1):
+
+=====================  ========================================================================
+scenario               str; the scenario's name ("curved", "ellipse", "cells", "group",
+                       "locomotion")
+case                   str; a configuration within it (e.g. "ellipse_90", "circle", "alone_3")
+state                  int; 0, 1, ... in time order within the case
+time                   s; the state's time (e.g. -0.005 and 0 for a 5 ms motion pair)
+body                   int; the body's index within the case's solve
+role                   "robot" | "cell"
+shape                  "circle" | "ellipse" | "cell"
+free                   bool; force- and torque-free (else prescribed motion)
+x_c, y_c, angle        body centre (um) and the direction of its front (rad, vessel frame)
+vx, vy, omega          body velocity (um/s) and angular velocity (rad/s, counterclockwise > 0)
+actuation              slip amplitude B_1 (um/s) of s = B_1 sin(theta - angle) (0: passive)
+u, d                   signed max Poiseuille speed at the inlet (um/s), nominal diameter (um)
+wall_direction         rad, vessel frame: from the body's centre to the nearest wall point
+wall_distance          um: centre to the nearest wall point
+local_diameter         um: chord through the centre along wall_direction, wall to wall
+contact_radius         um: centre to the body's surface along wall_direction
+force_residual, ...    solver force/torque residuals and spectral tail (accuracy proxies)
+fn, ft                 list<float64> of length n_phi: f_n, f_t (Pa) at the polar angles
+                       phi_j = 2 pi j / n_phi about the centre, vessel frame
+                       (``flowdata.scene.pattern``; mean normal stress removed)
+=====================  ========================================================================
+
+Sidecar: ``schema_version``, ``scenario``, ``sha256``, ``n_rows``, ``n_phi``, ``bytes``,
+``file``, ``description`` and ``choices`` (every geometry choice, with the reason), plus
+whatever the scenario adds (for the curved vessel: the wall polylines).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .store import DATA_DIR, sha256_file
+
+__all__ = ["SCENARIO_SCHEMA_VERSION", "SCENARIO_DIR", "SCENARIO_COLUMNS", "ScenarioError",
+           "write_scenario", "read_scenario", "scenario_path"]
+
+SCENARIO_SCHEMA_VERSION = 1
+SCENARIO_DIR = DATA_DIR / "scenarios"
+SCENARIO_COLUMNS = ["scenario", "case", "state", "time", "body", "role", "shape", "free",
+                    "x_c", "y_c", "angle", "vx", "vy", "omega", "actuation", "u", "d",
+                    "wall_direction", "wall_distance", "local_diameter", "contact_radius",
+                    "force_residual", "torque_residual", "spectral_tail"]
+
+
+class ScenarioError(ValueError):
+    """A stored scenario is missing, truncated, altered or of the wrong version."""
+
+
+def scenario_path(name: str, folder: Path | None = None) -> Path:
+    """The parquet path of scenario ``name`` (letters, digits, '_' and '-')."""
+    if not isinstance(name, str) or not name or not all(c.isalnum() or c in "_-" for c in name):
+        raise ValueError(f"scenario name must be letters, digits, '_' or '-', got {name!r}")
+    return Path(SCENARIO_DIR if folder is None else folder) / f"{name}.parquet"
+
+
+def _atomic(path: Path, write) -> None:
+    tmp = path.with_name(path.name + f".partial{os.getpid()}")
+    write(tmp)
+    with open(tmp, "rb+") as fh:
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def write_scenario(df: pd.DataFrame, meta: dict, name: str, folder: Path | None = None) -> dict:
+    """Validate the table's columns, then write table and sidecar atomically; returns the
+    sidecar's content."""
+    missing = [c for c in SCENARIO_COLUMNS + ["fn", "ft"] if c not in df.columns]
+    if missing:
+        raise ValueError(f"scenario table lacks columns {missing}")
+    n_phi = {len(v) for v in df["fn"]} | {len(v) for v in df["ft"]}
+    if len(n_phi) != 1:
+        raise ValueError(f"stress arrays of unequal lengths {sorted(n_phi)}")
+    path = scenario_path(name, folder)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _atomic(path, lambda p: df.to_parquet(p, engine="pyarrow", compression="zstd",
+                                          index=False))
+    meta = dict(meta)
+    meta.update(schema_version=SCENARIO_SCHEMA_VERSION, scenario=name, file=path.name,
+                sha256=sha256_file(path), n_rows=int(len(df)), n_phi=int(n_phi.pop()),
+                bytes=path.stat().st_size)
+    text = (json.dumps(meta, indent=2, sort_keys=True, allow_nan=False) + "\n").encode()
+    _atomic(path.with_suffix(".json"), lambda p: Path(p).write_bytes(text))
+    return meta
+
+
+def read_scenario(name: str, folder: Path | None = None,
+                  verify: bool = True) -> tuple[pd.DataFrame, dict]:
+    """Read and validate scenario ``name``: sidecar present and of this schema version,
+    checksum, row count, columns and stress-array lengths. Raises ScenarioError."""
+    path = scenario_path(name, folder)
+    side = path.with_suffix(".json")
+    for f in (path, side):
+        if not f.is_file():
+            raise ScenarioError(f"scenario file {f} not found; run `flowdata scenario {name}`")
+    try:
+        meta = json.loads(side.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ScenarioError(f"{side} is not readable JSON: {exc}") from exc
+    if not isinstance(meta, dict) or meta.get("schema_version") != SCENARIO_SCHEMA_VERSION:
+        ver = meta.get("schema_version") if isinstance(meta, dict) else None
+        raise ScenarioError(f"{side}: schema_version {ver!r} is not supported (this flowdata "
+                            f"reads version {SCENARIO_SCHEMA_VERSION})")
+    if verify and sha256_file(path) != meta.get("sha256"):
+        raise ScenarioError(f"{path}: SHA-256 does not match the recorded "
+                            f"{meta.get('sha256')} (file truncated or altered)")
+    try:
+        df = pd.read_parquet(path, engine="pyarrow")
+    except Exception as exc:  # noqa: BLE001 - any reader failure means a damaged file
+        raise ScenarioError(f"{path} cannot be read as parquet: {exc}") from exc
+    missing = [c for c in SCENARIO_COLUMNS + ["fn", "ft"] if c not in df.columns]
+    if missing:
+        raise ScenarioError(f"{path}: missing columns {missing}")
+    if len(df) != meta.get("n_rows"):
+        raise ScenarioError(f"{path}: {len(df)} rows, the sidecar says {meta.get('n_rows')}")
+    lens = np.concatenate([df["fn"].map(len).to_numpy(), df["ft"].map(len).to_numpy()])
+    if not np.all(lens == meta.get("n_phi")):
+        raise ScenarioError(f"{path}: stress arrays do not all have n_phi = {meta.get('n_phi')}")
+    return df, meta
