@@ -76,37 +76,70 @@ def rms(x) -> float:
     return float(np.sqrt(np.mean(x**2))) if x.size else float("nan")
 
 
-def _by_group(e: pd.DataFrame, column: str, stat) -> dict[str, float]:
-    return {g: stat(e.loc[e["group"] == g, column]) for g in GROUPS}
+def _columns(e) -> dict[str, np.ndarray]:
+    """The columns of an error frame (or a dict of arrays) as numpy arrays."""
+    if isinstance(e, dict):
+        return e
+    return {c: e[c].to_numpy() for c in e.columns if c not in ("group", "variant",
+                                                                "sample_id")}
 
 
-def summary(e: pd.DataFrame) -> dict:
-    """The paper's metrics of one error frame (see ``errors``), stable keys."""
+def _mean(x: np.ndarray) -> float:
+    """pandas' Series.mean: the mean of the non-NaN values (NaN when there are none)."""
+    x = np.asarray(x, dtype=float)
+    if x.size and not np.isnan(x).any():
+        return float(np.mean(x))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        keep = x[~np.isnan(x)]
+        return float(np.mean(keep)) if keep.size else float("nan")
+
+
+def _median(x: np.ndarray) -> float:
+    x = np.asarray(x, dtype=float)
+    keep = x[~np.isnan(x)]
+    return float(np.median(keep)) if keep.size else float("nan")
+
+
+def group_masks(rp_true: np.ndarray) -> dict[str, np.ndarray]:
+    """The paper's relative-position groups (:func:`rp_group`) as boolean masks."""
+    return {GROUPS[0]: rp_true < 0.2, GROUPS[1]: (rp_true >= 0.2) & (rp_true < 0.5),
+            GROUPS[2]: rp_true >= 0.5}
+
+
+def summary(e) -> dict:
+    """The paper's metrics of one error frame (see ``errors``; or a dict of its columns as
+    arrays), stable keys."""
+    c = _columns(e)
+    groups = group_masks(np.asarray(c["relative_position_true"], dtype=float))
+    rp_true = c["relative_position_true"]
+
+    def by_group(column, stat):
+        return {g: stat(c[column][m]) for g, m in groups.items()}
+
     out = {
-        "n_samples": int(len(e)),
-        "group_counts": {g: int((e["group"] == g).sum()) for g in GROUPS},
-        "wall_direction_mean_error_deg": float(e["wall_direction_error_deg"].mean()),
-        "wall_direction_mean_error_deg_by_group": _by_group(
-            e, "wall_direction_error_deg", lambda x: float(np.mean(x))),
-        "motion_direction_mean_error_deg": float(e["motion_direction_error_deg"].mean()),
-        "motion_direction_correct_fraction": float(e["motion_direction_correct"].mean()),
-        "rp_rms": rms(e["rp_error"]),
-        "diameter_rms": rms(e["diameter_error"]),
+        "n_samples": int(len(rp_true)),
+        "group_counts": {g: int(m.sum()) for g, m in groups.items()},
+        "wall_direction_mean_error_deg": _mean(c["wall_direction_error_deg"]),
+        "wall_direction_mean_error_deg_by_group": by_group("wall_direction_error_deg", _mean),
+        "motion_direction_mean_error_deg": _mean(c["motion_direction_error_deg"]),
+        "motion_direction_correct_fraction": _mean(c["motion_direction_correct"]),
+        "rp_rms": rms(c["rp_error"]),
+        "diameter_rms": rms(c["diameter_error"]),
         "diameter_rms_by_group": {
-            "rp<0.2": rms(e.loc[e["relative_position_true"] < 0.2, "diameter_error"]),
-            "rp>=0.2": rms(e.loc[e["relative_position_true"] >= 0.2, "diameter_error"]),
+            "rp<0.2": rms(c["diameter_error"][rp_true < 0.2]),
+            "rp>=0.2": rms(c["diameter_error"][rp_true >= 0.2]),
         },
-        "distance_rms": rms(e["distance_error"]),
-        "distance_rms_by_group": _by_group(e, "distance_error", rms),
+        "distance_rms": rms(c["distance_error"]),
+        "distance_rms_by_group": by_group("distance_error", rms),
     }
-    if "omega_error" in e:
+    if "omega_error" in c:
         out.update(
-            omega_mean_abs_error=float(np.abs(e["omega_error"]).mean()),
-            omega_min_correlation=float(
-                np.minimum(e["correlation_n"], e["correlation_t"]).min()),
-            speed_ratio_median_rel_error=float(e["speed_ratio_rel_error"].median()),
-            speed_mean_rel_error=float(e["speed_rel_error"].mean()),
-            speed_mean_rel_error_by_group=_by_group(e, "speed_rel_error",
-                                                    lambda x: float(np.mean(x))),
+            omega_mean_abs_error=_mean(np.abs(c["omega_error"])),
+            omega_min_correlation=float(np.nanmin(
+                np.minimum(c["correlation_n"], c["correlation_t"])))
+            if not np.all(np.isnan(c["correlation_n"])) else float("nan"),
+            speed_ratio_median_rel_error=_median(c["speed_ratio_rel_error"]),
+            speed_mean_rel_error=_mean(c["speed_rel_error"]),
+            speed_mean_rel_error_by_group=by_group("speed_rel_error", _mean),
         )
     return out

@@ -8,6 +8,7 @@ Any leading axes are a batch. Stresses are in Pa, within the physical range of
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from ..validation import require_count, require_real_array, require_stress_array
@@ -192,7 +193,88 @@ MAX_ITERATIONS = 100
 
 
 def _maximise_trigonometric(b: np.ndarray, grid: int | None = None, iterations: int = 6):
-    """:func:`maximise_trigonometric` on a checked complex array (internal callers)."""
+    """:func:`maximise_trigonometric` on a checked complex array (internal callers): the
+    compiled kernel :func:`_maximise_rows` (the same steps, row by row)."""
+    shape, width = b.shape[:-1], b.shape[-1]
+    flat = np.ascontiguousarray(b.reshape(-1, width), dtype=complex)
+    n_grid = int(grid) if grid is not None else max(64, 16 * max(width - 1, 1))
+    theta, value = _maximise_rows(flat, n_grid, int(iterations))
+    return theta.reshape(shape), value.reshape(shape)
+
+
+@numba.njit(cache=True, nogil=True)
+def _maximise_rows(b, n_grid, iterations):  # pragma: no cover - compiled
+    rows, width = b.shape
+    h = 2.0 * np.pi / n_grid
+    eps16 = 16.0 * np.finfo(np.float64).eps
+    # exp(-i k theta_j) at the grid nodes, k = 0..K
+    table = np.empty((n_grid, width), dtype=np.complex128)
+    for j in range(n_grid):
+        for k in range(width):
+            table[j, k] = np.exp(-1j * (k * (h * j)))
+    g = np.empty(n_grid)
+    out_theta = np.empty(rows)
+    out_value = np.empty(rows)
+    z = np.empty(width, dtype=np.complex128)
+    for r in range(rows):
+        curv = 0.0
+        total = 0.0
+        for k in range(width):
+            a = abs(b[r, k])
+            curv += k * k * a
+            total += a
+        best = -np.inf
+        for j in range(n_grid):
+            acc = 0.0
+            for k in range(width):
+                acc += (b[r, k] * table[j, k]).real
+            g[j] = acc
+            if acc > best:
+                best = acc
+        margin = 0.25 * h * h * curv
+        rounding = eps16 * total
+        win_theta = 0.0
+        win_value = -np.inf
+        for j in range(n_grid):
+            gj = g[j]
+            if not (gj >= g[j - 1] and gj >= g[(j + 1) % n_grid] and gj >= best - margin):
+                continue
+            theta = h * j
+            for _ in range(iterations):
+                z[0] = 1.0
+                step_z = np.exp(-1j * theta)
+                for k in range(1, width):
+                    z[k] = z[k - 1] * step_z if k > 1 else step_z
+                d1 = 0.0
+                d2 = 0.0
+                for k in range(width):
+                    e = b[r, k] * z[k]
+                    d1 += (e * (-1j * k)).real
+                    d2 += (e * (-(k * k))).real
+                step = -d1 / d2 if d2 < 0.0 else 0.0
+                theta += min(max(step, -h), h)
+            z[0] = 1.0
+            step_z = np.exp(-1j * theta)
+            for k in range(1, width):
+                z[k] = z[k - 1] * step_z if k > 1 else step_z
+            refined = 0.0
+            for k in range(width):
+                refined += (b[r, k] * z[k]).real
+            if refined >= gj - rounding:
+                value = refined
+            else:
+                theta, value = h * j, gj
+            if value > win_value:  # the first of equal values wins
+                win_theta, win_value = theta, value
+        win_theta = win_theta % (2.0 * np.pi)
+        out_theta[r] = 0.0 if win_theta >= 2.0 * np.pi else win_theta
+        out_value[r] = win_value
+    return out_theta, out_value
+
+
+def _maximise_trigonometric_numpy(b: np.ndarray, grid: int | None = None,
+                                  iterations: int = 6):
+    """The numpy form of :func:`_maximise_trigonometric` (the reference of its test)."""
     shape, width = b.shape[:-1], b.shape[-1]
     flat = b.reshape(-1, width)
     k = np.arange(width)

@@ -138,16 +138,23 @@ class MonteCarloResult:
     def summary(self) -> pd.DataFrame:
         """One row per variant: the paper's metrics (``evaluation.summary``) flattened, the
         plausibility flag rate and the errors of unflagged estimates."""
+        from ..estimation.evaluation import _columns, _mean
+
+        variant = self.estimates["variant"].to_numpy()
+        cols = _columns(self.estimates)
         rows = []
-        for variant, e in self.estimates.groupby("variant", sort=False):
+        for name in dict.fromkeys(variant):  # in order of appearance
+            sel = variant == name
+            e = {k: v[sel] for k, v in cols.items()}
             s = _flatten(summary(e))
-            ok = e[~e["flagged"]]
+            flagged = e["flagged"].astype(bool)
+            ok = ~flagged
             s.update(design_metrics(e))
-            s.update(variant=variant, flagged_fraction=float(e["flagged"].mean()),
-                     rp_rms_unflagged=float(np.sqrt(np.mean(ok["rp_error"] ** 2)))
-                     if len(ok) else float("nan"),
-                     wall_direction_error_deg_unflagged=float(
-                         ok["wall_direction_error_deg"].mean()) if len(ok) else float("nan"))
+            s.update(variant=name, flagged_fraction=_mean(flagged),
+                     rp_rms_unflagged=float(np.sqrt(_mean(e["rp_error"][ok] ** 2)))
+                     if ok.any() else float("nan"),
+                     wall_direction_error_deg_unflagged=_mean(
+                         e["wall_direction_error_deg"][ok]) if ok.any() else float("nan"))
             rows.append(s)
         return pd.DataFrame(rows)
 
@@ -156,24 +163,28 @@ class MonteCarloResult:
 DESIGN_GROUPS = {"": None, ":rp>=0.5": 0.5, ":rp>=0.2": 0.2}
 
 
-def design_metrics(e: pd.DataFrame) -> dict:
-    """The design answer's metrics of one error frame, for every sample and per group (keys
-    suffixed ":rp>=0.5", ":rp>=0.2"): median and mean wall-direction error (deg), the
-    wrong-side fraction (error > 90 deg), rp and diameter RMS, omega's mean absolute error
-    and the speed's mean relative error."""
+def design_metrics(e) -> dict:
+    """The design answer's metrics of one error frame (or a dict of its columns as arrays),
+    for every sample and per group (keys suffixed ":rp>=0.5", ":rp>=0.2"): median and mean
+    wall-direction error (deg), the wrong-side fraction (error > 90 deg), rp and diameter
+    RMS, omega's mean absolute error and the speed's mean relative error."""
+    from ..estimation.evaluation import _columns, _mean, _median
+
+    c = _columns(e)
+    rp_true = c["relative_position_true"]
     out = {}
     for label, low in DESIGN_GROUPS.items():
-        g = e if low is None else e[e["relative_position_true"] >= low]
-        wall = g["wall_direction_error_deg"]
-        out[f"wall_direction_median_error_deg{label}"] = float(wall.median())
-        out[f"wrong_side_fraction{label}"] = float((wall > 90.0).mean())
+        sel = slice(None) if low is None else rp_true >= low
+        wall = c["wall_direction_error_deg"][sel]
+        out[f"wall_direction_median_error_deg{label}"] = _median(wall)
+        out[f"wrong_side_fraction{label}"] = _mean(wall > 90.0)
         if label:
-            out[f"wall_direction_mean_error_deg{label}"] = float(wall.mean())
-            out[f"rp_rms{label}"] = float(np.sqrt(np.mean(g["rp_error"] ** 2)))
-            out[f"diameter_rms{label}"] = float(np.sqrt(np.mean(g["diameter_error"] ** 2)))
-            if "omega_error" in g:
-                out[f"omega_mean_abs_error{label}"] = float(np.abs(g["omega_error"]).mean())
-                out[f"speed_mean_rel_error{label}"] = float(g["speed_rel_error"].mean())
+            out[f"wall_direction_mean_error_deg{label}"] = _mean(wall)
+            out[f"rp_rms{label}"] = float(np.sqrt(_mean(c["rp_error"][sel] ** 2)))
+            out[f"diameter_rms{label}"] = float(np.sqrt(_mean(c["diameter_error"][sel] ** 2)))
+            if "omega_error" in c:
+                out[f"omega_mean_abs_error{label}"] = _mean(np.abs(c["omega_error"][sel]))
+                out[f"speed_mean_rel_error{label}"] = _mean(c["speed_rel_error"][sel])
     return out
 
 

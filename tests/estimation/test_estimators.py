@@ -897,3 +897,18 @@ def test_a_shift_below_rounding_from_a_grid_node_is_kept():
     c1 = fourier_coefficients(synth(c, theta + 5e-9), 4)
     shift, _ = pattern_shift(c0, c1)
     assert_allclose(shift, [-5e-9, -5e-9], rtol=0, atol=1e-11)
+
+
+def test_compiled_trigonometric_maximiser_matches_the_numpy_steps():
+    from noisekit.estimation.fourier import (
+        _maximise_trigonometric,
+        _maximise_trigonometric_numpy,
+    )
+
+    rng = np.random.default_rng(3)
+    for width in (2, 7, 13):
+        b = rng.standard_normal((500, width)) + 1j * rng.standard_normal((500, width))
+        theta, value = _maximise_trigonometric(b)
+        ref_theta, ref_value = _maximise_trigonometric_numpy(b)
+        np.testing.assert_allclose(np.angle(np.exp(1j * (theta - ref_theta))), 0.0, atol=1e-12)
+        np.testing.assert_allclose(value, ref_value, rtol=1e-12, atol=1e-12)
