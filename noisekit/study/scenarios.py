@@ -357,9 +357,11 @@ def _apply(est: ScenarioEstimators, f: np.ndarray, prev: np.ndarray, dt: float,
     for fam in ("paper", "efficient"):
         pred = np.abs(out[f"{fam}_speed"]) * est.magnitude.predict(
             out[f"{fam}_relative_position"], out[f"{fam}_diameter"])
-        out[f"{fam}_magnitude_ratio"] = magnitude / pred
-        out[f"{fam}_magnitude_flag"] = (~np.isfinite(magnitude / pred)) | (
-            np.abs(np.log(magnitude / pred)) > math.log(MAGNITUDE_FACTOR))
+        with np.errstate(divide="ignore", invalid="ignore"):  # a zero speed: ratio inf
+            ratio = magnitude / pred
+            out[f"{fam}_magnitude_ratio"] = ratio
+            out[f"{fam}_magnitude_flag"] = np.isfinite(pred) & (
+                ~np.isfinite(ratio) | (np.abs(np.log(ratio)) > math.log(MAGNITUDE_FACTOR)))
     out["magnitude"] = magnitude
     p = np.column_stack([paper["p1"], paper["p2"]])
     out["pc_flag"] = est.paper.outside_training_range(p, FLAG_MARGIN)
@@ -495,56 +497,75 @@ def locomotion_analysis(df: pd.DataFrame, est: ScenarioEstimators,
                                   "max_abs_error_pa": float(np.max(np.abs(f0 - f_pass))),
                                   "actuated_vs_passive_rel": _rel(f1, f_pass)})
     rms_pass = float(np.sqrt(np.mean(f_pass**2)))
+    pas = passive[0][2]
     for case, rows in traj.items():
         t = rows["time"].to_numpy()
+        angles = rows["angle"].to_numpy()
         f = scenario_readings(np.stack(rows["fn"].to_numpy()), np.stack(rows["ft"].to_numpy()),
-                              rows["angle"].to_numpy(), est.n)
+                              angles, est.n)
+        # the passive solve's pattern read by the same (turning) sensors: the reference that
+        # isolates the change of geometry from the robot's turn, which a passive robot shares
+        f_path = scenario_readings(np.repeat(np.asarray(pas["fn"])[None], len(t), 0),
+                                   np.repeat(np.asarray(pas["ft"])[None], len(t), 0),
+                                   angles, est.n)
         segs = _segments(t, rows["actuation"].to_numpy())
         start = rows.iloc[0]
-        move = float(np.hypot(rows["x_c"].iloc[-1] - start["x_c"],
-                              rows["y_c"].iloc[-1] - start["y_c"]))
-        rec = {"case": case, "segments": [(a, lo, hi) for a, lo, hi in segs],
-               "displacement_um": move,
-               "turn_rad": float(np.ptp(np.unwrap(rows["angle"].to_numpy())))}
-        measured = [s for s in segs if s[0] != 0.0]
-        off = [s for s in segs if s[0] == 0.0]
-        ref_start = _passive_reference(static, rows, 0)
+        rec = {"case": case, "segments": [list(v) for v in segs],
+               "displacement_um": float(np.hypot(rows["x_c"].iloc[-1] - start["x_c"],
+                                                 rows["y_c"].iloc[-1] - start["y_c"])),
+               "y_change_um": float(rows["y_c"].iloc[-1] - start["y_c"]),
+               "turn_rad": float(np.ptp(np.unwrap(angles))),
+               "starts_at_passive_geometry": bool(math.hypot(
+                   pas["x_c"] - start["x_c"], pas["y_c"] - start["y_c"]) < 1e-6)}
+        measured = [v for v in segs if v[0] != 0.0]
+        off = [v for v in segs if v[0] == 0.0]
         if len(measured) >= 2 and not off:
             (a1, lo1, hi1), (a2, lo2, hi2) = measured[-2], measured[-1]
             w1, w2 = extrapolation_weights(a1, a2)
-            f0 = w1 * _window_average(t, f, lo1, hi1) + w2 * _window_average(t, f, lo2, hi2)
-            rec.update(kind="two-measurement", a1=a1, a2=a2, window_s=hi1 - lo1,
-                       rel_error_vs_start=_rel(f0, ref_start) if ref_start is not None
-                       else float("nan"))
+
+            def combine(g, t=t, w1=w1, w2=w2, lo1=lo1, hi1=hi1, lo2=lo2, hi2=hi2):
+                return (w1 * _window_average(t, g, lo1, hi1)
+                        + w2 * _window_average(t, g, lo2, hi2))
+
+            rec.update(kind="two-measurement", a1=a1, a2=a2, window_s=hi1 - lo1)
         elif off:
-            a, lo, hi = off[-1]
-            f0 = _window_average(t, f, lo, hi)
-            ref = _passive_reference(static, rows, int(np.searchsorted(t, lo)))
-            rec.update(kind="switch-off", window_s=hi - lo,
-                       rel_error_vs_start=_rel(f0, ref) if ref is not None else float("nan"))
+            _, lo, hi = off[-1]
+
+            def combine(g, t=t, lo=lo, hi=hi):
+                return _window_average(t, g, lo, hi)
+
+            rec.update(kind="switch-off", window_s=hi - lo)
         else:
             rec.update(kind="other")
             out["trajectories"].append(rec)
             continue
-        rec["rel_error_vs_passive_solve"] = _rel(f0, f_pass)
-        rec["rms_error_pa"] = float(np.sqrt(np.mean((f0 - f_pass) ** 2)))
+        f0, ref = combine(f), combine(f_path)
+        rec["drift_rel_error"] = _rel(f0, ref)  # geometry drift only (same sensor path)
+        rec["drift_rms_error_pa"] = float(np.sqrt(np.mean((f0 - ref) ** 2)))
+        rec["rel_error_vs_start_snapshot"] = _rel(f0, f_pass)  # drift and turn together
         out["trajectories"].append(rec)
-    amp_pairs = [(2.0, 0.5)] + [(r["a1"], r["a2"]) for r in out["trajectories"]
-                                if r.get("kind") == "two-measurement"]
     a_int = next((a for a in acts if 2 * a in acts and 0.5 * a in acts), None)
     out["intended_actuation"] = a_int
-    out["amplification"] = noise_amplification(*amp_pairs[0]) if a_int is None else \
+    out["amplification"] = noise_amplification(2.0, 0.5) if a_int is None else \
         noise_amplification(2 * a_int, 0.5 * a_int)
-    for T in sorted({r["window_s"] for r in out["trajectories"] if "window_s" in r}
-                    | {5e-3, 2e-2}):
-        one = SensorArray(design, T).noise_sd()
-        two = SensorArray(design, 2 * T).noise_sd()
-        amp = out["amplification"]["per_window"]
+    amp = out["amplification"]["per_window"]
+    v_pass = np.array([pas["vx"], pas["vy"]])
+    act_rows = [v[2] for v in static.values() if v[0] == a_int]
+    v_act = np.array([act_rows[0]["vx"], act_rows[0]["vy"]]) if act_rows else None
+    out["passive_velocity_um_s"] = v_pass.tolist()
+    out["intended_velocity_um_s"] = None if v_act is None else v_act.tolist()
+    out["pattern_rms_pa"] = rms_pass
+    for T in (1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2):
+        one = float(SensorArray(design, T).noise_sd()[0])
+        two = float(SensorArray(design, 2 * T).noise_sd()[0])
         out["noise"].append({
-            "window_s": T, "sd_T_pa": one.tolist(), "sd_2T_pa": two.tolist(),
-            "extrapolated_sd_pa": (amp * one).tolist(),
-            "ratio_vs_passive_2T": (amp * one / two).tolist(),
-            "pattern_rms_pa": rms_pass,
+            "window_s": T, "sd_T_pa": one, "sd_2T_pa": two,
+            "extrapolated_sd_pa": amp * one, "ratio_vs_passive_2T": amp * one / two,
+            "relative_noise_switch_off": one / rms_pass,
+            "relative_noise_two_measurement": amp * one / rms_pass,
+            # off for T: the robot falls behind its locomoting path by |v_passive - v_A| T
+            "switch_off_path_deviation_um": None if v_act is None
+            else float(np.hypot(*(v_pass - v_act)) * T),
         })
     return out
 
@@ -561,16 +582,6 @@ def _segments(t: np.ndarray, acts: np.ndarray) -> list:
         segs.append((float(acts[i]), float(t[i]), float(end)))
         i = j + 1
     return [s for s in segs if s[2] > s[1]]
-
-
-def _passive_reference(static: dict, rows: pd.DataFrame, i: int):
-    """Passive readings at the geometry of state i of a trajectory: a passive static solve
-    there if one matches (centre within 1e-6 um), else None."""
-    r = rows.iloc[min(i, len(rows) - 1)]
-    for a, f, s in static.values():
-        if a == 0.0 and math.hypot(s["x_c"] - r["x_c"], s["y_c"] - r["y_c"]) < 1e-6:
-            return scenario_readings(s["fn"], s["ft"], r["angle"], len(f[0]))[0]
-    return None
 
 
 # -- sensor noise ---------------------------------------------------------------------------
