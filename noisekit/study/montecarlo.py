@@ -83,7 +83,18 @@ def efficient_on_array(flow: FlowSet, array: SensorArray, modes: int = 6,
     at the middle of the window, where the averaged pattern is centred."""
     _FLOWS[id(flow)] = flow
     key = replace(array, noise=True, integrator="exact", em_dt=None)
+    if not array.rotation:
+        # a frozen robot's noise-free readings depend on the sensor count alone: one fit
+        # serves every size, shape and averaging time
+        key = replace(key, design=_count_design(array.n), time=1.0, interval=None)
     return _efficient_on_array(id(flow), key, modes, float(speed_scale))
+
+
+@lru_cache(maxsize=16)
+def _count_design(n: int):
+    from ..sensor.design import SensorDesign
+
+    return SensorDesign.from_coverage(n, 0.5, 1e-6)
 
 
 @lru_cache(maxsize=64)
