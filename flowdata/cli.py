@@ -1,6 +1,7 @@
 """Command-line interface ``flowdata`` (presentation layer).
 
-Commands: ``solve``, ``generate``, ``sensitivities``, ``info``, ``plot``; each accepts
+Commands: ``solve``, ``generate``, ``sensitivities``, ``scenario``, ``info``, ``plot``; each
+accepts
 ``--json``. Every command checks all of its options before it computes or writes anything.
 Bad input, unreadable or unwritable files and exhausted memory (ValueError, OSError,
 MemoryError, and argument errors) end in one line ``flowdata: error: ...`` on stderr and
@@ -189,6 +190,18 @@ def _cmd_sensitivities(a) -> int:
     return 0
 
 
+def _cmd_scenario(a) -> int:
+    from .scenarios import generate_scenario, validate_scenario_options
+
+    validate_scenario_options(a.name, a.workers, Path(a.out) if a.out else None,
+                              names={"name": "NAME", "workers": "--workers", "out": "--out"})
+    meta = generate_scenario(a.name, Path(a.out) if a.out else None, a.workers,
+                             progress=not a.json)
+    _emit(meta, a.json, f"wrote scenario {a.name}: {meta['n_rows']} rows to "
+                        f"{meta['file']} ({meta['bytes']} bytes), sha256 {meta['sha256']}")
+    return 0
+
+
 def _cmd_info(a) -> int:
     from .dataset import load
 
@@ -335,6 +348,29 @@ def _parser() -> argparse.ArgumentParser:
     se.add_argument("--workers", type=_integer(1, MAX_WORKERS), default=2,
                     help=f"worker processes, an integer in [1, {MAX_WORKERS}] (default 2); "
                          "the output does not depend on it")
+    from .scenarios import MAX_WORKERS as SC_MAX_WORKERS
+    from .scenarios import SCENARIOS
+
+    sc = sub.add_parser(
+        "scenario", help="compute and store one of the paper's generalization scenarios",
+        description="Solve a named scenario of the paper's section 'Generalizations' (known: "
+                    + ", ".join(sorted(SCENARIOS)) + ") and write <out>/NAME.parquet with "
+                    "its JSON sidecar (schema version, SHA-256, every geometry choice; "
+                    "flowdata/README.md, section Scenarios). Finished cases are kept in "
+                    "<out>/.scenario-NAME-<key>/, each entry checksummed and keyed on the "
+                    "scenario and the code, so an interrupted run resumes and a damaged "
+                    "entry is recomputed (with a warning); the table is identical for any "
+                    "--workers. Units: um, um/s, rad/s, Pa.")
+    sc.add_argument("name", metavar="NAME",
+                    help="scenario name, one of " + ", ".join(sorted(SCENARIOS)) +
+                         " (required)")
+    sc.add_argument("--out", default=None,
+                    help="output directory (default: the package's stored scenarios, "
+                         "flowdata/data/scenarios/); created if missing")
+    sc.add_argument("--workers", type=_integer(1, SC_MAX_WORKERS), default=2,
+                    help=f"worker processes, an integer in [1, {SC_MAX_WORKERS}] (default "
+                         "2; one case per worker at a time); the output does not depend on "
+                         "it")
     i = sub.add_parser("info", help="summarise and verify the stored sample set",
                        description="Verify the schema version and SHA-256 of a sample set "
                                    "and print its splits and parameter ranges.")
@@ -349,7 +385,7 @@ def _parser() -> argparse.ArgumentParser:
                          "<dir>/flow_sample<id>.png); the path written is reported (required)")
     pl.add_argument("--path", default=None,
                     help="parquet path of the sample set (default: the package's stored set)")
-    for sp in (s, g, se, i, pl):
+    for sp in (s, g, se, sc, i, pl):
         sp.add_argument("--json", action="store_true",
                         help="print machine-readable JSON (errors as {\"error\": ...})")
     return p
@@ -362,7 +398,8 @@ def main(argv=None) -> int:
         args = _parser().parse_args(argv)
         as_json = getattr(args, "json", as_json)
         cmd = {"solve": _cmd_solve, "generate": _cmd_generate,
-               "sensitivities": _cmd_sensitivities, "info": _cmd_info,
+               "sensitivities": _cmd_sensitivities, "scenario": _cmd_scenario,
+               "info": _cmd_info,
                "plot": _cmd_plot}[args.command]
         return cmd(args)
     except (ValueError, OSError, MemoryError) as exc:  # DatasetError, SolveError, bad --out

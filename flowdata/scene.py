@@ -164,7 +164,11 @@ def polar_parameter(B: Body, phi) -> np.ndarray:
             q = B.param(np.array([t]))[0][0] - c
             return float(np.angle(complex(q[0], q[1]) * e))
 
-        out[i] = brentq(g, ts[j], ts[j + 1], xtol=1e-15)
+        ga, gb = g(ts[j]), g(ts[j + 1])
+        if ga * gb > 0.0:  # the ray passes (to rounding) through a sample point
+            out[i] = ts[j] if abs(ga) <= abs(gb) else ts[j + 1]
+        else:
+            out[i] = brentq(g, ts[j], ts[j + 1], xtol=1e-15)
     return np.mod(out, 2.0 * np.pi)
 
 
