@@ -287,6 +287,44 @@ def cmd_report(args) -> dict:
                       progress=not args.json, version=__version__)
 
 
+def cmd_scenarios(args) -> dict:
+    from .report.generalizations_report import comparison_table, write_generalizations_report
+    from .study.scenarios import fit_scenario_estimators, run_scenarios
+
+    est = fit_scenario_estimators()
+    results = run_scenarios(args.data, est, realizations=args.realizations, seed=args.seed,
+                            noise=args.out is not None)
+    if args.out is None:  # a query: the comparison with the paper, no files
+        cmp = comparison_table(results)
+        return {"comparison": cmp.to_dict("records"),
+                "missing": {n: r.missing for n, r in results.items() if r.missing},
+                "locomotion": (results["locomotion"].locomotion
+                               if "locomotion" in results else None)}
+    command = (f"noisekit scenarios --out {args.out} --realizations {args.realizations} "
+               f"--seed {args.seed}" + (f" --data {args.data}" if args.data else ""))
+    return write_generalizations_report(args.out, results=results, command=command,
+                                        version=__version__, seed=args.seed)
+
+
+def _print_scenarios(rec: dict) -> None:
+    rows = {}
+    for r in rec.get("comparison", []):
+        if r["family"] != "paper":
+            continue
+        key = f"{r['scenario']} {r['label']}{' ' + r['setting'] if r['setting'] else ''} " \
+              f"{r['quantity']}"
+        paper = r["paper"]
+        rows[key] = (f"ours {100 * r['ours']:+.3g} %, paper "
+                     + ("-" if paper is None or paper != paper else f"{100 * paper:+.3g} %")
+                     + ("" if r["ratio"] != r["ratio"] else f", ratio {r['ratio']:.3g}"))
+    for name, why in rec.get("missing", {}).items():
+        rows[f"{name}"] = f"missing ({why})"
+    if "page" in rec:
+        rows["page"] = rec["page"]
+        rows["seconds"] = f"{rec['seconds']:.1f}"
+    _print_table(rows or {"scenarios": "none stored"})
+
+
 def _json_safe(obj):
     """Strict-JSON copy: numpy scalars to Python, NaN and inf to null."""
     if isinstance(obj, dict):
@@ -334,8 +372,19 @@ def check_args(args) -> None:
                cheaper="use fewer replicates (the default 1000 gives standard errors to 2 %)")
     elif args.command in ("design", "report"):
         _check_sweep(args)
+    elif args.command == "scenarios":
+        require_count("--realizations", args.realizations, 1)
+        _guard(args, f"--realizations {args.realizations}",
+               seconds=args.realizations * SCENARIO_SECONDS_PER_REALIZATION,
+               cheaper="use fewer --realizations (the default 30 gives the 5-95 % range)")
+        if args.data is not None and not Path(args.data).is_dir():
+            raise ValueError(f"--data must be a folder of stored scenarios; {args.data} is not "
+                             "a folder")
 
 
+#: Seconds per noise realization of the scenario spreads (all scenarios, two averaging
+#: times, both families; about 0.05 s measured on 2 loaded cores).
+SCENARIO_SECONDS_PER_REALIZATION = 0.1
 #: Seconds per bootstrap replicate of the speed-ratio fit (about 1e-3 s measured).
 BOOTSTRAP_SECONDS = 2e-3
 #: Cost per sensor of the noise-free fit on the 800 training geometries and its evaluation
@@ -526,6 +575,31 @@ def build_parser() -> argparse.ArgumentParser:
     _force_option(m)
     m.add_argument("--json", action="store_true", help="print the paths and answer as JSON")
     m.set_defaults(func=cmd_report)
+
+    c = sub.add_parser(
+        "scenarios", help="the paper's generalizations: straight-vessel estimators on the "
+                          "stored scenarios",
+        description="Fit the paper's estimators (and the efficient ones) on the stored "
+                    "training set as the reproduction does, apply them unchanged to every "
+                    "stored scenario of the paper's section 'Generalizations' (curved vessel, "
+                    "elongated robot, cells, four robots, locomotion; flowdata/data/scenarios, "
+                    "made by 'flowdata scenario NAME') and compare with the paper. Without "
+                    "--out: print the speed and angular-velocity errors beside the paper's "
+                    "and write nothing. With --out: also the noise spreads, and write "
+                    "generalizations.md, its figures (figures/) and tables there. A scenario "
+                    "whose stored file is missing is reported, not an error.")
+    c.add_argument("--out", default=None,
+                   help="folder for generalizations.md, figures/ and the generalizations_* "
+                        "tables (default: none, print the comparison only)")
+    c.add_argument("--data", default=None,
+                   help="folder of the stored scenarios (default: flowdata/data/scenarios)")
+    c.add_argument("--realizations", type=int, default=30,
+                   help="noise realizations per scenario state and averaging time (5 and 20 "
+                        "ms) for the spreads, with --out (default 30)")
+    c.add_argument("--seed", type=int, default=0, help="random seed of the noise (default 0)")
+    _force_option(c)
+    c.add_argument("--json", action="store_true", help="print the results as JSON")
+    c.set_defaults(func=cmd_scenarios)
     return parser
 
 
@@ -572,6 +646,8 @@ def main(argv=None) -> int:
                 "speed_ratio_median_rel_error", "speed_mean_rel_error", "pca_explained_2",
                 "page")
         _print_table({k: rec[k] for k in keys if k in rec})
+    elif args.command == "scenarios":
+        _print_scenarios(rec)
     elif args.command == "finite-time" and "table" in rec and isinstance(rec["table"], list):
         _print_table({"rows": rec["rows"], "hint": "pass --out DIR for the page and figure"})
     else:

@@ -22,6 +22,7 @@ from ..study.sweep import (
 from ..study.tracking import tracking_study
 from .design_report import answer, answer_table, shortest_table, write_design_report
 from .finite_time_report import write_finite_time_report
+from .generalizations_report import write_generalizations_report
 from .information_report import write_information_report
 from .reproduction_report import write_reproduction_report
 
@@ -56,6 +57,8 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
     reference = SensorDesign.from_coverage(30, 0.5, 1e-6)
     write_finite_time_report(reference, out, f"noisekit report --out {out}", version)
     flow = load_flow()
+    scenarios = write_generalizations_report(out, flow=flow, seed=seed, version=version,
+                                             command=f"noisekit report --out {out}")
     efficiency, per_geometry = efficiency_study(flow, reference, EFFICIENCY_TIMES,
                                                 realizations=realizations, seed=seed)
     tracking, _ = tracking_study(flow, reference, realizations=TRACKING_REALIZATIONS,
@@ -96,6 +99,9 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
         f"- [Design tables]({Path(design['page']).name}): SNR and end-to-end errors over sensor "
         "count, size, shape, averaging time and flow speed; shortest times; rotation cost; "
         "plausibility flag.",
+        f"- [Generalizations]({Path(scenarios['page']).name}): the paper's curved vessel, "
+        "elongated robot, cells, four robots and locomotion with the straight-vessel "
+        "estimators, beside the paper's tables.",
         "- [Finite-time SNR correction](finite_time.md) and "
         "[finite_time.csv](finite_time.csv).",
         "- [Benchmarks](benchmarks.md).",

@@ -45,3 +45,26 @@ PAPER = {
          [0.451, 0.479, -0.097, -0.258, -0.132, -0.052]],
     ],
 }
+
+# Section "Generalizations" (tables "ellipse", "cells in vessel", "multiple"): signed relative
+# errors (estimate / actual - 1) of the robot's speed and angular velocity; the angular
+# velocity from the pattern shift over 5 ms leading to the pictured positions.
+PAPER_GENERALIZATIONS = {
+    # orientation of the ellipse (deg) -> (speed, angular velocity); "circle": same position
+    "ellipse": {"ellipse 90 deg": (-0.32, -0.007), "ellipse 45 deg": (-0.44, -0.016),
+                "ellipse 0 deg": (-0.65, -0.033), "circle": (-0.020, -0.030)},
+    "cells": {"with cells": (0.42, 0.049), "no cells": (0.15, -0.013)},
+    # robots numbered bottom to top; (speed, angular velocity) in the group and alone
+    "group": {
+        "group": {1: (-0.077, 0.036), 2: (-0.35, 0.055), 3: (1.30, -10.50), 4: (-0.065, 0.062)},
+        "alone": {1: (-0.0004, -0.007), 2: (-0.24, -0.016), 3: (-0.40, -0.033),
+                  4: (-0.020, -0.030)},
+    },
+    # robot 3 of the group: the stresses its estimates imply are "about 40 times larger than
+    # the measured values" (measured / implied about 1/40)
+    "group_robot3_measured_over_implied": 1.0 / 40.0,
+    "curved_straight_until_ms": 30.0,  # estimates close to the truth
+    "curved_bump_ms": (35.0, 55.0),  # estimates deviate
+    "curved_bend_from_ms": 60.0,  # directions accurate, other estimates somewhat worse
+    "curved_omega_lag_ms": 5.0,  # "tracks the change with a delay of about Delta t"
+}

@@ -296,7 +296,7 @@ def estimate_scenario(df: pd.DataFrame, meta: dict, est: ScenarioEstimators,
 
     Angles errors are signed, wrapped, in degrees; relative errors signed fractions.
     """
-    robots = df[df["role"] == "robot"].sort_values(["case", "body", "time"])
+    robots = df[df["role"] == "robot"].sort_values(["case", "body", "state"], kind="stable")
     axes = body_axes(meta)[:2]
     frames = []
     for (_, _), rows in robots.groupby(["case", "body"], sort=False):
@@ -431,53 +431,66 @@ def noise_amplification(a1: float, a2: float) -> dict:
             amp * math.sqrt(2.0)}
 
 
-def _window_average(t: np.ndarray, f: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """Time average over [lo, hi] of readings f (S, 2, n) known at times t (trapezoid on the
-    states inside, readings linearly interpolated at the ends)."""
-    inside = (t > lo) & (t < hi)
-    tt = np.concatenate([[lo], t[inside], [hi]])
-    ff = np.stack([_interp(t, f, lo), *f[inside], _interp(t, f, hi)])
-    w = np.zeros(len(tt))
-    w[:-1] += 0.5 * np.diff(tt)
-    w[1:] += 0.5 * np.diff(tt)
-    return np.tensordot(w, ff, axes=1) / (hi - lo)
-
-
-def _interp(t, f, x):
-    j = int(np.clip(np.searchsorted(t, x) - 1, 0, len(t) - 2))
-    w = (x - t[j]) / (t[j + 1] - t[j])
-    return (1 - w) * f[j] + w * f[j + 1]
+def _mean_over(t: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Time average of readings f (S, 2, n) sampled at times t (S,) by the trapezoidal rule
+    over [t[0], t[-1]] (an ideal sensor's window average); repeated times count once."""
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    t, f = t[keep], f[keep]
+    w = np.zeros(len(t))
+    w[:-1] += 0.5 * np.diff(t)
+    w[1:] += 0.5 * np.diff(t)
+    return np.tensordot(w, f, axes=1) / (t[-1] - t[0])
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    """Relative RMS difference of a from b over sensors and components."""
     return float(np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b**2)))
+
+
+def _runs(acts: np.ndarray) -> list[np.ndarray]:
+    """Index arrays of the runs of constant actuation, in state order."""
+    cut = np.flatnonzero(np.diff(acts) != 0) + 1
+    return np.split(np.arange(len(acts)), cut)
 
 
 def locomotion_analysis(df: pd.DataFrame, est: ScenarioEstimators,
                         design: SensorDesign | None = None) -> dict:
-    """The locomotion numbers (paper, section "Locomotion").
+    """The locomotion numbers (paper, section "Locomotion"), from the stored scenario.
 
-    ``df``: the locomotion scenario. Static solves: cases whose robot has one actuation and
-    one time (passive a = 0 and the actuated ones at one geometry). Trajectories: cases whose
-    actuation changes along the states (the two-measurement protocol 2x for T then 0.5x for
-    T) or drops to 0 (locomotion switched off). Stresses are the readings of the reference
-    design's n sensors (snapshot; an ideal sensor averages them over each window).
+    Cases (``flowdata.scenarios.plan_locomotion``): static solves at one geometry (one time,
+    one actuation: ``static_x0`` passive, ``static_x0.5``, ``x1``, ``x2``); trajectories with
+    states every 0.5 ms: the two-measurement protocol (a run at 2x the intended actuation A
+    for T, then a run at 0.5x for T; each run holds its own boundary states) and
+    switch-off (passive for 2T); a companion ``<case>_passive`` holds the passive solve at
+    each state's geometry. Stresses are the reference design's 30 ideal noise-free sensor
+    readings at each state's orientation; a window's reading is the trapezoidal time average
+    over its states. Errors are relative RMS over sensors and both components.
 
-    Returns: the no-drift extrapolation error (relative RMS over sensors and components, and
-    the largest absolute error, Pa) from every pair of actuated static solves; per trajectory
-    the extrapolation's (or switch-off's) error against the passive stresses at the start
-    geometry and at the geometry where the measurement ends; the noise amplification; and
-    the reference design's noise sd for each window length, beside the pattern RMS.
+    * no drift: f(0) = w1 f(a1) + w2 f(a2) from every pair of actuated static solves against
+      the passive one (Stokes linearity: solver precision);
+    * with drift (two-measurement): f0 = w1 <f>_1 + w2 <f>_2 against the passive readings at
+      the same geometries: averaged over the whole 2T ("vs_passive_2T"), at the last state,
+      when the estimate is available ("vs_passive_end"), at the start, and combined with the
+      same weights w1 <P>_1 + w2 <P>_2 ("actuation_residual": what is left of the
+      actuation's part);
+    * switch-off: its readings are passive by construction; the drift is the change of the
+      geometry during the average: the window mean over T and over 2T against the start
+      snapshot, and the robot's lag behind its locomoting path, |v_0 - v_A| T;
+    * noise: the reference design's exact finite-time noise sd of one reading for windows T
+      and 2T, the extrapolation's sqrt(w1^2 + w2^2) sd(T), and both relative to the
+      passive pattern's RMS.
     """
     design = design if design is not None else SensorDesign.from_coverage(30, 0.5, 1e-6)
-    rob = df[df["role"] == "robot"].sort_values(["case", "time"])
-    static, traj = {}, {}
+    rob = df[df["role"] == "robot"].sort_values(["case", "state"], kind="stable")
+    static, traj, companion = {}, {}, {}
     for case, rows in rob.groupby("case", sort=False):
         acts = rows["actuation"].to_numpy()
-        if rows["time"].nunique() <= 2 and np.ptp(acts) == 0:
+        if rows["time"].nunique() == 1 and np.ptp(acts) == 0:
             r = rows.iloc[-1]
-            static[case] = (float(acts[0]), scenario_readings(r["fn"], r["ft"], r["angle"],
-                                                              est.n)[0], r)
+            static[case] = (float(acts[0]),
+                            scenario_readings(r["fn"], r["ft"], r["angle"], est.n)[0], r)
+        elif str(case).endswith("_passive"):
+            companion[str(case)[: -len("_passive")]] = rows
         else:
             traj[case] = rows
     out: dict = {"static": [], "trajectories": [], "noise": []}
@@ -485,7 +498,7 @@ def locomotion_analysis(df: pd.DataFrame, est: ScenarioEstimators,
     if not passive:
         out["error"] = "no passive (actuation 0) static solve in the locomotion scenario"
         return out
-    f_pass = passive[0][1]
+    _, f_pass, pas = passive[0]
     acts = sorted({v[0] for v in static.values() if v[0] != 0.0})
     for i, a1 in enumerate(acts):
         for a2 in acts[i + 1:]:
@@ -495,54 +508,57 @@ def locomotion_analysis(df: pd.DataFrame, est: ScenarioEstimators,
             f0 = w1 * f1 + w2 * f2
             out["static"].append({"a1": a1, "a2": a2, "rel_error": _rel(f0, f_pass),
                                   "max_abs_error_pa": float(np.max(np.abs(f0 - f_pass))),
-                                  "actuated_vs_passive_rel": _rel(f1, f_pass)})
+                                  "a1_vs_passive_rel": _rel(f1, f_pass),
+                                  "a2_vs_passive_rel": _rel(f2, f_pass)})
     rms_pass = float(np.sqrt(np.mean(f_pass**2)))
-    pas = passive[0][2]
+
+    def readings(rows):
+        return scenario_readings(np.stack(rows["fn"].to_numpy()),
+                                 np.stack(rows["ft"].to_numpy()), rows["angle"].to_numpy(),
+                                 est.n)
+
     for case, rows in traj.items():
         t = rows["time"].to_numpy()
-        angles = rows["angle"].to_numpy()
-        f = scenario_readings(np.stack(rows["fn"].to_numpy()), np.stack(rows["ft"].to_numpy()),
-                              angles, est.n)
-        # the passive solve's pattern read by the same (turning) sensors: the reference that
-        # isolates the change of geometry from the robot's turn, which a passive robot shares
-        f_path = scenario_readings(np.repeat(np.asarray(pas["fn"])[None], len(t), 0),
-                                   np.repeat(np.asarray(pas["ft"])[None], len(t), 0),
-                                   angles, est.n)
-        segs = _segments(t, rows["actuation"].to_numpy())
+        f = readings(rows)
         start = rows.iloc[0]
-        rec = {"case": case, "segments": [list(v) for v in segs],
+        rec = {"case": case, "duration_s": float(t[-1] - t[0]),
                "displacement_um": float(np.hypot(rows["x_c"].iloc[-1] - start["x_c"],
                                                  rows["y_c"].iloc[-1] - start["y_c"])),
                "y_change_um": float(rows["y_c"].iloc[-1] - start["y_c"]),
-               "turn_rad": float(np.ptp(np.unwrap(angles))),
-               "starts_at_passive_geometry": bool(math.hypot(
-                   pas["x_c"] - start["x_c"], pas["y_c"] - start["y_c"]) < 1e-6)}
-        measured = [v for v in segs if v[0] != 0.0]
-        off = [v for v in segs if v[0] == 0.0]
-        if len(measured) >= 2 and not off:
-            (a1, lo1, hi1), (a2, lo2, hi2) = measured[-2], measured[-1]
+               "turn_rad": float(np.ptp(np.unwrap(rows["angle"].to_numpy())))}
+        runs = _runs(rows["actuation"].to_numpy())
+        run_acts = [float(rows["actuation"].iloc[r[0]]) for r in runs]
+        if len(runs) >= 2 and all(a != 0.0 for a in run_acts[-2:]):
+            comp = companion.get(case)
+            if comp is None or len(comp) != len(rows):
+                rec.update(kind="two-measurement", error="no passive companion")
+                out["trajectories"].append(rec)
+                continue
+            fp = readings(comp)
+            (r1, r2), (a1, a2) = runs[-2:], run_acts[-2:]
             w1, w2 = extrapolation_weights(a1, a2)
-
-            def combine(g, t=t, w1=w1, w2=w2, lo1=lo1, hi1=hi1, lo2=lo2, hi2=hi2):
-                return (w1 * _window_average(t, g, lo1, hi1)
-                        + w2 * _window_average(t, g, lo2, hi2))
-
-            rec.update(kind="two-measurement", a1=a1, a2=a2, window_s=hi1 - lo1)
-        elif off:
-            _, lo, hi = off[-1]
-
-            def combine(g, t=t, lo=lo, hi=hi):
-                return _window_average(t, g, lo, hi)
-
-            rec.update(kind="switch-off", window_s=hi - lo)
+            f0 = w1 * _mean_over(t[r1], f[r1]) + w2 * _mean_over(t[r2], f[r2])
+            p1, p2 = _mean_over(t[r1], fp[r1]), _mean_over(t[r2], fp[r2])
+            whole = 0.5 * (p1 + p2)
+            rec.update(kind="two-measurement", a1=a1, a2=a2,
+                       window_s=float(t[r1][-1] - t[r1][0]),
+                       vs_passive_2T=_rel(f0, whole),
+                       vs_passive_2T_pa=float(np.sqrt(np.mean((f0 - whole) ** 2))),
+                       vs_passive_end=_rel(f0, fp[-1]),
+                       vs_passive_start=_rel(f0, fp[0]),
+                       actuation_residual=_rel(f0, w1 * p1 + w2 * p2),
+                       window_1_vs_passive=_rel(_mean_over(t[r1], f[r1]), p1))
+        elif all(a == 0.0 for a in run_acts):
+            half = 0.5 * (t[-1] + t[0])
+            first = t <= half + 1e-12
+            m1, m2 = _mean_over(t[first], f[first]), _mean_over(t, f)
+            rec.update(kind="switch-off", window_s=float(half - t[0]),
+                       mean_T_vs_start=_rel(m1, f[0]),
+                       mean_2T_vs_start=_rel(m2, f[0]),
+                       mean_T_vs_start_pa=float(np.sqrt(np.mean((m1 - f[0]) ** 2))),
+                       mean_2T_vs_start_pa=float(np.sqrt(np.mean((m2 - f[0]) ** 2))))
         else:
             rec.update(kind="other")
-            out["trajectories"].append(rec)
-            continue
-        f0, ref = combine(f), combine(f_path)
-        rec["drift_rel_error"] = _rel(f0, ref)  # geometry drift only (same sensor path)
-        rec["drift_rms_error_pa"] = float(np.sqrt(np.mean((f0 - ref) ** 2)))
-        rec["rel_error_vs_start_snapshot"] = _rel(f0, f_pass)  # drift and turn together
         out["trajectories"].append(rec)
     a_int = next((a for a in acts if 2 * a in acts and 0.5 * a in acts), None)
     out["intended_actuation"] = a_int
@@ -561,27 +577,13 @@ def locomotion_analysis(df: pd.DataFrame, est: ScenarioEstimators,
         out["noise"].append({
             "window_s": T, "sd_T_pa": one, "sd_2T_pa": two,
             "extrapolated_sd_pa": amp * one, "ratio_vs_passive_2T": amp * one / two,
-            "relative_noise_switch_off": one / rms_pass,
+            "relative_noise_switch_off_T": one / rms_pass,
             "relative_noise_two_measurement": amp * one / rms_pass,
-            # off for T: the robot falls behind its locomoting path by |v_passive - v_A| T
-            "switch_off_path_deviation_um": None if v_act is None
+            # off for T: the robot falls behind its locomoting path by |v_0 - v_A| T
+            "switch_off_path_lag_um": None if v_act is None
             else float(np.hypot(*(v_pass - v_act)) * T),
         })
     return out
-
-
-def _segments(t: np.ndarray, acts: np.ndarray) -> list:
-    """Runs of constant actuation as (a, start time, end time); a run ends where the next
-    begins (the state at the switch belongs to the later run)."""
-    segs, i = [], 0
-    while i < len(t):
-        j = i
-        while j + 1 < len(t) and acts[j + 1] == acts[i]:
-            j += 1
-        end = t[j + 1] if j + 1 < len(t) else t[j]
-        segs.append((float(acts[i]), float(t[i]), float(end)))
-        i = j + 1
-    return [s for s in segs if s[2] > s[1]]
 
 
 # -- sensor noise ---------------------------------------------------------------------------
@@ -643,7 +645,7 @@ def noise_spread(e: pd.DataFrame, df: pd.DataFrame, est: ScenarioEstimators,
 def _state_readings(rows: pd.DataFrame, df: pd.DataFrame, est: ScenarioEstimators):
     """Noise-free readings of each row's state and of its body dt earlier."""
     f1, f0 = [], []
-    rob = df[df["role"] == "robot"].sort_values(["case", "body", "time"])
+    rob = df[df["role"] == "robot"].sort_values(["case", "body", "state"], kind="stable")
     groups = dict(tuple(rob.groupby(["case", "body"], sort=False)))
     for _, row in rows.iterrows():
         g = groups[(row["case"], row["body"])]
@@ -677,7 +679,10 @@ def load_scenario(name: str, folder=None):
     """(table, sidecar) of a stored scenario through ``flowdata.scenario_store``."""
     from flowdata.scenario_store import read_scenario
 
-    return read_scenario(name, folder)
+    df, meta = read_scenario(name, folder)
+    # plain Python strings: pandas' arrow-backed strings make row access slow
+    text = {c: object for c in ("scenario", "case", "role", "shape") if c in df.columns}
+    return df.astype(text), meta
 
 
 def run_scenarios(folder=None, est: ScenarioEstimators | None = None, *, names=SCENARIOS,
@@ -698,7 +703,9 @@ def run_scenarios(folder=None, est: ScenarioEstimators | None = None, *, names=S
         res = ScenarioResult(name, meta=meta, data=df)
         if name == "locomotion":
             res.locomotion = locomotion_analysis(df, est)
-            res.estimates = estimate_scenario(df, meta, est)
+            # the estimators on the static solves (passive and actuated at one geometry)
+            static = df.groupby("case")["time"].transform("nunique") == 1
+            res.estimates = estimate_scenario(df[static], meta, est)
         else:
             res.estimates = estimate_scenario(df, meta, est)
             if name == "curved" and not res.estimates.empty:

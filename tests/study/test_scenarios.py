@@ -213,7 +213,7 @@ def test_extrapolation_without_drift_recovers_the_passive_stresses(est):
         rows[-1]["body"] = 0
     out = sc.locomotion_analysis(pd.DataFrame(rows), est)
     (rec,) = out["static"]
-    assert rec["actuated_vs_passive_rel"] > 0.05  # the actuation changes the pattern
+    assert rec["a1_vs_passive_rel"] > 0.05  # the actuation changes the pattern
     assert rec["rel_error"] < 1e-10
     assert out["amplification"]["per_window"] == pytest.approx(math.sqrt(17.0) / 3.0)
 

@@ -1,0 +1,838 @@
+"""``reports/generalizations.md``: the paper's section "Generalizations" beside ours (issue 12,
+item 3), from the stored scenario data only (``flowdata/data/scenarios``).
+
+Presentation layer: every number comes from :mod:`noisekit.study.scenarios` (the paper's
+estimators fitted as the reproduction fits them, the efficient ones, applied unchanged to the
+stored states); the paper's values from :data:`noisekit.report.paper_values.PAPER_GENERALIZATIONS`.
+A scenario whose stored file is missing or damaged is named on the page with the reason.
+
+Files: the page, figures in ``figures/`` (``generalizations_*.png``) and the tables
+``generalizations_comparison``, ``generalizations_estimates``, ``generalizations_noise``,
+``generalizations_locomotion`` and ``generalizations_curved`` (parquet + CSV + JSON sidecar
+with SHA-256, :func:`noisekit.report.tables.write_table`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..storage import write_text_atomic
+from ..study.scenarios import (
+    FLAG_MARGIN,
+    MAGNITUDE_FACTOR,
+    NOISE_REALIZATIONS,
+    SCENARIOS,
+    ScenarioResult,
+    body_axes,
+    fit_scenario_estimators,
+    run_scenarios,
+)
+from .markdown import markdown_table
+from .paper_values import PAPER_GENERALIZATIONS as PAPER
+from .tables import write_table
+
+__all__ = ["write_generalizations_report", "comparison_table", "GAP_FACTOR", "EXPLANATIONS"]
+
+FIG_DPI = 90
+GAP_FACTOR = 2.0  # |ours / paper| outside [1/2, 2] (or of the other sign) needs a sentence
+TITLES = {"ellipse": "Elongated robot", "cells": "Robot between two cells",
+          "group": "Four robots", "locomotion": "Locomotion", "curved": "Curved vessel"}
+
+#: Why a row differs from the paper by more than GAP_FACTOR, keyed by (scenario, label,
+#: quantity); written after reading the numbers and the sidecar's choices. Rows without one
+#: are marked on the page.
+EXPLANATIONS: dict[tuple[str, str, str], str] = {}
+
+
+# -- tables ---------------------------------------------------------------------------------
+def _final(e: pd.DataFrame) -> pd.DataFrame:
+    """Each robot's state at the case's last time (t = 0 of a static pair)."""
+    last = e.groupby("case")["time"].transform("max")
+    return e[e["time"] == last]
+
+
+def _labels(name: str, res: ScenarioResult) -> pd.DataFrame:
+    """The final states with a ``label`` matching the paper's rows and a ``setting``."""
+    e = _final(res.estimates).copy()
+    if name == "ellipse":
+        deg = np.degrees(np.mod(e["angle"], np.pi))
+        near = np.array([0, 45, 90, 180])[np.argmin(np.abs(deg.to_numpy()[:, None]
+                                                          - [0, 45, 90, 180]), axis=1)] % 180
+        e["label"] = np.where(e["shape"] == "circle", "circle",
+                              [f"ellipse {int(v)} deg" for v in near])
+        e["setting"] = ""
+    elif name == "cells":
+        with_cells = set(res.data.loc[res.data["role"] == "cell", "case"])
+        e["label"] = np.where(e["case"].isin(with_cells), "with cells", "no cells")
+        e["setting"] = ""
+    elif name == "group":
+        counts = e.groupby("case")["body"].transform("size")
+        group = e[counts > 1].sort_values("y_c")
+        rank = {(r.case, r.body): k + 1 for k, r in enumerate(group.itertuples())}
+        labels, settings = [], []
+        for r in e.itertuples():
+            if (r.case, r.body) in rank:
+                labels.append(f"robot {rank[(r.case, r.body)]}")
+                settings.append("group")
+            else:  # alone: the group robot at the same position
+                dist = np.hypot(group["x_c"] - r.x_c, group["y_c"] - r.y_c)
+                g = group.iloc[int(np.argmin(dist.to_numpy()))] if len(group) else None
+                labels.append(f"robot {rank[(g.case, g.body)]}" if g is not None else r.case)
+                settings.append("alone")
+        e["label"], e["setting"] = labels, settings
+    else:
+        e["label"], e["setting"] = e["case"], ""
+    return e
+
+
+def _paper_value(name: str, label: str, setting: str):
+    if name == "group" and label.startswith("robot "):
+        return PAPER["group"].get(setting, {}).get(int(label.split()[1]))
+    return PAPER.get(name, {}).get(label)
+
+
+def comparison_table(results: dict[str, ScenarioResult]) -> pd.DataFrame:
+    """One row per (scenario, robot label, setting, family, quantity): our signed relative
+    error, the paper's, their ratio, and whether the gap exceeds GAP_FACTOR."""
+    rows = []
+    for name in ("ellipse", "cells", "group"):
+        res = results.get(name)
+        if res is None or res.missing or res.estimates is None or res.estimates.empty:
+            continue
+        for r in _labels(name, res).itertuples():
+            paper = _paper_value(name, r.label, r.setting)
+            for fam in ("paper", "efficient"):
+                for k, q in enumerate(("speed", "omega")):
+                    ours = float(getattr(r, f"{fam}_{q}_rel_error"))
+                    pv = None if paper is None else paper[k]
+                    ratio = ours / pv if pv else float("nan")
+                    gap = bool(pv is not None and fam == "paper" and not (
+                        1.0 / GAP_FACTOR <= ratio <= GAP_FACTOR))
+                    rows.append({"scenario": name, "label": r.label, "setting": r.setting,
+                                 "case": r.case, "body": int(r.body), "family": fam,
+                                 "quantity": q, "ours": ours,
+                                 "paper": float("nan") if pv is None else pv,
+                                 "ratio": ratio, "gap": gap})
+    return pd.DataFrame(rows)
+
+
+def _pct(v) -> str:
+    return "–" if v is None or not np.isfinite(v) else f"{100 * v:+.3g} %"
+
+
+def _num(v, fmt=".3g") -> str:
+    return "–" if v is None or not np.isfinite(v) else format(v, fmt)
+
+
+def _side_by_side(cmp: pd.DataFrame, name: str) -> str:
+    c = cmp[cmp["scenario"] == name]
+    if c.empty:
+        return "_no estimates_"
+    rows = []
+    for (label, setting), g in c.groupby(["label", "setting"], sort=False):
+        def get(fam, q, col, g=g):
+            v = g[(g["family"] == fam) & (g["quantity"] == q)][col]
+            return float(v.iloc[0]) if len(v) else float("nan")
+
+        row = {"robot": label}
+        if setting:
+            row["setting"] = setting
+        for q, title in (("speed", "speed"), ("omega", "omega")):
+            row[f"{title}: ours"] = _pct(get("paper", q, "ours"))
+            row[f"{title}: paper"] = _pct(get("paper", q, "paper"))
+            ratio = get("paper", q, "ratio")
+            gap = bool(g[(g["family"] == "paper") & (g["quantity"] == q)]["gap"].any())
+            row[f"{title}: ratio"] = _num(ratio) + (" (gap)" if gap else "")
+            row[f"{title}: efficient"] = _pct(get("efficient", q, "ours"))
+        rows.append(row)
+    frame = pd.DataFrame(rows)
+    if name == "group":
+        frame = frame.sort_values(["setting", "robot"], ascending=[False, True])
+    return markdown_table(frame)
+
+
+def _estimates_table(name: str, res: ScenarioResult) -> str:
+    e = _labels(name, res)
+    rows = []
+    for r in e.sort_values(["setting", "label"], ascending=[False, True]).itertuples():
+        row = {"robot": r.label + (f" ({r.setting})" if r.setting else "")}
+        row.update({
+            "wall dir. err (deg)": _num(r.paper_wall_direction_error_deg),
+            "motion dir. err (deg)": _num(r.paper_motion_direction_error_deg),
+            "distance est / true (um)": f"{_num(r.paper_distance_to_wall)} / "
+                                        f"{_num(r.distance_true)}",
+            "R(theta_hat) (um)": _num(r.paper_radius, ".4g"),
+            "diameter est / true (um)": f"{_num(r.paper_diameter)} / {_num(r.diameter_true)}",
+            "y_c est / true (um)": f"{_num(r.paper_y_c)} / {_num(r.y_c)}",
+            "speed est / true (um/s)": f"{_num(r.paper_speed, '.4g')} / "
+                                       f"{_num(r.speed_true, '.4g')}",
+            "omega est / true (rad/s)": f"{_num(r.paper_omega, '.4g')} / "
+                                        f"{_num(r.omega_true, '.4g')}",
+            "correlation": _num(min(r.paper_correlation_n, r.paper_correlation_t), ".5f"),
+        })
+        rows.append(row)
+    return markdown_table(pd.DataFrame(rows))
+
+
+def _plausibility_rows(results: dict[str, ScenarioResult]) -> pd.DataFrame:
+    rows = []
+    for name in SCENARIOS:
+        res = results.get(name)
+        if res is None or res.missing or res.estimates is None or res.estimates.empty:
+            continue
+        e = res.estimates[np.isfinite(res.estimates["paper_omega"])]
+        if name in ("ellipse", "cells", "group"):
+            e = _labels(name, res)
+            labels = [r.label + (f" ({r.setting})" if r.setting else "") for r in e.itertuples()]
+        else:
+            labels = [f"{r.case} t = {1e3 * r.time:.1f} ms" for r in e.itertuples()]
+        for lab, r in zip(labels, e.itertuples(), strict=True):
+            flags = [k for k, on in (("magnitude", r.paper_magnitude_flag),
+                                     ("principal components", r.pc_flag),
+                                     ("correlation", r.correlation_flag)) if on]
+            rows.append({"scenario": name, "robot": lab,
+                         "measured / predicted magnitude": float(r.paper_magnitude_ratio),
+                         "same, efficient estimates": float(r.efficient_magnitude_ratio),
+                         "p1": float(r.paper_p1), "p2": float(r.paper_p2),
+                         "correlation": float(min(r.paper_correlation_n,
+                                                  r.paper_correlation_t)),
+                         "flags (paper's estimates)": ", ".join(flags) or "none"})
+    return pd.DataFrame(rows)
+
+
+def _plausibility_summary(p: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for name, g in p.groupby("scenario", sort=False):
+        f = g["flags (paper's estimates)"]
+        rows.append({"scenario": name, "states": len(g),
+                     "magnitude flag": int(f.str.contains("magnitude").sum()),
+                     "PC flag": int(f.str.contains("principal").sum()),
+                     "correlation flag": int(f.str.contains("correlation").sum()),
+                     "ratio min": float(g["measured / predicted magnitude"].min()),
+                     "ratio max": float(g["measured / predicted magnitude"].max())})
+    return pd.DataFrame(rows)
+
+
+# -- figures --------------------------------------------------------------------------------
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _outline(r, axes, cell) -> np.ndarray:
+    c = np.array([r.x_c, r.y_c])
+    t = np.linspace(0.0, 2.0 * np.pi, 241)
+    if r.shape == "ellipse":
+        a, b = axes
+        loc = np.column_stack([a * np.cos(t), b * np.sin(t)])
+    elif r.shape == "cell" and cell is not None:
+        loc = cell.points(t)[0]
+    else:
+        loc = np.column_stack([np.cos(t), np.sin(t)]) * (
+            r.contact_radius if r.shape == "cell" else 1.0)
+    ca, sa = math.cos(r.angle), math.sin(r.angle)
+    return c + loc @ np.array([[ca, sa], [-sa, ca]])
+
+
+def _cell_shape(meta):
+    """The cells' outline: CellShape(kappa, lam, rim, tau) if the sidecar records it, else
+    flowdata's cell_shape fitted to the recorded (or default) volume, area and radius."""
+    ch = meta.get("choices", {}) if isinstance(meta.get("choices"), dict) else {}
+    for where in (meta.get("cell_shape"), ch.get("cell_shape"), meta.get("cell"),
+                  ch.get("cell")):
+        if isinstance(where, dict) and all(isinstance(where.get(k), (int, float))
+                                           for k in ("kappa", "lam", "rim", "tau")):
+            from flowdata.shapes import CellShape
+
+            return CellShape(*(float(where[k]) for k in ("kappa", "lam", "rim", "tau")))
+    kw = tuple((k, float(ch[k])) for k in ("volume", "area", "max_radius")
+               if isinstance(ch.get(k), (int, float)) and not isinstance(ch.get(k), bool))
+    return _fitted_cell(kw)
+
+
+@lru_cache(maxsize=4)
+def _fitted_cell(kw: tuple):
+    try:
+        from flowdata.shapes import cell_shape
+
+        return cell_shape(**dict(kw))
+    except Exception:  # noqa: BLE001 - the drawing falls back to a circle of the contact radius
+        return None
+
+
+def _arrow(ax, r, fam="paper", style="-", color="C3", zorder=4):
+    """The paper's figure "estimates": from the estimated far wall through the centre to the
+    estimated near wall, along the estimated wall direction."""
+    phi = r.angle + getattr(r, f"{fam}_theta_wall")
+    e = np.array([math.cos(phi), math.sin(phi)])
+    c = np.array([r.x_c, r.y_c])
+    dist, d = getattr(r, f"{fam}_distance_to_wall"), getattr(r, f"{fam}_diameter")
+    near, far = c + dist * e, c - (d - dist) * e
+    ax.annotate("", xy=near, xytext=far,
+                arrowprops=dict(arrowstyle="->", ls=style, color=color, lw=1.4),
+                zorder=zorder)
+
+
+def _wall_lines(meta) -> list[np.ndarray]:
+    """Wall polylines of a curved vessel from its sidecar (lists of [x, y] points, or
+    {"x": [...], "y": [...]}, under a key containing "wall")."""
+    lines = []
+
+    def take(v):
+        try:
+            if isinstance(v, dict) and "x" in v and "y" in v:
+                arr = np.column_stack([np.asarray(v["x"], float), np.asarray(v["y"], float)])
+            else:
+                arr = np.asarray(v, dtype=float)
+            if arr.ndim == 2 and arr.shape[1] == 2 and len(arr) > 1:
+                lines.append(arr)
+                return True
+        except (TypeError, ValueError):
+            pass
+        return False
+
+    for key, v in meta.items():
+        if "wall" not in key.lower():
+            continue
+        if take(v):
+            continue
+        items = v.values() if isinstance(v, dict) else v if isinstance(v, list) else []
+        for w in items:
+            take(w)
+    return lines
+
+
+def _vessel(ax, rows, meta, xlim):
+    lines = _wall_lines(meta)
+    if lines:
+        for w in lines:
+            ax.plot(w[:, 0], w[:, 1], "k-", lw=1)
+        return
+    d = float(rows["d"].iloc[0])
+    ax.axhspan(-d / 2, d / 2, color="0.93", zorder=0)
+    ax.axhline(d / 2, color="k", lw=1)
+    ax.axhline(-d / 2, color="k", lw=1)
+
+
+def _arrows_figure(name: str, res: ScenarioResult, figdir: Path) -> str:
+    plt = _plt()
+    axes = body_axes(res.meta)[:2]
+    cell = _cell_shape(res.meta) if name == "cells" else None
+    data = res.data
+    t_last = data.groupby("case")["time"].transform("max")
+    final_all = data[data["time"] == t_last]
+    if name in ("ellipse", "cells", "group"):
+        e = _labels(name, res)
+        if name == "ellipse":
+            panels = [(lab, e[e["label"] == lab], e[e["label"] == "circle"])
+                      for lab in sorted(set(e["label"]) - {"circle"}, reverse=True)]
+            if not panels:
+                panels = [("circle", e[e["label"] == "circle"], e.iloc[:0])]
+        elif name == "cells":
+            panels = [("with cells (solid), no cells (dashed)", e[e["label"] == "with cells"],
+                       e[e["label"] == "no cells"])]
+        else:
+            panels = [("group (solid), alone (dashed)", e[e["setting"] == "group"],
+                       e[e["setting"] == "alone"])]
+    else:
+        e = res.estimates
+        pick = e[np.isfinite(e["paper_omega"])]
+        if name == "curved" and len(pick) > 4:
+            pick = pick.iloc[np.linspace(0, len(pick) - 1, 6).round().astype(int)]
+        else:
+            pick = _final(e)
+        panels = [(name, pick, e.iloc[:0])]
+    fig, axs = plt.subplots(1, len(panels), figsize=(max(4.2 * len(panels), 7.0) + 0.8, 4.4),
+                            squeeze=False)
+    for ax, (title, solid, dashed) in zip(axs[0], panels, strict=True):
+        both = pd.concat([solid, dashed])
+        if both.empty:
+            continue
+        x0, x1 = both["x_c"].min() - 5.0, both["x_c"].max() + 5.0
+        cases = set(solid["case"])
+        _vessel(ax, both, res.meta, (x0, x1))
+        for r in final_all[final_all["case"].isin(cases)].itertuples():
+            out = _outline(r, axes, cell)
+            ax.fill(out[:, 0], out[:, 1], color="0.6" if r.role == "robot" else "#e7b3b3",
+                    zorder=2)
+        for r in solid.itertuples():
+            front = np.array([r.x_c, r.y_c]) + r.contact_radius * 0 + np.array(
+                [math.cos(r.angle), math.sin(r.angle)]) * (axes[0] if r.shape == "ellipse"
+                                                           else 1.0)
+            ax.plot([r.x_c, front[0]], [r.y_c, front[1]], color="g", lw=1.5, zorder=3)
+            _arrow(ax, r)
+            if name == "group" and r.label.startswith("robot"):
+                ax.text(r.x_c + 1.1, r.y_c, r.label.split()[1], fontsize=8)
+        for r in dashed.itertuples():
+            _arrow(ax, r, style="--", color="C0", zorder=5)
+        ax.set_aspect("equal")
+        ax.set_xlim(x0, x1)
+        if not _wall_lines(res.meta):
+            half = 0.5 * float(both["d"].iloc[0])
+            ax.set_ylim(-half - 0.8, half + 0.8)
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("x (um)")
+        ax.set_ylabel("y (um)")
+    fig.suptitle(f"{TITLES.get(name, name)}: estimated direction to the wall, distance and "
+                 "diameter (red: paper's estimators)", fontsize=8)
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.12, top=0.86, wspace=0.3)
+    file = f"generalizations_arrows_{name}.png"
+    fig.savefig(figdir / file, dpi=FIG_DPI)
+    plt.close(fig)
+    return file
+
+
+def _curved_figures(res: ScenarioResult, figdir: Path) -> dict[str, str]:
+    plt = _plt()
+    s = res.series
+    out = {}
+    # path through the vessel with time ticks
+    fig, ax = plt.subplots(figsize=(9.0, 3.6))
+    lines = _wall_lines(res.meta)
+    for w in lines:
+        ax.plot(w[:, 0], w[:, 1], "k-", lw=1)
+    if not lines:
+        d = float(res.data["d"].iloc[0])
+        ax.axhline(d / 2, color="k")
+        ax.axhline(-d / 2, color="k")
+    ax.plot(s["x_c"], s["y_c"], "C3-", lw=1.5)
+    tick = np.arange(0.0, s["time_ms"].max() + 1e-9, 10.0)
+    for tk in tick:
+        i = int(np.argmin(np.abs(s["time_ms"] - tk)))
+        ax.plot(s["x_c"].iloc[i], s["y_c"].iloc[i], "k|", ms=8)
+        ax.annotate(f"{tk:.0f}", (s["x_c"].iloc[i], s["y_c"].iloc[i]), fontsize=7,
+                    textcoords="offset points", xytext=(0, 6), ha="center")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (um)")
+    ax.set_ylabel("y (um)")
+    ax.set_title("curved vessel: the robot's path (ticks every 10 ms)", fontsize=9)
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.15, top=0.9)
+    fig.savefig(figdir / "generalizations_curved_path.png", dpi=FIG_DPI)
+    plt.close(fig)
+    out["curved path"] = "generalizations_curved_path.png"
+    # angular velocity and correlation
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10.0, 3.8))
+    a1.plot(s["time_ms"], s["omega_true"], "k-", label="actual omega")
+    a1.plot(s["time_ms"], s["omega"], "C3-", label="estimate (5 ms correlation)")
+    a1.plot(s["time_ms"], s["wall_rate_5ms_true"], "C0--",
+            label="-d theta_wall/dt, 5 ms mean")
+    a1.plot(s["time_ms"], s["wall_rate_true"], "C0:", lw=0.8, label="-d theta_wall/dt")
+    a1.set_xlabel("time (ms)")
+    a1.set_ylabel("rad/s")
+    a1.legend(fontsize=7)
+    a1.set_title("(a) angular velocity", fontsize=9)
+    a2.plot(s["time_ms"], s["correlation_n"], "C1-", label="normal")
+    a2.plot(s["time_ms"], s["correlation_t"], "C2-", label="tangential")
+    a2.set_xlabel("time (ms)")
+    a2.set_ylabel("max correlation over 5 ms")
+    a2.legend(fontsize=7)
+    a2.set_title("(b) correlation of patterns 5 ms apart", fontsize=9)
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.14, top=0.9, wspace=0.3)
+    fig.savefig(figdir / "generalizations_curved_omega.png", dpi=FIG_DPI)
+    plt.close(fig)
+    out["curved omega"] = "generalizations_curved_omega.png"
+    # time series of the relation to the vessel
+    fig, ax = plt.subplots(2, 2, figsize=(10.0, 6.4))
+    t = s["time_ms"]
+    ax[0, 0].plot(t, s["diameter_true"], "k-", label="actual")
+    ax[0, 0].plot(t, s["diameter"], "C3-", label="paper's estimate")
+    ax[0, 0].plot(t, s["diameter_efficient"], "C2-", lw=0.8, label="efficient")
+    ax[0, 0].set_ylabel("diameter at the robot (um)")
+    ax[0, 1].plot(t, s["wall_direction_error_deg"], "C3-", label="direction to wall")
+    ax[0, 1].plot(t, s["motion_direction_error_deg"], "C0-", label="direction of motion")
+    ax[0, 1].plot(t, s["wall_direction_error_deg_efficient"], "C3:", lw=0.8,
+                  label="wall, efficient")
+    ax[0, 1].set_ylabel("estimate - actual (deg)")
+    ax[1, 0].plot(t, s["distance_true"], "k-", label="actual")
+    ax[1, 0].plot(t, s["distance"], "C3-", label="paper's estimate")
+    ax[1, 0].plot(t, s["distance_efficient"], "C2-", lw=0.8, label="efficient")
+    ax[1, 0].set_ylabel("distance centre to nearest wall (um)")
+    ax[1, 1].plot(t, s["speed_true"], "k-", label="actual")
+    ax[1, 1].plot(t, s["speed"], "C3-", label="paper's estimate")
+    ax[1, 1].plot(t, s["speed_efficient"], "C2-", lw=0.8, label="efficient")
+    ax[1, 1].set_ylabel("speed (um/s)")
+    for a, tag in zip(ax.ravel(), "abcd", strict=True):
+        a.set_xlabel("time (ms)")
+        a.legend(fontsize=7)
+        a.set_title(f"({tag})", fontsize=9)
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.95, wspace=0.3, hspace=0.4)
+    fig.savefig(figdir / "generalizations_curved_series.png", dpi=FIG_DPI)
+    plt.close(fig)
+    out["curved series"] = "generalizations_curved_series.png"
+    return out
+
+
+# -- sections -------------------------------------------------------------------------------
+def _choices(meta: dict) -> list[str]:
+    ch = meta.get("choices")
+    if isinstance(ch, dict):
+        return [f"- **{k}**: {v if isinstance(v, str) else json.dumps(v)}"
+                for k, v in ch.items()]
+    if isinstance(ch, list):
+        return [f"- {c if isinstance(c, str) else json.dumps(c)}" for c in ch]
+    return ["- (the sidecar records no choices)"]
+
+
+def _gaps(cmp: pd.DataFrame, name: str) -> list[str]:
+    g = cmp[(cmp["scenario"] == name) & cmp["gap"]]
+    if g.empty:
+        return [f"Every row of the paper's estimators is within a factor {GAP_FACTOR:g} of "
+                "the paper (same sign)."]
+    out = [f"Rows beyond a factor {GAP_FACTOR:g} of the paper (or of the other sign):", ""]
+    for r in g.itertuples():
+        text = EXPLANATIONS.get((name, r.label + (f" ({r.setting})" if r.setting else ""),
+                                 r.quantity)) or EXPLANATIONS.get((name, r.label, r.quantity))
+        out.append(f"- {r.label}{' (' + r.setting + ')' if r.setting else ''}, {r.quantity}: "
+                   f"ours {_pct(r.ours)}, paper {_pct(r.paper)}. "
+                   + (text or "UNEXPLAINED: see the geometry choices below."))
+    return out
+
+
+def _static_section(name: str, res: ScenarioResult, cmp: pd.DataFrame, fig: str) -> list[str]:
+    lines = [
+        "Relative errors (estimate / actual - 1) of speed and angular velocity; the angular "
+        "velocity from the pattern shift over the 5 ms leading to the state. 'ours' is the "
+        "paper's estimators fitted on the stored set; 'ratio' = ours / paper; 'efficient' "
+        "the efficient estimators on the same noise-free readings.",
+        "",
+        _side_by_side(cmp, name),
+        "",
+        *_gaps(cmp, name),
+        "",
+        "The paper's estimators' other estimates (direction errors against the nearest wall "
+        "point; distance with the generalised radius R(theta_hat)):",
+        "",
+        _estimates_table(name, res),
+        "",
+        f"![arrows {name}](figures/{fig})",
+        "",
+        "Geometry choices (from the scenario's sidecar):",
+        "",
+        *_choices(res.meta),
+    ]
+    if name == "ellipse":
+        e = _labels(name, res)
+        ell = e[e["shape"] == "ellipse"]
+        if len(ell):
+            lines += ["", "With the support function h(theta_hat) = sqrt(a^2 cos^2 + b^2 sin^2) "
+                      "(the centre's distance to a wall perpendicular to the estimated direction "
+                      "that the ellipse just touches) instead of the polar radius, the distance "
+                      "estimates would be: " + ", ".join(
+                          f"{r.label} {r.paper_distance_to_wall_support:.3g} um"
+                          for r in ell.itertuples()) + f" (axes {body_axes(res.meta)[2]})."]
+    if name == "group":
+        lines += _robot3(res)
+    return lines
+
+
+def _robot3(res: ScenarioResult) -> list[str]:
+    e = _labels("group", res)
+    r3 = e[(e["label"] == "robot 3") & (e["setting"] == "group")]
+    if r3.empty:
+        return []
+    r = r3.iloc[0]
+    paper = PAPER["group_robot3_measured_over_implied"]
+    return ["", f"Robot 3 in the group: measured / predicted pattern magnitude "
+            f"{r['paper_magnitude_ratio']:.3g} (paper: about {paper:.3g}, i.e. 1/40; ratio ours "
+            f"/ paper {r['paper_magnitude_ratio'] / paper:.3g}); estimated speed "
+            f"{r['paper_speed']:.4g} um/s in an estimated {r['paper_diameter']:.3g} um vessel "
+            f"at rp = {r['paper_relative_position']:.3g}; flags: "
+            + (", ".join(k for k, on in (("magnitude", r["paper_magnitude_flag"]),
+                                        ("principal components", r["pc_flag"]),
+                                        ("correlation", r["correlation_flag"])) if on)
+               or "none") + "."]
+
+
+def _curved_section(res: ScenarioResult, figs: dict) -> list[str]:
+    s = res.series
+    ok = s[np.isfinite(s["omega"])]
+    phases = [("straight (t < 30 ms)", s["time_ms"] < 30.0),
+              ("bump (35-55 ms)", (s["time_ms"] >= 35.0) & (s["time_ms"] <= 55.0)),
+              ("bend (t > 60 ms)", s["time_ms"] > 60.0)]
+    rows = []
+    for label, sel in phases:
+        g = s[sel]
+        go = g[np.isfinite(g["omega"])]
+        if g.empty:
+            continue
+        rows.append({
+            "phase": label, "states": len(g),
+            "wall dir. |err| median (deg)": float(np.median(np.abs(
+                g["wall_direction_error_deg"]))),
+            "motion dir. |err| median (deg)": float(np.median(np.abs(
+                g["motion_direction_error_deg"]))),
+            "diameter |err| median (um)": float(np.median(np.abs(
+                g["diameter"] - g["diameter_true"]))),
+            "distance |err| median (um)": float(np.median(np.abs(
+                g["distance"] - g["distance_true"]))),
+            "speed |rel err| median": float(np.median(np.abs(g["speed"] / g["speed_true"]
+                                                             - 1.0))) if len(go) else np.nan,
+            "omega - actual, RMS (rad/s)": float(np.sqrt(np.mean(
+                (go["omega"] - go["omega_true"]) ** 2))) if len(go) else np.nan,
+            "omega - (-dtheta_wall/dt, 5 ms), RMS": float(np.sqrt(np.mean(
+                (go["omega"] - go["wall_rate_5ms_true"]) ** 2))) if len(go) else np.nan,
+            "min correlation": float(np.minimum(go["correlation_n"],
+                                                go["correlation_t"]).min()) if len(go)
+            else np.nan,
+        })
+    lag = _lag(ok)
+    lines = [
+        f"{len(s)} stored states from {s['time_ms'].min():.1f} to {s['time_ms'].max():.1f} "
+        "ms. The angular velocity at t is from the patterns at t - 5 ms and t (the pattern "
+        "at t - 5 ms interpolated in time between stored states where none is stored there).",
+        "",
+        markdown_table(pd.DataFrame(rows)) if rows else "_no states_",
+        "",
+        f"Lag of the omega estimate behind the actual value (the shift maximising their "
+        f"cross-correlation): {lag} (paper: about 5 ms).",
+        "",
+        *[f"![{k}](figures/{v})" for k, v in figs.items()],
+        "",
+        "Paper: estimates close to the truth for the first 30 ms, deviating at the bump "
+        "(35-55 ms), direction estimates accurate in the gentle bend, omega tracking the "
+        "change with a delay of about 5 ms and tracking -d theta_wall/dt in the bend, the "
+        "correlation dropping at the bump.",
+        "",
+        "Geometry choices (from the scenario's sidecar):",
+        "",
+        *_choices(res.meta),
+    ]
+    return lines
+
+
+def _lag(ok: pd.DataFrame) -> str:
+    if len(ok) < 10:
+        return "not enough states"
+    t = ok["time_ms"].to_numpy()
+    a = ok["omega_true"].to_numpy() - ok["omega_true"].mean()
+    b = ok["omega"].to_numpy() - ok["omega"].mean()
+    if not (np.any(a) and np.any(b)):
+        return "undefined (constant angular velocity)"
+    grid = np.linspace(t.min(), t.max(), 1001)
+    ai, bi = np.interp(grid, t, a), np.interp(grid, t, b)
+    step = grid[1] - grid[0]
+    shifts = np.arange(0, int(15.0 / step))
+    score = [np.dot(ai[: len(ai) - k], bi[k:]) for k in shifts]
+    return f"{shifts[int(np.argmax(score))] * step:.1f} ms"
+
+
+def _locomotion_section(res: ScenarioResult) -> tuple[list[str], pd.DataFrame]:
+    lo = res.locomotion or {}
+    if "error" in lo:
+        return [f"Not analysed: {lo['error']}."], pd.DataFrame()
+    static = pd.DataFrame(lo.get("static", []))
+    traj = pd.DataFrame([{k: v for k, v in r.items() if k != "segments"}
+                         for r in lo.get("trajectories", [])])
+    noise = pd.DataFrame(lo.get("noise", []))
+    amp = lo.get("amplification", {})
+    a_int = lo.get("intended_actuation")
+    lines = [
+        f"Intended actuation A = {_num(a_int, '.4g')} um/s (slip B1 sin(theta)). Stresses are "
+        "the readings of the reference design's 30 sensors (ideal, noise-free); errors are "
+        "relative RMS over sensors and both components.",
+        "",
+        "**No drift** (static solves at one geometry): f(0) = w1 f(a1) + w2 f(a2) against "
+        "the passive solve (solver precision expected; Stokes flow is linear in the slip):",
+        "",
+        markdown_table(static) if len(static) else "_no static solves_",
+        "",
+        "**With drift** (stored trajectories: the robot moves and turns during the windows). "
+        "'drift_rel_error' compares with the passive solve's pattern read by the same turning "
+        "sensors (geometry change only: a passive robot turns as well); "
+        "'rel_error_vs_start_snapshot' with the passive snapshot at the start (turn and "
+        "geometry change together):",
+        "",
+        markdown_table(traj) if len(traj) else "_no trajectories_",
+        "",
+        f"**Noise amplification** (analytic): w1 = {_num(amp.get('w1'))}, w2 = "
+        f"{_num(amp.get('w2'))}, sd of f(0) = sqrt(w1^2 + w2^2) sigma(T) = "
+        f"{_num(amp.get('per_window'), '.4g')} sigma(T); against a passive average over the "
+        f"same total time 2T: {_num(amp.get('vs_passive_same_total_time'), '.4g')}x the sd "
+        "(sqrt(34)/3 for 2x and 0.5x). Reference design (n = 30, coverage 0.5, g = 8), exact "
+        "finite-time noise of one reading (normal axis; the tangential is the same); "
+        "'switch_off_path_deviation_um' is how far the robot falls behind its locomoting path "
+        "while locomotion is off for T (|v_passive - v_A| T): drift against noise.",
+        "",
+        markdown_table(noise) if len(noise) else "",
+        "",
+        "Geometry choices (from the scenario's sidecar):",
+        "",
+        *_choices(res.meta),
+    ]
+    flat = pd.concat([static.assign(part="static"), traj.assign(part="trajectory"),
+                      noise.assign(part="noise")], ignore_index=True)
+    return lines, flat
+
+
+def _noise_section(results: dict[str, ScenarioResult]) -> tuple[list[str], pd.DataFrame]:
+    frames = [r.noise.assign(scenario=n) for n, r in results.items()
+              if r.noise is not None and not r.noise.empty]
+    if not frames:
+        return ["_no scenario data with sensor noise_"], pd.DataFrame()
+    noise = pd.concat(frames, ignore_index=True)
+    show = {"wall_direction_error_deg": "wall dir. err (deg)",
+            "distance_error": "distance err (um)", "diameter_error": "diameter err (um)",
+            "speed_rel_error": "speed rel. err", "omega_rel_error": "omega rel. err"}
+    rows = []
+    for (scen, case, body, t_state, fam, tav), g in noise.groupby(
+            ["scenario", "case", "body", "time", "family", "averaging_time_s"], sort=False):
+        row = {"scenario": scen, "case": f"{case}/{body} @ {1e3 * t_state:.1f} ms",
+               "family": fam, "t (ms)": f"{1e3 * tav:g}"}
+        for q, title in show.items():
+            r = g[g["quantity"] == q]
+            if len(r):
+                r = r.iloc[0]
+                row[title] = f"{r['median']:.3g} [{r['q05']:.3g}, {r['q95']:.3g}]"
+        rows.append(row)
+    lines = [
+        f"Median and 90 % range [5 %, 95 %] over {NOISE_REALIZATIONS} noise realizations "
+        "(seed fixed) of the errors of each state's estimates, reference design (n = 30, "
+        "coverage 0.5, g = 8; analytic SNR about 210 at 5 ms and 1 Pa), robot frozen during "
+        "each average, the two windows ending 5 ms apart (overlapping windows' noise "
+        "correlated, rho = 1 - 5 ms / t). Noise-free values are in the tables above; the "
+        "efficient estimators weight the readings by the design's noise.",
+        "",
+        markdown_table(pd.DataFrame(rows)),
+    ]
+    return lines, noise
+
+
+# -- the page -------------------------------------------------------------------------------
+def write_generalizations_report(out_dir="reports", *, results=None, est=None, folder=None,
+                                 command: str = "noisekit scenarios --out reports",
+                                 version: str = "", seed: int = 0,
+                                 realizations: int = NOISE_REALIZATIONS, flow=None) -> dict:
+    """Write ``generalizations.md``, its figures and tables under ``out_dir``; returns the
+    paths, the comparison records and the seconds taken. ``folder``: where the stored
+    scenarios are (default flowdata's); ``results`` from
+    :func:`noisekit.study.scenarios.run_scenarios` to reuse."""
+    t0 = time.perf_counter()
+    out_dir = Path(out_dir)
+    figdir = out_dir / "figures"
+    figdir.mkdir(parents=True, exist_ok=True)
+    if results is None:
+        est = est if est is not None else fit_scenario_estimators(flow)
+        results = run_scenarios(folder, est, realizations=realizations, seed=seed)
+    cmp = comparison_table(results)
+    provenance = {"command": command, "version": version, "seed": seed}
+    figures, tables = {}, {}
+    lines = [
+        "# The paper's generalizations: straight-vessel estimators on harder scenes",
+        "",
+        f"Written by `{command}` (noisekit {version}, seed {seed}) from the stored scenario "
+        "data only. The paper's estimators are fitted as in the reproduction (the 800 stored "
+        "training geometries, noise-free, n = 30 sensors, M = 6 modes) and applied "
+        "unchanged; so are the efficient estimators. Sensors sit at polar angles "
+        "angle + 2 pi j / 30 about each robot's centre (the stored 720-angle patterns "
+        "interpolated). The direction to the wall is scored against the nearest wall point; "
+        "for the ellipse the robot radius in the relative-position formula is the "
+        "centre-to-surface distance along the estimated wall direction (paper, 'Elongated "
+        "Robots').",
+        "",
+        "Stored data:",
+        "",
+    ]
+    for name in SCENARIOS:
+        r = results.get(name)
+        if r is None or r.missing:
+            lines.append(f"- **{name}**: MISSING ({(r.missing if r else 'not run')})")
+        else:
+            lines.append(f"- **{name}**: {r.meta.get('n_rows')} rows, sha256 "
+                         f"`{str(r.meta.get('sha256'))[:16]}…`"
+                         + (f" — {r.meta['description']}" if r.meta.get("description")
+                            else ""))
+    lines += ["", "Plausibility tests (every scenario, paper's estimates): *magnitude* — the "
+              "measured pattern magnitude C = sqrt(sum_{k=1..6} sum_s |c_k,s|^2) against "
+              "|v_hat| g(rp_hat, d_hat), g = C/|v| fitted on the stored training set (exp of a "
+              "cubic in rp and d), flagged outside a factor "
+              f"{MAGNITUDE_FACTOR:g}; *principal components* — (p1, p2) beyond the training "
+              f"range widened by {FLAG_MARGIN:g} of its width; *correlation* — the 5 ms "
+              "pattern correlation below the smallest on the stored motion pairs.", ""]
+    for name in ("ellipse", "cells", "group"):
+        res = results.get(name)
+        lines += [f"## {TITLES[name]}", ""]
+        if res is None or res.missing:
+            lines += [f"Stored scenario missing: {res.missing if res else 'not run'}", ""]
+            continue
+        if res.estimates is None or res.estimates.empty:
+            lines += ["_the stored scenario has no robot states_", ""]
+            continue
+        fig = _arrows_figure(name, res, figdir)
+        figures[f"arrows {name}"] = fig
+        lines += _static_section(name, res, cmp, fig) + [""]
+    res = results.get("curved")
+    lines += [f"## {TITLES['curved']}", ""]
+    if res is None or res.missing:
+        lines += [f"Stored scenario missing: {res.missing if res else 'not run'}", ""]
+    elif res.series is not None and len(res.series):
+        figs = _curved_figures(res, figdir)
+        figs["arrows curved"] = _arrows_figure("curved", res, figdir)
+        figures.update(figs)
+        lines += _curved_section(res, figs) + [""]
+        tables["curved"] = res.series
+    res = results.get("locomotion")
+    lines += [f"## {TITLES['locomotion']}", ""]
+    if res is None or res.missing:
+        lines += [f"Stored scenario missing: {res.missing if res else 'not run'}", ""]
+    else:
+        loc_lines, loc_table = _locomotion_section(res)
+        lines += loc_lines + [""]
+        if len(loc_table):
+            tables["locomotion"] = loc_table.map(
+                lambda v: json.dumps(v) if isinstance(v, (list, dict)) else v)
+    plaus = _plausibility_rows(results)
+    lines += ["## Plausibility", ""]
+    if len(plaus):
+        lines += ["Counts of flagged states per scenario (paper's estimates):", "",
+                  markdown_table(_plausibility_summary(plaus)), "",
+                  "Every state with a 5 ms partner (curved vessel: every state):", "",
+                  markdown_table(plaus.drop(columns=["p1", "p2"])
+                                 if len(plaus) <= 40 else _plausibility_digest(plaus)), ""]
+    else:
+        lines += ["_no scenario data_", ""]
+    noise_lines, noise = _noise_section(results)
+    lines += ["## With sensor noise", "", *noise_lines, ""]
+    est_frames = [r.estimates.assign(scenario_name=n) for n, r in results.items()
+                  if r.estimates is not None and not r.estimates.empty]
+    if est_frames:
+        tables["estimates"] = pd.concat(est_frames, ignore_index=True)
+    if len(cmp):
+        tables["comparison"] = cmp
+    if len(noise):
+        tables["noise"] = noise
+    paths = {k: str(write_table(v.reset_index(drop=True), out_dir / f"generalizations_{k}",
+                                provenance)) for k, v in tables.items()}
+    lines += ["## Files", "",
+              *[f"- [{Path(p).with_suffix('.csv').name}]({Path(p).with_suffix('.csv').name})"
+                f" (parquet + JSON sidecar with SHA-256)" for p in paths.values()], ""]
+    seconds = time.perf_counter() - t0
+    lines += [f"_Page written in {seconds:.1f} s._", ""]
+    page = write_text_atomic(out_dir / "generalizations.md", "\n".join(lines))
+    return {"page": str(page), "figures": figures, "tables": paths,
+            "missing": {n: r.missing for n, r in results.items() if r.missing},
+            "comparison": cmp.to_dict("records"), "seconds": seconds}
+
+
+def _plausibility_digest(p: pd.DataFrame) -> pd.DataFrame:
+    """Long lists (the curved vessel's states): the flagged rows and every scenario's
+    unflagged rows summarised."""
+    flagged = p[p["flags (paper's estimates)"] != "none"]
+    rest = p[p["flags (paper's estimates)"] == "none"]
+    summary = rest.groupby("scenario").agg(**{
+        "robot": ("robot", lambda s: f"{len(s)} unflagged states"),
+        "measured / predicted magnitude": ("measured / predicted magnitude", "median"),
+        "same, efficient estimates": ("same, efficient estimates", "median"),
+        "correlation": ("correlation", "min")}).reset_index()
+    summary["flags (paper's estimates)"] = "none (median ratio, min correlation)"
+    return pd.concat([flagged.drop(columns=["p1", "p2"]), summary], ignore_index=True)

@@ -1,0 +1,130 @@
+"""reports/generalizations.md (noisekit.report.generalizations_report) and `noisekit scenarios`.
+
+The page is written from scenario files in flowdata's stored format made here from fresh
+solves (tests/study/test_scenarios.py builds the rows), so the checks do not depend on the
+stored scenario data: the paper's numbers stand beside ours with ratios, a missing scenario
+is named instead of failing, the tables carry checksums, and the command refuses bad options
+in one line with exit 2 and writes nothing then.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from noisekit.report.generalizations_report import comparison_table, write_generalizations_report
+from noisekit.report.paper_values import PAPER_GENERALIZATIONS
+from noisekit.report.tables import load_table
+from noisekit.study import scenarios as sc
+from tests.study.test_scenarios import pair_rows
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def est(flow):
+    return sc.fit_scenario_estimators(flow)
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    """An 'ellipse' scenario holding only its circle case (d = 8, y_c = 1.86, u = 1000)."""
+    from flowdata.geometry import circle_body
+    from flowdata.scenario_store import write_scenario
+    from flowdata.scene import StraightVessel, solve_scene
+
+    folder = tmp_path_factory.mktemp("scenarios")
+    sol = solve_scene([circle_body((0.0, 1.86), 1.0, 128)], StraightVessel(8.0, 1000.0))
+    df = pd.DataFrame(pair_rows(sol, "ellipse", "circle", 0.0))
+    write_scenario(df, {"description": "test", "choices": {"position": "y_c = 1.86"}},
+                   "ellipse", folder)
+    return folder
+
+
+def test_page_from_stored_files_with_missing_scenarios(tmp_path, data, est):
+    rec = write_generalizations_report(tmp_path, est=est, folder=data, realizations=4,
+                                       command="test")
+    page = Path(rec["page"]).read_text()
+    assert "## Elongated robot" in page and "| circle |" in page
+    for name in ("cells", "group", "locomotion", "curved"):
+        assert f"**{name}**: MISSING" in page
+        assert name in rec["missing"]
+    cmp = pd.DataFrame(rec["comparison"])
+    row = cmp[(cmp["label"] == "circle") & (cmp["family"] == "paper")
+              & (cmp["quantity"] == "speed")].iloc[0]
+    assert row["paper"] == PAPER_GENERALIZATIONS["ellipse"]["circle"][0]
+    assert row["ratio"] == pytest.approx(row["ours"] / row["paper"])
+    table, meta = load_table(tmp_path / "generalizations_comparison.parquet")
+    assert len(table) == len(cmp) and meta["provenance"]["command"] == "test"
+    assert (tmp_path / "figures" / "generalizations_arrows_ellipse.png").is_file()
+    noise, _ = load_table(tmp_path / "generalizations_noise.parquet")
+    assert set(noise["averaging_time_s"]) == set(sc.NOISE_TIMES)
+
+
+def test_comparison_gap_rule(data, est):
+    """A row is a gap when ours / paper is outside [1/2, 2] (a sign change included)."""
+    res = sc.run_scenarios(data, est, names=("ellipse",), noise=False)
+    cmp = comparison_table(res)
+    paper = cmp[cmp["family"] == "paper"]
+    expect = ~((paper["ratio"] >= 0.5) & (paper["ratio"] <= 2.0))
+    assert (paper["gap"] == expect).all()
+    # a circle in a straight vessel turns rigidly with its pattern: omega error ~ 0
+    om = paper[paper["quantity"] == "omega"].iloc[0]
+    assert abs(om["ours"]) < 1e-9 and om["gap"]
+
+
+def test_empty_folder_writes_a_page_naming_every_missing_scenario(tmp_path, est):
+    rec = write_generalizations_report(tmp_path / "out", est=est, folder=tmp_path,
+                                       command="test")
+    page = Path(rec["page"]).read_text()
+    assert page.count("MISSING") == len(sc.SCENARIOS)
+    assert set(rec["missing"]) == set(sc.SCENARIOS)
+
+
+def _cli(args, cwd):
+    env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin", "OPENBLAS_NUM_THREADS": "1"}
+    return subprocess.run([sys.executable, "-m", "noisekit.cli", "scenarios", *args],
+                          capture_output=True, text=True, cwd=cwd, env=env)
+
+
+@pytest.mark.parametrize("args, word", [
+    (["--realizations", "0"], "--realizations"),
+    (["--realizations", "x"], "--realizations"),
+    (["--data", "no-such-folder"], "--data"),
+    (["--out", "a-file"], "--out"),
+    (["--seed", "-1"], "--seed"),
+    (["--bogus"], "unrecognized"),
+])
+def test_cli_refuses_in_one_line_and_writes_nothing(tmp_path, args, word):
+    (tmp_path / "a-file").write_text("x")
+    r = _cli(args, tmp_path)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and word in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]
+
+
+def test_cli_query_json_writes_nothing(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    r = _cli(["--data", str(empty), "--json"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    rec = json.loads(r.stdout, parse_constant=lambda c: pytest.fail(f"non-strict JSON {c}"))
+    assert set(rec["missing"]) == set(sc.SCENARIOS) and rec["comparison"] == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty"]
+    assert not any(empty.iterdir())
+
+
+def test_paper_values_are_the_papers():
+    g = PAPER_GENERALIZATIONS
+    assert [v[0] for v in g["ellipse"].values()] == [-0.32, -0.44, -0.65, -0.020]
+    assert g["group"]["group"][3] == (1.30, -10.50)
+    assert math.isclose(g["group_robot3_measured_over_implied"], 1 / 40)
+    assert np.isclose(sum(v[1] for v in g["group"]["alone"].values()), -0.086)
