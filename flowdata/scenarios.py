@@ -604,6 +604,7 @@ def plan_locomotion() -> ScenarioPlan:
 
 SCENARIOS: dict = {"ellipse": plan_ellipse, "cells": plan_cells, "group": plan_group,
                    "locomotion": plan_locomotion}
+SCENARIOS["curved"] = __import__("flowdata.curved_plan", fromlist=["_"]).plan_curved  # (a)
 
 
 def plan_scenario(name: str) -> ScenarioPlan:
