@@ -45,10 +45,57 @@ GAP_FACTOR = 2.0  # |ours / paper| outside [1/2, 2] (or of the other sign) needs
 TITLES = {"ellipse": "Elongated robot", "cells": "Robot between two cells",
           "group": "Four robots", "locomotion": "Locomotion", "curved": "Curved vessel"}
 
-#: Why a row differs from the paper by more than GAP_FACTOR, keyed by (scenario, label,
-#: quantity); written after reading the numbers and the sidecar's choices. Rows without one
-#: are marked on the page.
-EXPLANATIONS: dict[tuple[str, str, str], str] = {}
+#: Why a row differs from the paper by more than GAP_FACTOR, keyed by (scenario, label
+#: [with " (setting)"], quantity); written after reading the numbers and the sidecar's
+#: choices. Templates take the row's values: {corr} (smaller maximal correlation over the
+#: 5 ms), {turn} (rad turned in the 5 ms), {omega} (actual at t = 0, rad/s), {omega0}
+#: (actual at t = -5 ms), {omega_hat}, {rp}, {rp_hat}, {d_hat}, {speed}, {speed_hat},
+#: {ratio} (measured / predicted magnitude). Rows without one are marked UNEXPLAINED.
+_CIRCLE_OMEGA = (
+    "A circle in our infinite straight vessel turns rigidly with a pattern whose shape is "
+    "steady (v_y = 0), so the 5 ms pattern shift returns omega to round-off (correlation "
+    "{corr:.6f}); the paper's small error comes from its finite 18-20 um segment, along "
+    "which the robot moves a few um in 5 ms (the reproduction page's angular-velocity row). "
+    "The ratio to a number near zero is not a gap of the estimator.")
+_ELLIPSE_OMEGA = (
+    "The pattern-shift estimate assumes the pattern turns rigidly with the robot. An "
+    "ellipse's stress pattern also changes shape with its orientation to the flow, and at "
+    "the chosen position (rp = {rp:.2f} in an 8 um vessel, sidecar 'position') it turns "
+    "{turn:.2f} rad in the 5 ms, at a Jeffery rate that itself changes from {omega0:.0f} to "
+    "{omega:.0f} rad/s: the maximal correlation drops to {corr:.3f} and the shift follows "
+    "neither the body nor its mean turn. The paper gives neither the position nor the "
+    "vessel of its ellipse.")
+_GROUP = (
+    "In the group the nearest neighbour's surface is {gap:.2f} um away (sidecar 'robots': "
+    "gaps of about 0.3 um; the paper shows its group only in a figure), closer than the "
+    "wall ({dist:.2f} um from the centre), so the neighbours' disturbances shape the pattern "
+    "that the straight-vessel estimators read as a vessel: estimated diameter {d_hat:.2f} um "
+    "(actual 9), rp {rp_hat:.2f} (actual {rp:.2f}); and as the robots move relative to each "
+    "other the pattern changes during the 5 ms (maximal correlation {corr:.3f}). Speed "
+    "(through the speed ratio at rp_hat, times omega_hat) and angular velocity then depend on "
+    "the particular arrangement; the paper's own group rows differ from its alone rows by as "
+    "much (robot 3: +130 % against -40 %), and the signs of the differences need not agree.")
+EXPLANATIONS: dict[tuple[str, str, str], str] = {
+    **{("group", f"robot {k} (group)", q): _GROUP for k in range(1, 5)
+       for q in ("speed", "omega")},
+    ("ellipse", "circle", "omega"): _CIRCLE_OMEGA,
+    ("ellipse", "ellipse 90 deg", "omega"): _ELLIPSE_OMEGA,
+    ("ellipse", "ellipse 45 deg", "omega"): _ELLIPSE_OMEGA,
+    ("ellipse", "ellipse 0 deg", "omega"): _ELLIPSE_OMEGA,
+    ("cells", "no cells", "omega"): _CIRCLE_OMEGA,
+    **{("group", f"robot {k} (alone)", "omega"): _CIRCLE_OMEGA for k in range(1, 5)},
+}
+
+
+def _fields(r) -> dict:
+    """The template fields of EXPLANATIONS from one labelled estimates row."""
+    return {"corr": min(r.paper_correlation_n, r.paper_correlation_t),
+            "turn": r.omega_turn_5ms_true * 5e-3, "omega": r.omega_true,
+            "omega0": r.omega_prev_true, "omega_hat": r.paper_omega,
+            "rp": r.relative_position_true, "rp_hat": r.paper_relative_position,
+            "d_hat": r.paper_diameter, "speed": r.speed_true, "speed_hat": r.paper_speed,
+            "ratio": r.paper_magnitude_ratio, "dist": r.distance_true,
+            "gap": getattr(r, "neighbour_gap", float("nan"))}
 
 
 # -- tables ---------------------------------------------------------------------------------
@@ -87,6 +134,12 @@ def _labels(name: str, res: ScenarioResult) -> pd.DataFrame:
                 labels.append(f"robot {rank[(g.case, g.body)]}" if g is not None else r.case)
                 settings.append("alone")
         e["label"], e["setting"] = labels, settings
+        gaps = []
+        for r in e.itertuples():  # nearest other robot's surface, radius-1 circles
+            others = e[(e["case"] == r.case) & (e["body"] != r.body)]
+            gaps.append(float(np.min(np.hypot(others["x_c"] - r.x_c, others["y_c"] - r.y_c))
+                              - 2.0) if len(others) else float("nan"))
+        e["neighbour_gap"] = gaps
     else:
         e["label"], e["setting"] = e["case"], ""
     return e
@@ -118,6 +171,9 @@ def comparison_table(results: dict[str, ScenarioResult]) -> pd.DataFrame:
                     rows.append({"scenario": name, "label": r.label, "setting": r.setting,
                                  "case": r.case, "body": int(r.body), "family": fam,
                                  "quantity": q, "ours": ours,
+                                 "ours_vs_turn": float(getattr(r, f"{fam}_omega")
+                                                       / r.omega_turn_5ms_true - 1.0)
+                                 if q == "omega" else float("nan"),
                                  "paper": float("nan") if pv is None else pv,
                                  "ratio": ratio, "gap": gap})
     return pd.DataFrame(rows)
@@ -151,6 +207,7 @@ def _side_by_side(cmp: pd.DataFrame, name: str) -> str:
             gap = bool(g[(g["family"] == "paper") & (g["quantity"] == q)]["gap"].any())
             row[f"{title}: ratio"] = _num(ratio) + (" (gap)" if gap else "")
             row[f"{title}: efficient"] = _pct(get("efficient", q, "ours"))
+        row["omega vs 5 ms mean turn: ours"] = _pct(get("paper", "omega", "ours_vs_turn"))
         rows.append(row)
     frame = pd.DataFrame(rows)
     if name == "group":
@@ -484,7 +541,7 @@ def _choices(meta: dict) -> list[str]:
     return ["- (the sidecar records no choices)"]
 
 
-def _gaps(cmp: pd.DataFrame, name: str) -> list[str]:
+def _gaps(cmp: pd.DataFrame, name: str, labelled: pd.DataFrame) -> list[str]:
     g = cmp[(cmp["scenario"] == name) & cmp["gap"]]
     if g.empty:
         return [f"Every row of the paper's estimators is within a factor {GAP_FACTOR:g} of "
@@ -493,6 +550,9 @@ def _gaps(cmp: pd.DataFrame, name: str) -> list[str]:
     for r in g.itertuples():
         text = EXPLANATIONS.get((name, r.label + (f" ({r.setting})" if r.setting else ""),
                                  r.quantity)) or EXPLANATIONS.get((name, r.label, r.quantity))
+        if text:
+            row = labelled[(labelled["case"] == r.case) & (labelled["body"] == r.body)]
+            text = text.format(**_fields(next(row.itertuples())))
         out.append(f"- {r.label}{' (' + r.setting + ')' if r.setting else ''}, {r.quantity}: "
                    f"ours {_pct(r.ours)}, paper {_pct(r.paper)}. "
                    + (text or "UNEXPLAINED: see the geometry choices below."))
@@ -501,14 +561,17 @@ def _gaps(cmp: pd.DataFrame, name: str) -> list[str]:
 
 def _static_section(name: str, res: ScenarioResult, cmp: pd.DataFrame, fig: str) -> list[str]:
     lines = [
-        "Relative errors (estimate / actual - 1) of speed and angular velocity; the angular "
-        "velocity from the pattern shift over the 5 ms leading to the state. 'ours' is the "
-        "paper's estimators fitted on the stored set; 'ratio' = ours / paper; 'efficient' "
-        "the efficient estimators on the same noise-free readings.",
+        "Relative errors (estimate / actual - 1) of speed and angular velocity at t = 0; the "
+        "angular velocity from the pattern shift over the 5 ms leading to the state, against "
+        "the actual omega at t = 0 (and, last column, against the mean turn rate over those "
+        "5 ms, (angle(0) - angle(-5 ms)) / 5 ms). 'ours' is the paper's estimators fitted on "
+        "the stored set; 'ratio' = ours / paper, '(gap)' beyond a factor "
+        f"{GAP_FACTOR:g} or of the other sign; 'efficient' the efficient estimators on the "
+        "same noise-free readings.",
         "",
         _side_by_side(cmp, name),
         "",
-        *_gaps(cmp, name),
+        *_gaps(cmp, name, _labels(name, res)),
         "",
         "The paper's estimators' other estimates (direction errors against the nearest wall "
         "point; distance with the generalised radius R(theta_hat)):",

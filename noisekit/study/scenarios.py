@@ -266,15 +266,17 @@ def _pairs(rows: pd.DataFrame, f: np.ndarray, dt: float):
     t = rows["time"].to_numpy()
     ang = np.unwrap(rows["angle"].to_numpy())
     wall = np.unwrap(rows["wall_direction"].to_numpy() - rows["angle"].to_numpy())
+    om = rows["omega"].to_numpy()
     prev = np.full_like(f, np.nan)
     ang0 = np.full(len(t), np.nan)
     wall0 = np.full(len(t), np.nan)
+    om0 = np.full(len(t), np.nan)
     for i, ti in enumerate(t):
         target = ti - dt
         exact = np.flatnonzero(np.abs(t - target) <= PAIR_TOLERANCE)
         if exact.size:
             j = exact[0]
-            prev[i], ang0[i], wall0[i] = f[j], ang[j], wall[j]
+            prev[i], ang0[i], wall0[i], om0[i] = f[j], ang[j], wall[j], om[j]
             continue
         if target < t[0] or target > t[-1] or len(t) < 3:
             continue  # a two-state case pairs only exactly
@@ -283,10 +285,11 @@ def _pairs(rows: pd.DataFrame, f: np.ndarray, dt: float):
         prev[i] = (1 - w) * f[j] + w * f[j + 1]
         ang0[i] = (1 - w) * ang[j] + w * ang[j + 1]
         wall0[i] = (1 - w) * wall[j] + w * wall[j + 1]
+        om0[i] = (1 - w) * om[j] + w * om[j + 1]
     rate = np.full(len(t), np.nan)
     if len(t) >= 3:
         rate = -np.gradient(wall, t)
-    return prev, (ang - ang0) / dt, -(wall - wall0) / dt, rate
+    return prev, (ang - ang0) / dt, -(wall - wall0) / dt, rate, om0
 
 
 def estimate_scenario(df: pd.DataFrame, meta: dict, est: ScenarioEstimators,
@@ -302,12 +305,13 @@ def estimate_scenario(df: pd.DataFrame, meta: dict, est: ScenarioEstimators,
     for (_, _), rows in robots.groupby(["case", "body"], sort=False):
         f = scenario_readings(np.stack(rows["fn"].to_numpy()), np.stack(rows["ft"].to_numpy()),
                               rows["angle"].to_numpy(), est.n)
-        prev, turn_mean, wall_mean, wall_rate = _pairs(rows, f, dt)
+        prev, turn_mean, wall_mean, wall_rate, omega_prev = _pairs(rows, f, dt)
         out = rows.drop(columns=["fn", "ft"]).reset_index(drop=True)
         out = pd.concat([out, _truth(rows).reset_index(drop=True)], axis=1)
         out["omega_turn_5ms_true"] = turn_mean
         out["wall_rate_5ms_true"] = wall_mean
         out["wall_rate_true"] = wall_rate
+        out["omega_prev_true"] = omega_prev  # actual omega dt earlier
         out = pd.concat([out, _apply(est, f, prev, dt, out, axes)], axis=1)
         frames.append(out)
     if not frames:
