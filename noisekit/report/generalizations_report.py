@@ -407,19 +407,25 @@ def _arrows_figure(name: str, res: ScenarioResult, figdir: Path) -> str:
         pick = e[np.isfinite(e["paper_omega"])]
         if name == "curved" and len(pick) > 4:
             pick = pick.iloc[np.linspace(0, len(pick) - 1, 6).round().astype(int)]
+            panels = [(f"t = {1e3 * r['time']:.1f} ms", pick.iloc[[k]], e.iloc[:0])
+                      for k, (_, r) in enumerate(pick.iterrows())]
         else:
-            pick = _final(e)
-        panels = [(name, pick, e.iloc[:0])]
-    fig, axs = plt.subplots(1, len(panels), figsize=(max(4.2 * len(panels), 7.0) + 0.8, 4.4),
+            panels = [(name, _final(e), e.iloc[:0])]
+    cols = min(len(panels), 3)
+    rows_n = -(-len(panels) // cols)
+    fig, axs = plt.subplots(rows_n, cols, figsize=(max(4.2 * cols, 7.0) + 0.8, 4.4 * rows_n),
                             squeeze=False)
-    for ax, (title, solid, dashed) in zip(axs[0], panels, strict=True):
+    for ax, (title, solid, dashed) in zip(axs.ravel(), panels, strict=True):
         both = pd.concat([solid, dashed])
         if both.empty:
             continue
         x0, x1 = both["x_c"].min() - 5.0, both["x_c"].max() + 5.0
         cases = set(solid["case"])
+        times = set(solid["time"])
         _vessel(ax, both, res.meta, (x0, x1))
-        for r in final_all[final_all["case"].isin(cases)].itertuples():
+        shown = (data[data["case"].isin(cases) & data["time"].isin(times)] if name == "curved"
+                 else final_all[final_all["case"].isin(cases)])
+        for r in shown.itertuples():
             out = _outline(r, axes, cell)
             ax.fill(out[:, 0], out[:, 1], color="0.6" if r.role == "robot" else "#e7b3b3",
                     zorder=2)
@@ -438,12 +444,15 @@ def _arrows_figure(name: str, res: ScenarioResult, figdir: Path) -> str:
         if not _wall_lines(res.meta):
             half = 0.5 * float(both["d"].iloc[0])
             ax.set_ylim(-half - 0.8, half + 0.8)
+        elif len(both) == 1:  # one state of the curved vessel: a window about the robot
+            ax.set_ylim(both["y_c"].iloc[0] - 5.0, both["y_c"].iloc[0] + 5.0)
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("x (um)")
         ax.set_ylabel("y (um)")
     fig.suptitle(f"{TITLES.get(name, name)}: estimated direction to the wall, distance and "
                  "diameter (red: paper's estimators)", fontsize=8)
-    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.12, top=0.86, wspace=0.3)
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.12 / rows_n,
+                        top=1.0 - 0.14 / rows_n, wspace=0.3, hspace=0.35)
     file = f"generalizations_arrows_{name}.png"
     fig.savefig(figdir / file, dpi=FIG_DPI)
     plt.close(fig)
@@ -747,10 +756,18 @@ def _noise_section(results: dict[str, ScenarioResult]) -> tuple[list[str], pd.Da
     show = {"wall_direction_error_deg": "wall dir. err (deg)",
             "distance_error": "distance err (um)", "diameter_error": "diameter err (um)",
             "speed_rel_error": "speed rel. err", "omega_rel_error": "omega rel. err"}
+    names = {}
+    for scen in ("ellipse", "cells", "group"):
+        res = results.get(scen)
+        if res is not None and res.estimates is not None and not res.estimates.empty:
+            for r in _labels(scen, res).itertuples():
+                names[(scen, r.case, r.body)] = r.label + (f" ({r.setting})" if r.setting
+                                                           else "")
     rows = []
     for (scen, case, body, t_state, fam, tav), g in noise.groupby(
             ["scenario", "case", "body", "time", "family", "averaging_time_s"], sort=False):
-        row = {"scenario": scen, "case": f"{case}/{body} @ {1e3 * t_state:.1f} ms",
+        row = {"scenario": scen,
+               "robot": names.get((scen, case, body), f"{case} t = {1e3 * t_state:.1f} ms"),
                "family": fam, "t (ms)": f"{1e3 * tav:g}"}
         for q, title in show.items():
             r = g[g["quantity"] == q]
