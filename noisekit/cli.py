@@ -302,7 +302,7 @@ def cmd_scenarios(args) -> dict:
                                if "locomotion" in results else None)}
     command = (f"noisekit scenarios --out {args.out} --realizations {args.realizations} "
                f"--seed {args.seed}" + (f" --data {args.data}" if args.data else ""))
-    return write_generalizations_report(args.out, results=results, command=command,
+    return write_generalizations_report(args.out, results=results, est=est, command=command,
                                         version=__version__, seed=args.seed)
 
 

@@ -839,6 +839,16 @@ def write_generalizations_report(out_dir="reports", *, results=None, est=None, f
               f"{MAGNITUDE_FACTOR:g}; *principal components* — (p1, p2) beyond the training "
               f"range widened by {FLAG_MARGIN:g} of its width; *correlation* — the 5 ms "
               "pattern correlation below the smallest on the stored motion pairs.", ""]
+    if est is not None:
+        q = est.test_magnitude_ratio
+        lines += [f"Calibration on the stored test split (noise-free, paper's estimates): the "
+                  f"magnitude ratio lies in [{q[0]:.3g}, {q[4]:.3g}] (5-95 %: {q[1]:.3g}-"
+                  f"{q[3]:.3g}, median {q[2]:.3g}); the factor-{MAGNITUDE_FACTOR:g} test flags "
+                  f"{100 * est.test_magnitude_flagged:.1f} % of it (the largest ratios are "
+                  "robots near the axis, where omega and hence the estimated speed are "
+                  "small); g's relative RMS residual on the training set is "
+                  f"{100 * est.magnitude.residual:.1f} %; the smallest correlation on the "
+                  f"motion pairs is {est.min_pair_correlation:.9f}.", ""]
     for name in ("ellipse", "cells", "group"):
         res = results.get(name)
         lines += [f"## {TITLES[name]}", ""]
