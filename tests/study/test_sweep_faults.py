@@ -11,9 +11,7 @@ each kind of damage to the stored design table and to a copy of the stored flow 
 refused with an error naming it. Random choices come from ``default_rng([SEED, i])``.
 """
 
-import contextlib
 import hashlib
-import io
 import json
 import os
 import shutil
@@ -28,7 +26,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from noisekit.cli import main
 from noisekit.report.tables import TableError, load_table
 from noisekit.storage import file_sha256
 from noisekit.study.flow import load_flow
@@ -39,17 +36,36 @@ ARGS = ["design", "--n", "15", "--time", "1e-2,0.1,1", "--rotation", "off",
 ROOT = Path(__file__).resolve().parents[2]
 
 
+#: Copy of this checkout's noisekit package that every child run of this module imports
+#: (set by the ``code_snapshot`` fixture). A cache key holds the SHA-256 of the noisekit
+#: sources, so a source file edited while the module runs (a shared working tree) would give
+#: the runs of one test different keys, and a resumed run would recompute instead of reusing.
+_SNAPSHOT: list[Path] = []
+
+
+@pytest.fixture(scope="module", autouse=True)
+def code_snapshot(tmp_path_factory):
+    root = tmp_path_factory.mktemp("code")
+    shutil.copytree(ROOT / "noisekit", root / "noisekit",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    _SNAPSHOT[:] = [root]
+    yield root
+    _SNAPSHOT.clear()
+
+
 def _child_env() -> dict[str, str]:
-    """The environment of a child run: this checkout first on the path, whatever the cwd (an
-    installed noisekit elsewhere would otherwise be the code under test)."""
+    """The environment of a child run: the snapshot of noisekit, then this checkout (for
+    flowdata), first on the path whatever the cwd (an installed noisekit elsewhere would
+    otherwise be the code under test)."""
     path = os.environ.get("PYTHONPATH")
-    return {**os.environ, "PYTHONPATH": str(ROOT) + (os.pathsep + path if path else "")}
+    first = os.pathsep.join([*map(str, _SNAPSHOT), str(ROOT)])
+    return {**os.environ, "PYTHONPATH": first + (os.pathsep + path if path else "")}
 
 
 def _design(out: Path, **kw) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "noisekit.cli", *ARGS, "--out", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_child_env(),
-                            **kw)
+                            cwd=out.parent, **kw)
 
 
 def _digest(path: Path) -> str:
@@ -148,17 +164,21 @@ def _entries(out: Path) -> dict[str, bytes]:
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """``ARGS_2`` run uninterrupted in this process: its folder, table digests and entries."""
+    """``ARGS_2`` run uninterrupted by a child on the code snapshot, as the fault runs are:
+    its folder, table digests and entries."""
     out = tmp_path_factory.mktemp("reference")
-    with contextlib.redirect_stdout(io.StringIO()):
-        assert main([*ARGS_2, "--out", str(out)]) == 0
+    run = subprocess.run([sys.executable, "-m", "noisekit.cli", *ARGS_2, "--out", str(out)],
+                         capture_output=True, text=True, env=_child_env(), cwd=out)
+    assert run.returncode == 0, run.stderr  # (cwd: ``-m`` puts it first on the path)
     assert len(_entries(out)) == len(POINTS)
     return {"out": out, "tables": _tables(out), "entries": _entries(out)}
 
 
 def test_a_sweep_killed_after_its_first_cache_entry_resumes_from_it(reference, tmp_path):
     """Killed (SIGKILL) as soon as one entry exists, then run again: the tables are those of
-    the uninterrupted run (run in this process), and the finished entry is reused as it is."""
+    the uninterrupted run, and the finished entry is reused as it is. Nothing here depends on
+    timing: whether the kill lands after the first entry or later (a loaded machine), the
+    kept entries are reused and the others computed; all runs import one code snapshot."""
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "noisekit.cli", *ARGS_2, "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
