@@ -281,7 +281,9 @@ def cmd_design(args) -> dict:
 
 def cmd_report(args) -> dict:
     from .report.main_report import run_report
+    from .study.sweep import limit_blas_threads
 
+    limit_blas_threads(1)  # every stage, not only the sweep's workers (small products)
     return run_report(args.out, realizations=args.realizations, seed=args.seed,
                       workers=args.workers, scheduler=args.scheduler,
                       progress=not args.json, version=__version__)

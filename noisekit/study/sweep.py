@@ -35,7 +35,7 @@ from ..validation import (
 )
 
 __all__ = ["DesignPoint", "SweepConfig", "design_grid", "default_grid", "run_design", "run_sweep",
-           "shortest_times", "FLOOR_METRICS", "TARGETS"]
+           "shortest_times", "limit_blas_threads", "FLOOR_METRICS", "TARGETS"]
 
 FLOOR_METRICS = ("wall_direction_mean_error_deg", "motion_direction_correct_fraction",
                  "rp_rms", "diameter_rms", "distance_rms", "omega_mean_abs_error",
@@ -385,6 +385,48 @@ def _run_local(points, config, workers, cache_dir, progress, bounds):
 
 
 _BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+#: Thread-count setters of the OpenBLAS builds that numpy and scipy bundle (and a system one).
+_OPENBLAS_SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                     "openblas_set_num_threads64_", "openblas_set_num_threads")
+
+
+def limit_blas_threads(threads: int = 1) -> list[str]:
+    """Limit the BLAS of this process (numpy's and scipy's OpenBLAS, already loaded or not)
+    to ``threads`` threads, and set the environment variables for processes it starts.
+
+    For a command that runs many small matrix products with process parallelism (the main
+    job): a second BLAS thread on a busy 2-core machine only oversubscribes it (measured: a
+    small matrix exponential took 8 ms with two threads against 0.4 ms with one). The
+    environment variables act only before a library loads, so the loaded OpenBLAS libraries
+    are set through their own ``*_set_num_threads`` (threadpoolctl's way, without the
+    dependency). Returns the paths of the libraries that were set.
+    """
+    import ctypes
+
+    threads = require_count("threads", threads)
+    os.environ.update(dict.fromkeys(_BLAS_THREADS, str(threads)))
+    import numpy.linalg  # noqa: F401  (load both bundled BLAS libraries, then set them)
+    import scipy.linalg  # noqa: F401
+
+    done = []
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = {line.split()[-1] for line in fh
+                     if "openblas" in os.path.basename(line.split()[-1]).lower()}
+    except OSError:  # not Linux: the environment variables are all there is
+        return done
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in _OPENBLAS_SETTERS:
+            setter = getattr(lib, name, None)
+            if setter is not None:
+                setter(ctypes.c_int(threads))
+                done.append(path)
+                break
+    return done
 
 
 def _run_dask(points, config, scheduler, cache_dir, progress, bounds):

@@ -3,8 +3,10 @@ interpolation; refused grid points; the `noisekit design` command.
 """
 
 import json
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -111,3 +113,30 @@ def test_design_grid_wants_sequences(kwargs, match):
     and design_grid(n="15") iterated the characters."""
     with pytest.raises(ValueError, match=match):
         design_grid(**kwargs)
+
+
+def test_limit_blas_threads_sets_every_loaded_openblas_of_the_process():
+    """The main job's setting (``noisekit report``): numpy's and scipy's bundled OpenBLAS
+    report one thread afterwards (checked in a child, whose BLAS starts unlimited)."""
+    code = """
+import ctypes, os
+for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.pop(k, None)
+from noisekit.study.sweep import limit_blas_threads
+done = limit_blas_threads(1)
+assert done, "no OpenBLAS found"
+for path in done:
+    lib = ctypes.CDLL(path)
+    get = next(getattr(lib, n) for n in ("scipy_openblas_get_num_threads64_",
+               "scipy_openblas_get_num_threads", "openblas_get_num_threads64_",
+               "openblas_get_num_threads") if hasattr(lib, n))
+    assert get() == 1, (path, get())
+assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
+print(len(done))
+"""
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    root = Path(__file__).resolve().parents[2]
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                         cwd=str(root))
+    assert run.returncode == 0, run.stderr
+    assert int(run.stdout) >= 1
