@@ -6,12 +6,17 @@ See ``../shared/DESIGN.md`` (flow problem, angle and stress-sign conventions) an
 
 Public API: ``solve_vessel`` (one geometry), ``solve_boundaries`` (general bodies and walls),
 ``load`` (stored sample set), ``generate`` (regenerate it), ``load_sensitivities`` (stored
-derivatives of the patterns in rp and d, ``flowdata.sensitivities``).
+derivatives of the patterns in rp and d, ``flowdata.sensitivities``), ``solve_scene`` (several
+bodies in a straight vessel), ``read_scenario`` / ``generate_scenario`` / ``SCENARIOS`` (the
+paper's generalization scenarios, ``flowdata.scenarios``).
 """
 
 __version__ = "0.1.0"
 
 from .dataset import DatasetError, SampleSet, load  # noqa: E402
+from .scenario_store import ScenarioError, read_scenario  # noqa: E402
+from .scenarios import SCENARIOS, generate_scenario  # noqa: E402
+from .scene import StraightVessel, solve_scene  # noqa: E402
 from .sensitivities import SensitivityError, SensitivitySet, load_sensitivities  # noqa: E402
 from .vessel import (  # noqa: E402
     FINE,
@@ -24,4 +29,5 @@ from .vessel import (  # noqa: E402
 
 __all__ = ["solve_vessel", "Resolution", "PRODUCTION", "FINE", "VesselSolution", "load",
            "SampleSet", "DatasetError", "SolveError", "load_sensitivities", "SensitivitySet",
-           "SensitivityError", "__version__"]
+           "SensitivityError", "read_scenario", "ScenarioError", "generate_scenario",
+           "SCENARIOS", "solve_scene", "StraightVessel", "__version__"]

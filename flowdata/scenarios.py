@@ -11,11 +11,12 @@ its tasks (each a picklable module-level function with JSON-able arguments, retu
 
 Pipeline (``generate_scenario``). Each task writes its own checksummed cache entry
 (``flowdata.taskcache``) in ``<out>/.scenario-<name>-<key16>/task_<k>.json``, keyed on the
-scenario's plan, flowdata's own sources and the numpy/scipy versions, so an interrupted run
-resumes and a damaged entry is recomputed with a warning. Tasks run in spawned worker
-processes with single-threaded BLAS (tqdm progress bar); the table is assembled in task
-order, so the output is identical for any number of workers and after any resume, and is
-written by ``scenario_store.write_scenario``.
+plan's tasks (functions and arguments), the code the rows depend on (``source_digest``)
+and the numpy/scipy versions, so an interrupted run resumes and a damaged entry is
+recomputed with a warning. Tasks run in spawned worker processes with single-threaded BLAS
+(tqdm progress bar); the table is assembled in task order, so the output is identical for
+any number of workers and after any resume, and is written by
+``scenario_store.write_scenario``.
 
 Common conventions (all scenarios but "curved"): straight vessel of diameter d (walls
 y = +-d/2), Poiseuille flow of maximum speed u (um/s) to +x, viscosity 1e-3 Pa s
@@ -70,9 +71,11 @@ from .taskcache import (
 from .vessel import MU, RADIUS, SolveError, spectral_tail
 
 __all__ = ["SCENARIOS", "ScenarioPlan", "Task", "TaskResult", "generate_scenario",
-           "compute_scenario", "plan_scenario", "scenario_cache_key", "validate_scenario_options",
-           "BodySpec", "solve_specs", "rows_for", "trajectory", "ROBOT_NODES", "ELLIPSE_NODES",
-           "CELL_NODES", "CACHE_FORMAT", "MAX_WORKERS", "CELL_PATTERN_NOTE", "cell_flux_solve"]
+           "compute_scenario", "compute_plan", "plan_scenario", "scenario_cache_key",
+           "validate_scenario_options", "BodySpec", "solve_specs", "rows_for", "trajectory",
+           "motion_pair_task", "static_task", "protocol_task", "ROBOT_NODES",
+           "ELLIPSE_NODES", "CELL_NODES", "CACHE_FORMAT", "MAX_WORKERS",
+           "CELL_PATTERN_NOTE", "cell_flux_solve"]
 
 CACHE_FORMAT = "flowdata-scenario-task-v1"
 MAX_WORKERS = 64
@@ -270,11 +273,13 @@ def rows_for(sol: Solved, scenario: str, case: str, state: int, t: float) -> lis
 
 
 def trajectory(specs, d: float, u: float | None, t1: float, t_eval=None,
-               actuation_scale: float | None = None):
+               actuation_scale: float | None = None, first_step: float | None = None):
     """Quasi-static motion of every body from t = 0 to t1 (s; negative: backward).
 
     Free bodies move with their solved (vx, vy, omega); prescribed ones with their velocity.
-    ``actuation_scale`` multiplies every body's actuation during the motion. Returns the
+    ``actuation_scale`` multiplies every body's actuation during the motion; ``first_step``
+    (s, default |t1|) is RK45's first trial step (long trajectories pass a shorter one, so
+    that no trial state pushes a body through a wall). Returns the
     list of spec tuples at ``t_eval`` (default: [t1]) and the number of scene solves.
     """
     specs = tuple(specs)
@@ -296,13 +301,13 @@ def trajectory(specs, d: float, u: float | None, t1: float, t_eval=None,
 
     t_eval = [t1] if t_eval is None else list(t_eval)
     out = solve_ivp(rhs, (0.0, t1), y0, method="RK45", rtol=ODE_RTOL, atol=ODE_ATOL,
-                    t_eval=t_eval, first_step=min(abs(t1), 1e-3))
+                    t_eval=t_eval, first_step=abs(t1) if first_step is None else first_step)
     if not out.success:
         raise SolveError(f"motion integration failed: {out.message}")
     return [at(out.y[:, j]) for j in range(out.y.shape[1])], len(cache)
 
 
-# --- plans ----------------------------------------------------------------------------------
+# --- tasks ----------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
 class Task:
@@ -321,9 +326,13 @@ class TaskResult:
 
 @dataclass(frozen=True)
 class ScenarioPlan:
+    """A scenario's tasks, its sidecar meta, and ``key_extra``: a digest of any code its
+    tasks use beyond ``source_digest``'s modules (e.g. a curved vessel's)."""
+
     name: str
     tasks: tuple
     meta: dict
+    key_extra: str = ""
 
 
 def _specs_json(specs) -> list:
@@ -351,6 +360,45 @@ def motion_pair_task(scenario: str, case: str, specs_json: list, d: float,
     return TaskResult(rows, info)
 
 
+def static_task(scenario: str, case: str, specs_json: list, d: float, u: float) -> TaskResult:
+    """One state at t = 0."""
+    sol = solve_specs(_from_json(specs_json), d, u)
+    return TaskResult(rows_for(sol, scenario, case, 0, 0.0), {})
+
+
+def _times(t0: float, t1: float, step: float) -> list:
+    n = int(round((t1 - t0) / step))
+    return [t0 + (t1 - t0) * j / n for j in range(n + 1)]
+
+
+def protocol_task(scenario: str, case: str, robot_json: list, d: float, u: float,
+                  T: float, schedule: list, step: float) -> TaskResult:
+    """Trajectory of a slip robot through windows of length T at actuation scales
+    ``schedule`` (multiples of its B_1), states every ``step`` s; each window's states
+    (its start and end included, so the boundary instant appears in both) are solved at the
+    window's actuation (case) and passively at the same geometry (case + "_passive")."""
+    (robot,) = _from_json(robot_json)
+    t_start, state, rows, prow, n_ode = 0.0, robot, [], [], 0
+    k = 0
+    for scale in schedule:
+        times = _times(t_start, t_start + T, step)
+        moving = state.moved(state.x, state.y, state.angle, robot.actuation * scale)
+        traj, n = trajectory([moving], d, u, T, [t - t_start for t in times],
+                             first_step=min(T, 1e-3))
+        n_ode += n
+        for t, (sp,) in zip(times, traj, strict=True):
+            rows += rows_for(solve_specs([sp], d, u), scenario, case, k, t)
+            if sp.actuation:
+                prow += rows_for(solve_specs([sp.moved(sp.x, sp.y, sp.angle, 0.0)], d, u),
+                                 scenario, case + "_passive", k, t)
+            k += 1
+        state = traj[-1][0]
+        t_start += T
+    return TaskResult(rows + prow, {"ode_scene_solves": n_ode, "window_s": T,
+                                    "actuation_scales": list(schedule)})
+
+
+# --- plans -----------------------------------------------------------------------------------
 # ellipse (b)
 ELLIPSE_D = 8.0
 ELLIPSE_Y = 1.86
@@ -387,7 +435,10 @@ def plan_ellipse() -> ScenarioPlan:
                             "exact to the noise-free pattern (error ~0, not the paper's "
                             "-3.0 %) at every position",
                 "states": "t = -5 ms from backward quasi-static integration (RK45), t = 0 the "
-                          "chosen configuration"}}
+                          "chosen configuration"},
+            "geometry": {"ellipse_a": ELLIPSE_A, "ellipse_b": ELLIPSE_B, "circle_radius": RADIUS,
+                         "d": ELLIPSE_D, "u": ELLIPSE_U, "x_c": 0.0, "y_c": ELLIPSE_Y,
+                         "orientations_deg": [90, 45, 0]}}
     return ScenarioPlan("ellipse", tasks, meta)
 
 
@@ -422,6 +473,8 @@ def plan_cells() -> ScenarioPlan:
                    CELLS_U_ALONE)))
     cell = _cell()
     V, A = cell.volume_area()
+    xs = cell.points(np.linspace(0.0, 2.0 * np.pi, 4001))[0][:, 0]
+    length = float(xs.max() - xs.min())
     meta = {"description": "Robot between two bullet-shaped red cells (paper, section 'Vessels "
                            "With Cells Near the Robot'), and the same robot position without "
                            "the cells; states at t = -5 ms and t = 0.",
@@ -430,7 +483,7 @@ def plan_cells() -> ScenarioPlan:
                 "cells": f"shapes.cell_shape(): volume {V:.2f} um^3, area {A:.2f} um^2 "
                          f"(paper), largest radius {cell.max_radius():.2f} um (ours: 0.4 um "
                          "gap to each wall, the lubricating layer of a cell in a 6 um "
-                         f"capillary), length {2 * 3.1464:.2f} um; nose (convex front) "
+                         f"capillary), length {length:.2f} um; nose (convex front) "
                          "downstream, concave rear upstream; 256 nodes; rigid (paper)",
                 "spacing": f"centre spacing {CELL_SPACING:.4f} um = V / (H pi (d/2)^2), the "
                            "3D tube hematocrit H = 25 % of cells of volume 90 um^3 in the "
@@ -454,7 +507,14 @@ def plan_cells() -> ScenarioPlan:
                             "relative error is independent of u by Stokes linearity)",
                 "states": "t = -5 ms from backward quasi-static integration of the robot "
                           "and the cells (which move at 1000 um/s; the flux is re-solved "
-                          "at every step), t = 0 the chosen configuration"}}
+                          "at every step), t = 0 the chosen configuration"},
+            "geometry": {"d": CELLS_D, "cell_spacing": CELL_SPACING, "cell_speed": CELL_SPEED,
+                         "hematocrit": HEMATOCRIT, "cell_volume": V, "cell_area": A,
+                         "cell_max_radius": cell.max_radius(), "robot": list(CELLS_ROBOT),
+                         "u_no_cells": CELLS_U_ALONE,
+                         "cell_shape": {"kappa": float(cell.kappa), "lam": float(cell.lam),
+                                        "rim": float(cell.rim), "tau": float(cell.tau)},
+                         "cell_length": length}}
     return ScenarioPlan("cells", tasks, meta)
 
 
@@ -492,7 +552,9 @@ def plan_group() -> ScenarioPlan:
                           "slower neighbour so that the 5 ms backward motion separates "
                           "them",
                 "states": "t = -5 ms from backward quasi-static integration of all four "
-                          "(group) or of the robot alone, t = 0 the chosen configuration"}}
+                          "(group) or of the robot alone, t = 0 the chosen configuration"},
+            "geometry": {"d": GROUP_D, "u": GROUP_U, "robots": [list(p) for p in GROUP_ROBOTS],
+                         "radius": RADIUS}}
     return ScenarioPlan("group", tuple(tasks), meta)
 
 
@@ -511,43 +573,6 @@ def _loco_robot(actuation: float = LOCO_B1) -> BodySpec:
     return BodySpec("circle", 0.0, LOCO_Y, LOCO_ANGLE, actuation=actuation)
 
 
-def static_task(scenario: str, case: str, specs_json: list, d: float, u: float) -> TaskResult:
-    """One state at t = 0."""
-    sol = solve_specs(_from_json(specs_json), d, u)
-    return TaskResult(rows_for(sol, scenario, case, 0, 0.0), {})
-
-
-def _times(t0: float, t1: float) -> list:
-    n = int(round((t1 - t0) / LOCO_STEP))
-    return [t0 + (t1 - t0) * j / n for j in range(n + 1)]
-
-
-def protocol_task(scenario: str, case: str, robot_json: list, d: float, u: float,
-                  T: float, schedule: list) -> TaskResult:
-    """Trajectory of a slip robot through windows of length T at actuation scales
-    ``schedule`` (multiples of its B_1), states every LOCO_STEP; each window's states
-    (its start and end included, so the boundary instant appears in both) are solved at the
-    window's actuation (case) and passively at the same geometry (case + "_passive")."""
-    (robot,) = _from_json(robot_json)
-    t_start, state, rows, prow, n_ode = 0.0, robot, [], [], 0
-    k = 0
-    for scale in schedule:
-        times = _times(t_start, t_start + T)
-        moving = state.moved(state.x, state.y, state.angle, robot.actuation * scale)
-        traj, n = trajectory([moving], d, u, T, [t - t_start for t in times])
-        n_ode += n
-        for t, (sp,) in zip(times, traj, strict=True):
-            rows += rows_for(solve_specs([sp], d, u), scenario, case, k, t)
-            if sp.actuation:
-                prow += rows_for(solve_specs([sp.moved(sp.x, sp.y, sp.angle, 0.0)], d, u),
-                                 scenario, case + "_passive", k, t)
-            k += 1
-        state = traj[-1][0]
-        t_start += T
-    return TaskResult(rows + prow, {"ode_scene_solves": n_ode, "window_s": T,
-                                    "actuation_scales": list(schedule)})
-
-
 def plan_locomotion() -> ScenarioPlan:
     robot = _loco_robot()
     tasks = []
@@ -560,10 +585,10 @@ def plan_locomotion() -> ScenarioPlan:
         ms = f"{T * 1e3:g}ms"
         tasks.append(Task(f"two_step_{ms}", protocol_task,
                           ("locomotion", f"two_step_{ms}", _specs_json([robot]), LOCO_D,
-                           LOCO_U, T, [2.0, 0.5])))
+                           LOCO_U, T, [2.0, 0.5], LOCO_STEP)))
         tasks.append(Task(f"switch_off_{ms}", protocol_task,
                           ("locomotion", f"switch_off_{ms}", _specs_json([robot]), LOCO_D,
-                           LOCO_U, T, [0.0, 0.0])))
+                           LOCO_U, T, [0.0, 0.0], LOCO_STEP)))
     meta = {"description": "Locomoting robot (paper, section 'Locomotion'): a circle with "
                            "treadmill slip s = B_1 sin(theta - angle) (theta polar angle, "
                            "angle its front; a 2D squirmer swimming toward its front at "
@@ -598,7 +623,11 @@ def plan_locomotion() -> ScenarioPlan:
                 "switch_off": "passive for 2T (the same total time as the two windows; its "
                               "first T is one window of the same length)",
                 "motion": "quasi-static RK45 integration (rtol 1e-6) of (x, y, angle); the "
-                          "slip turns with the robot"}}
+                          "slip turns with the robot"},
+            "geometry": {"d": LOCO_D, "u": LOCO_U, "start": [0.0, LOCO_Y, LOCO_ANGLE],
+                         "b1_intended": LOCO_B1, "scales": list(LOCO_SCALES),
+                         "windows_s": list(LOCO_WINDOWS), "step_s": LOCO_STEP,
+                         "radius": RADIUS}}
     return ScenarioPlan("locomotion", tuple(tasks), meta)
 
 
@@ -641,14 +670,35 @@ def _describe(obj):
     return _plain(obj)
 
 
-def scenario_cache_key(plan: ScenarioPlan) -> str:
-    """SHA-256 of the plan (tasks and meta), flowdata's sources and numpy/scipy versions."""
-    from .generate import code_digest
+_KEY_SOURCES = ("geometry.py", "quadrature.py", "solver.py", "stokes.py", "scene.py",
+                "shapes.py", "vessel.py", "sampling.py", "scenario_store.py", "store.py",
+                "taskcache.py")
+_PLANS_BEGIN, _PLANS_END = "# --- plans " + "-" * 5, "# --- pipeline " + "-" * 5
 
-    settings = {"format": CACHE_FORMAT, "name": plan.name, "meta": _plain(plan.meta),
+
+def source_digest() -> str:
+    """SHA-256 of the code a static scenario's rows depend on: the solver modules
+    (``_KEY_SOURCES``) and this module without its plans section (whose geometry enters the
+    key through the tasks' arguments, and whose descriptions are not cached)."""
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for name in _KEY_SOURCES:
+        h.update(name.encode() + b"\0" + (here / name).read_bytes() + b"\0")
+    text = Path(__file__).read_text()
+    i, j = text.index(_PLANS_BEGIN), text.index(_PLANS_END)
+    h.update(b"scenarios.py\0" + (text[:i] + text[j:]).encode())
+    return h.hexdigest()
+
+
+def scenario_cache_key(plan: ScenarioPlan) -> str:
+    """SHA-256 of the plan's tasks (functions and arguments), its ``key_extra``, the code
+    (``source_digest``) and the numpy/scipy versions. The descriptive meta is not part of
+    it (it is taken from the plan when the table is assembled). A plan whose tasks use
+    other modules (e.g. ``flowdata.channel``) puts their digest in ``key_extra``."""
+    settings = {"format": CACHE_FORMAT, "name": plan.name, "key_extra": plan.key_extra,
                 "tasks": [[t.case, _describe(t.func), _describe(list(t.args))]
                           for t in plan.tasks],
-                "package_version": __version__, "code_sha256": code_digest(),
+                "package_version": __version__, "code_sha256": source_digest(),
                 "numpy": np.__version__, "scipy": scipy.__version__}
     return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
 
@@ -658,9 +708,7 @@ def _task_path(cache: Path, k: int) -> Path:
 
 
 def _work(args):
-    name, k, cache, key = args
-    plan = plan_scenario(name)
-    task = plan.tasks[k]
+    task, k, cache, key = args
     res = task.func(*task.args)
     payload = json.dumps({"rows": _plain(res.rows), "info": _plain(res.info)},
                          allow_nan=False, separators=(",", ":")).encode()
@@ -698,7 +746,14 @@ def validate_scenario_options(name, workers, out, names: dict | None = None) -> 
 def compute_scenario(name: str, workers: int = 2, cache: Path | None = None,
                      progress: bool = True) -> tuple[pd.DataFrame, dict]:
     """The scenario's table and sidecar meta (resumable through ``cache`` if given)."""
-    plan = plan_scenario(name)
+    return compute_plan(plan_scenario(name), workers, cache, progress)
+
+
+def compute_plan(plan: ScenarioPlan, workers: int = 2, cache: Path | None = None,
+                 progress: bool = True) -> tuple[pd.DataFrame, dict]:
+    """Run a plan's tasks (spawned workers, single-threaded BLAS; cache entries in
+    ``cache`` if given, reused when valid) and assemble its table and sidecar meta."""
+    name = plan.name
     key = scenario_cache_key(plan)
     results: dict[int, dict] = {}
     todo = list(range(len(plan.tasks)))
@@ -743,8 +798,8 @@ def compute_scenario(name: str, workers: int = 2, cache: Path | None = None,
 
             ctx = mp.get_context("spawn")
             with ctx.Pool(min(int(workers), len(todo))) as pool:
-                it = pool.imap_unordered(_work, [(name, k, cdir, key) for k in todo],
-                                         chunksize=1)
+                it = pool.imap_unordered(_work, [(plan.tasks[k], k, cdir, key)
+                                                 for k in todo], chunksize=1)
                 for k, payload in tqdm(it, total=len(todo), disable=not progress,
                                        desc=f"scenario {name}", unit="case"):
                     results[k] = json.loads(payload)
@@ -789,7 +844,8 @@ def generate_scenario(name: str, out: Path | None = None, workers: int = 2,
     ``flowdata/data/scenarios/``); returns the sidecar's content."""
     folder = validate_scenario_options(name, workers, out)
     folder.mkdir(parents=True, exist_ok=True)
-    key = scenario_cache_key(plan_scenario(name))
+    plan = plan_scenario(name)
+    key = scenario_cache_key(plan)
     cache = folder / f".scenario-{name}-{key[:16]}"
-    df, meta = compute_scenario(name, workers, cache, progress)
+    df, meta = compute_plan(plan, workers, cache, progress)
     return write_scenario(df, meta, name, folder)

@@ -11,10 +11,10 @@ import math
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
+from scipy.optimize import brentq, minimize_scalar
 
 from flowdata.geometry import circle_body
-from flowdata.scene import StraightVessel, min_gap, solve_scene
+from flowdata.scene import StraightVessel, solve_scene
 from flowdata.shapes import cell_shape, ellipse_body
 from flowdata.solver import slip_traction
 from flowdata.stokes import stokeslet
@@ -187,16 +187,30 @@ def test_scene_is_linear_in_slip_amplitude():
     assert np.abs(fn1 - fn0).max() > 1e-2 * scale  # the slip does change the stresses
 
 
+def _curve_distance(param, c):
+    """Distance (um) from point c to the closed curve param(t): dense sampling, then a
+    bounded scalar minimisation around the nearest sample (independent of any node count)."""
+    M = 8192
+    ts = 2 * np.pi * np.arange(M) / M
+    dist = np.hypot(*(param(ts)[0] - c).T)
+    j = int(np.argmin(dist))
+    h = 2 * np.pi / M
+
+    def f(t):
+        return float(np.hypot(*(param(np.array([t]))[0][0] - c)))
+
+    return minimize_scalar(f, bounds=(ts[j] - h, ts[j] + h), method="bounded",
+                           options={"xatol": 1e-14}).fun
+
+
 def _robot_near_cell(gap, robot_nodes, cell_nodes):
     """A prescribed cell at the origin (nose to +x, moving at 1000 um/s) and a free robot
-    behind it at height 1.2 um, placed by root finding at surface gap ``gap`` (um)."""
+    behind it at height 1.2 um, placed by root finding at surface gap ``gap`` (um) from the
+    exact cell curve (the same position for every node count)."""
     cell = cell_shape()
     cb = cell.body((0.0, 0.0), 0.0, cell_nodes, free=False, velocity=(1000.0, 0.0, 0.0))
-
-    def g(x):
-        return min_gap([cb, circle_body((x, 1.2), 1.0, 64)]) - gap
-
-    x = brentq(g, -6.0, -3.0, xtol=1e-12)
+    x = brentq(lambda x: _curve_distance(cb.param, np.array([x, 1.2])) - 1.0 - gap,
+               -6.0, -3.0, xtol=1e-13)
     return [cb, circle_body((x, 1.2), 1.0, robot_nodes)]
 
 
