@@ -30,6 +30,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from ..validation import require_count, require_positive, require_stress_array
@@ -45,6 +46,10 @@ ROBOT_RADIUS_UM = 1.0
 GRID = 64  # matched-filter grid over theta (refined by Newton)
 NEWTON = 4
 GAUSS_NEWTON = 10
+#: A Gauss-Newton iteration has settled when its last step changes theta (rad), rp and d
+#: (um) by at most this; the compiled kernel's unsettled readings are redone by the
+#: numpy reference (see ``_gauss_newton``).
+GN_SETTLED = 1e-9
 METHODS = ("posterior", "ml")
 #: The noise assumed when none is given, Pa: far below any pattern (and above the
 #: surrogate's 4e-4 Pa error at 1000 um/s), i.e. noise-free readings.
@@ -154,26 +159,26 @@ class EfficientEstimator:
         w = self.n_sensors * self._weights(None) if w is None else w
         window = self._posterior if method == "posterior" else self._ml
         shape = f.shape[:-2]
-        first = window(f.reshape(-1, 2, f.shape[-1]), w)
+        c0 = _coefficients(f.reshape(-1, 2, f.shape[-1]), self.modes)[..., 1:]  # (B, 2, M)
+        first = window(c0, w)
         out = {key: v.reshape(shape) for key, v in first.items()}
         if f_next is None:
             return out
         # omega from the shift of the pattern between the windows (weighted correlation):
         # f(theta + Delta, t + dt) = f(theta, t) with Delta = -omega dt
-        c0 = _coefficients(f.reshape(-1, 2, f.shape[-1]), self.modes)[..., 1:]
         c1 = _coefficients(f_next.reshape(-1, 2, f.shape[-1]), self.modes)[..., 1:]
         out["omega"] = -_shift(c0, c1, w).reshape(shape) / dt
         ratio = self.speed.evaluate(out["relative_position"], out["diameter"])[..., 0]
         out["speed"] = out["flow_speed"] * ratio
         return out
 
-    def _ml(self, f: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
-        c = _coefficients(f, self.modes)[..., 1:]  # (B, 2, M)
+    def _ml(self, c: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
+        """Estimator (b) from the readings' Fourier coefficients ``c`` (B, 2, M), k = 1..M."""
         theta0, amp0 = _matched_filter(c, self.template, w)
         rp0, d0 = self._grid_start(c, theta0, w)
         best = None
         for theta in (theta0, theta0 + np.pi):  # both sides: the half-turn ambiguity
-            fit = _gauss_newton(c, w, self.surrogate, theta, rp0, d0, self._rp_limit)
+            fit = _gauss_newton(c, w, self.surrogate, theta, rp0, d0, self.rp_max)
             if best is None:
                 best = fit
             else:
@@ -186,12 +191,12 @@ class EfficientEstimator:
                 "distance_to_wall": d / 2.0 - rp * (d / 2.0 - self.radius),
                 "flow_speed": np.abs(best["amplitude"])}
 
-    def _posterior(self, f: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
+    def _posterior(self, c: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
         """Posterior means of rp and d under the stored set's sampling prior (d uniform on
         [5, 10] um, rp uniform on [0, rp_max(d)]), the amplitude marginalised with a flat
         prior, at the matched filter's direction; then the direction refined by the matched
-        filter with the posterior-mean shape, on the side where |G| is larger."""
-        c = _coefficients(f, self.modes)[..., 1:]  # (B, 2, M)
+        filter with the posterior-mean shape, on the side where |G| is larger. ``c``: the
+        readings' Fourier coefficients (B, 2, M), k = 1..M."""
         theta0, _ = _matched_filter(c, self.template, w)
         rr, dd, prior, shapes = self._prior_grid()
         q = wall_frame(np.concatenate([np.zeros_like(c[..., :1]), c], axis=-1), theta0)
@@ -215,7 +220,7 @@ class EfficientEstimator:
         sharp = sd_d < GRID_D_STEP
         if np.any(sharp):
             fit = _gauss_newton(c[sharp], w, self.surrogate, theta0[sharp], rp[sharp],
-                                d[sharp], self._rp_limit)
+                                d[sharp], self.rp_max)
             rp[sharp], d[sharp] = fit["rp"], fit["d"]
         shape = self.surrogate.evaluate(rp, d)  # (B, 2, M)
         theta, amp = _refine(c, shape, w, theta0)
@@ -378,7 +383,180 @@ def _refine(c, shape, w, theta):
     return np.mod(theta, 2.0 * np.pi), g0 / np.einsum("s,bsm->b", w, shape**2)
 
 
-def _gauss_newton(c, w, surrogate, theta, rp, d, rp_limit):
+def _gauss_newton(c, w, surrogate, theta, rp, d, rp_max):
+    """:func:`_gauss_newton_reference` by the compiled kernel :func:`_gauss_newton_rows`
+    (the same steps, reading by reading; equal to rounding, see the tests). ``rp_max``: the
+    estimator's (gap, radius) of rp_max(d) = 1 - gap / (d/2 - radius)."""
+    gap, radius = rp_max
+    coef = np.ascontiguousarray(surrogate.coefficients, dtype=float)
+    cc = np.ascontiguousarray(c, dtype=complex)
+    *out, last = _gauss_newton_rows(cc, np.ascontiguousarray(w, dtype=float), coef,
+                                    np.ascontiguousarray(theta, dtype=float),
+                                    np.ascontiguousarray(rp, dtype=float),
+                                    np.ascontiguousarray(d, dtype=float), float(gap),
+                                    float(radius), GAUSS_NEWTON, DIAMETER_RANGE[0],
+                                    DIAMETER_RANGE[1])
+    fit = dict(zip(("theta", "amplitude", "rp", "d", "cost"), out, strict=True))
+    # Where the iteration has not settled (its last step above GN_SETTLED), the result is
+    # the iterate after exactly GAUSS_NEWTON steps of a map that is not contracting there,
+    # and another order of rounding moves it by far more than rounding (measured up to 1e-6
+    # relative on sweep columns of long turning windows, where one more step moves them by
+    # 1e-2): those readings are taken from the numpy reference, so results stay its own.
+    redo = ~(last <= GN_SETTLED)
+    if np.any(redo):
+        def limit(dd):
+            return 1.0 - gap / (dd / 2.0 - radius)
+
+        ref = _gauss_newton_reference(c[redo], w, surrogate, np.asarray(theta)[redo],
+                                      np.asarray(rp)[redo], np.asarray(d)[redo], limit)
+        for key, v in ref.items():
+            fit[key][redo] = v
+    return fit
+
+
+@numba.njit(cache=True, nogil=True)
+def _legendre_pair(x, count, p, dp):  # pragma: no cover - compiled
+    """P_a(x) and P_a'(x), a = 0..count-1, by Bonnet's recursion, into ``p`` and ``dp``."""
+    p[0] = 1.0
+    dp[0] = 0.0
+    if count > 1:
+        p[1] = x
+        dp[1] = 1.0
+    for a in range(1, count - 1):
+        p[a + 1] = ((2 * a + 1) * x * p[a] - a * p[a - 1]) / (a + 1)
+        dp[a + 1] = dp[a - 1] + (2 * a + 1) * p[a]
+
+
+@numba.njit(cache=True, nogil=True)
+def _gauss_newton_rows(c, w, coef, theta0, rp0, d0, gap, radius, iterations, d_lo, d_hi
+                       ):  # pragma: no cover - compiled
+    """Row by row, the steps of :func:`_gauss_newton_reference`: the surrogate R and its
+    derivatives at (rp, d) (Legendre series, ``coef`` (A, B, 2, M)), the profiled amplitude,
+    Kaufman's Jacobian, the damped 3 x 3 normal equations (solved with partial pivoting)."""
+    rows, _, m = c.shape
+    na, nb = coef.shape[0], coef.shape[1]
+    out_theta, out_amp = np.empty(rows), np.empty(rows)
+    out_rp, out_d, out_cost = np.empty(rows), np.empty(rows), np.empty(rows)
+    out_last = np.empty(rows)  # the largest change of theta, rp, d (rad, 1, um) in the last step
+    px, dpx, py, dpy = np.empty(na), np.empty(na), np.empty(nb), np.empty(nb)
+    tx = np.empty((nb, 2, m))
+    tdx = np.empty((nb, 2, m))
+    base = np.empty((2, m), dtype=np.complex128)
+    cols = np.empty((3, 2, m), dtype=np.complex128)
+    resid = np.empty((2, m), dtype=np.complex128)
+    h = np.empty((3, 3))
+    g = np.empty(3)
+    j_s = (1j, 1.0 + 0j)
+    for r in range(rows):
+        theta, rp, d = theta0[r], rp0[r], d0[r]
+        amp = 0.0
+        cost = 0.0
+        last = 0.0
+        for it in range(iterations + 1):
+            _legendre_pair(2.0 * rp - 1.0, na, px, dpx)
+            _legendre_pair((d - 7.5) / 2.5, nb, py, dpy)
+            for b in range(nb):
+                for s in range(2):
+                    for k in range(m):
+                        acc = 0.0
+                        dacc = 0.0
+                        for a in range(na):
+                            acc += coef[a, b, s, k] * px[a]
+                            dacc += coef[a, b, s, k] * dpx[a]
+                        tx[b, s, k] = acc
+                        tdx[b, s, k] = dacc
+            norm = 0.0
+            num = 0.0
+            for s in range(2):
+                for k in range(m):
+                    val = 0.0
+                    val_rp = 0.0
+                    val_d = 0.0
+                    for b in range(nb):
+                        val += tx[b, s, k] * py[b]
+                        val_rp += tdx[b, s, k] * py[b]
+                        val_d += tx[b, s, k] * dpy[b]
+                    rot = np.exp(1j * ((k + 1) * theta)) * j_s[s]
+                    base[s, k] = rot * val
+                    cols[0, s, k] = 1j * (k + 1) * base[s, k]
+                    cols[1, s, k] = rot * (2.0 * val_rp)
+                    cols[2, s, k] = rot * (val_d / 2.5)
+                    norm += w[s] * (base[s, k].real ** 2 + base[s, k].imag ** 2)
+                    num += w[s] * (base[s, k].real * c[r, s, k].real
+                                   + base[s, k].imag * c[r, s, k].imag)
+            amp = num / norm
+            cost = 0.0
+            for s in range(2):
+                for k in range(m):
+                    resid[s, k] = c[r, s, k] - amp * base[s, k]
+                    cost += w[s] * (resid[s, k].real ** 2 + resid[s, k].imag ** 2)
+            if it == iterations:
+                break
+            for q in range(3):  # Kaufman: -(I - P) a d base / dp
+                proj = 0.0
+                for s in range(2):
+                    for k in range(m):
+                        proj += w[s] * (base[s, k].real * cols[q, s, k].real
+                                        + base[s, k].imag * cols[q, s, k].imag)
+                proj /= norm
+                for s in range(2):
+                    for k in range(m):
+                        cols[q, s, k] = -amp * (cols[q, s, k] - base[s, k] * proj)
+            for q in range(3):
+                acc = 0.0
+                for s in range(2):
+                    for k in range(m):
+                        acc += w[s] * (cols[q, s, k].real * resid[s, k].real
+                                       + cols[q, s, k].imag * resid[s, k].imag)
+                g[q] = acc
+                for p in range(3):
+                    acc = 0.0
+                    for s in range(2):
+                        for k in range(m):
+                            acc += w[s] * (cols[q, s, k].real * cols[p, s, k].real
+                                           + cols[q, s, k].imag * cols[p, s, k].imag)
+                    h[q, p] = acc
+            for q in range(3):
+                h[q, q] += 1e-6 * max(h[q, q], 1e-300)
+            step = _solve3(h, g)
+            before = (theta, rp, d)
+            theta += min(max(-step[0], -0.5), 0.5)
+            d = min(max(d + min(max(-step[2], -1.0), 1.0), d_lo), d_hi)
+            limit = 1.0 - gap / (d / 2.0 - radius)
+            rp = min(max(rp + min(max(-step[1], -0.2), 0.2), 0.0), limit)
+            last = max(abs(theta - before[0]), abs(rp - before[1]), abs(d - before[2]))
+        out_theta[r], out_amp[r], out_rp[r], out_d[r], out_cost[r] = theta, amp, rp, d, cost
+        out_last[r] = last
+    return out_theta, out_amp, out_rp, out_d, out_cost, out_last
+
+
+@numba.njit(cache=True, nogil=True)
+def _solve3(h, g):  # pragma: no cover - compiled
+    """x with h x = g (3 x 3), Gaussian elimination with partial pivoting (as LAPACK's gesv)."""
+    a = h.copy()
+    x = g.copy()
+    for col in range(3):
+        piv = col
+        for row in range(col + 1, 3):
+            if abs(a[row, col]) > abs(a[piv, col]):
+                piv = row
+        if piv != col:
+            for j in range(3):
+                a[col, j], a[piv, j] = a[piv, j], a[col, j]
+            x[col], x[piv] = x[piv], x[col]
+        for row in range(col + 1, 3):
+            f = a[row, col] / a[col, col]
+            for j in range(col, 3):
+                a[row, j] -= f * a[col, j]
+            x[row] -= f * x[col]
+    for col in range(2, -1, -1):
+        for j in range(col + 1, 3):
+            x[col] -= a[col, j] * x[j]
+        x[col] /= a[col, col]
+    return x
+
+
+def _gauss_newton_reference(c, w, surrogate, theta, rp, d, rp_limit):
     """Damped Gauss-Newton on (theta, rp, d) of the residual of (ML) with the amplitude a
     profiled out (variable projection, Kaufman's Jacobian); batched over readings."""
     k = np.arange(1, c.shape[-1] + 1)

@@ -20,6 +20,7 @@ Its own error on the test split is part of the estimator's report.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,11 +112,21 @@ class PatternSurrogate:
 def _legendre_columns(x, count: int, derivative: int) -> np.ndarray:
     """P_0..P_{count-1} (or their derivatives) at x: shape (..., count)."""
     x = np.asarray(x, dtype=float)
-    eye = np.eye(count)
     if derivative:
-        return np.stack([legendre.legval(x, legendre.legder(eye[a], derivative))
-                         for a in range(count)], axis=-1)
+        # one Clenshaw evaluation for all columns (legval treats each column of the
+        # coefficient matrix on its own: the same operations as one call per column), laid
+        # out C-contiguous as np.stack made it (the products downstream are then the same)
+        return np.ascontiguousarray(np.moveaxis(
+            legendre.legval(x, _derivative_coefficients(count, derivative)), 0, -1))
     return legendre.legvander(x, count - 1)
+
+
+@functools.lru_cache(maxsize=32)
+def _derivative_coefficients(count: int, derivative: int) -> np.ndarray:
+    """Legendre coefficients of P_a^(derivative), a = 0..count-1, as columns (read-only)."""
+    c = legendre.legder(np.eye(count), derivative)
+    c.setflags(write=False)
+    return c
 
 
 def fit_surrogate(q: np.ndarray, u, rp, d, degrees: tuple[int, int] = (10, 5)

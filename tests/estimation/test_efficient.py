@@ -143,3 +143,71 @@ def test_operation_counts_name_every_estimator():
     assert set(ops) == {"paper (peak of abs f_t, PCA, GLMs)", "efficient direction (a)",
                         "efficient, posterior rp and d (default)", "joint ML (b)"}
     assert all(v > 0 for v in ops.values())
+
+
+def test_compiled_gauss_newton_equals_the_numpy_reference(flow, fitted):
+    """The compiled Gauss-Newton kernel (what the estimators run) against the numpy form kept
+    as the reference, on noisy test readings at three noise levels (5 ms to 1 s at the
+    reference design, and near noise-free) from the starts the estimators use (the matched
+    filter's direction, both sides, the coarse grid's (rp, d)). Every output agrees to 1e-9
+    relative (measured: 7e-12 at most): the two do the same steps in another order of
+    rounding, and where the damped steps contract rounding does not grow; readings whose
+    iteration has not settled (last step above GN_SETTLED) are redone by the reference. The
+    raw kernel alone differs by up to 3e-7 on those (rp, 0.378 Pa): there one more step moves
+    the iterate by far more, so their digits are set by the order of rounding."""
+    from noisekit.estimation.efficient import (
+        _gauss_newton,
+        _gauss_newton_reference,
+        _matched_filter,
+    )
+    from noisekit.estimation.fourier import _coefficients
+
+    _, _, f = _data(flow, "test")
+    rng = np.random.default_rng(20261215)
+    for sd in (0.378, 0.03, 1e-3):
+        noisy = f + sd * rng.standard_normal(f.shape)
+        w = N / np.array([sd, sd]) ** 2
+        c = _coefficients(noisy, fitted.modes)[..., 1:]
+        theta0, _ = _matched_filter(c, fitted.template, w)
+        rp0, d0 = fitted._grid_start(c, theta0, w)
+        for theta in (theta0, theta0 + np.pi):
+            new = _gauss_newton(c, w, fitted.surrogate, theta, rp0, d0, fitted.rp_max)
+            ref = _gauss_newton_reference(c, w, fitted.surrogate, theta, rp0, d0,
+                                          fitted._rp_limit)
+            for key in ref:
+                scale = np.maximum(np.abs(ref[key]), 1e-3 * np.max(np.abs(ref[key])))
+                assert np.max(np.abs(new[key] - ref[key]) / scale) < 1e-9, (sd, key)
+
+
+def test_legendre_derivative_columns_equal_one_evaluation_per_column(fitted):
+    """The surrogate's derivative basis (one legval over all columns) is the per-column
+    legval of legder to the bit, laid out alike, so the surrogate's derivatives are those of
+    the per-column form to the bit (a transposed layout changed the matrix product's rounding
+    and sweep columns of long turning windows by 7e-7)."""
+    from numpy.polynomial import legendre
+
+    from noisekit.estimation.surrogate import _legendre_columns, _scaled
+
+    def reference(x, count, derivative):
+        eye = np.eye(count)
+        return np.stack([legendre.legval(x, legendre.legder(eye[a], derivative))
+                         for a in range(count)], axis=-1)
+
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-1, 1, (40, 7))
+    for count in (1, 2, 6, 11):
+        for derivative in (1, 2):
+            new = _legendre_columns(x, count, derivative)
+            assert np.array_equal(new, reference(x, count, derivative))
+            assert new.flags.c_contiguous
+    sur = fitted.surrogate
+    na, nb = sur.coefficients.shape[:2]
+    for size in (1, 200, 6000):
+        rp, d = rng.uniform(0, 1, size), rng.uniform(5, 10, size)
+        xs, ys = _scaled(rp, d)
+        basis = {(1, 0): reference(xs, na, 1)[..., :, None] * legendre.legvander(ys, nb - 1)[
+            ..., None, :], (0, 1): legendre.legvander(xs, na - 1)[..., :, None] * reference(
+            ys, nb, 1)[..., None, :]}
+        _, r_rp, r_d = sur.derivatives(rp, d)
+        assert np.array_equal(r_rp, 2.0 * sur._combine(basis[1, 0]))
+        assert np.array_equal(r_d, 1.0 / 2.5 * sur._combine(basis[0, 1]))
