@@ -75,7 +75,16 @@ _GROUP = (
     "(through the speed ratio at rp_hat, times omega_hat) and angular velocity then depend on "
     "the particular arrangement; the paper's own group rows differ from its alone rows by as "
     "much (robot 3: +130 % against -40 %), and the signs of the differences need not agree.")
+_CELLS_OMEGA = (
+    "Between the cells the pattern changes during the 5 ms as the robot moves relative to "
+    "them (maximal correlation {corr:.3f}), and the robot's own turn rate changes from "
+    "{omega0:.1f} to {omega:.1f} rad/s over those 5 ms (sidecar 'robot': it sits near the "
+    "downstream cell, at x = 1.2 um, chosen for the speed error): the estimate "
+    "({omega_hat:.1f} rad/s) is within {vs_turn:+.1%} of the mean turn over the 5 ms but "
+    "below the value at t = 0, so the sign of the error against the instantaneous omega "
+    "depends on where between its cells the robot is; the paper gives no position.")
 EXPLANATIONS: dict[tuple[str, str, str], str] = {
+    ("cells", "with cells", "omega"): _CELLS_OMEGA,
     **{("group", f"robot {k} (group)", q): _GROUP for k in range(1, 5)
        for q in ("speed", "omega")},
     ("ellipse", "circle", "omega"): _CIRCLE_OMEGA,
@@ -95,7 +104,8 @@ def _fields(r) -> dict:
             "rp": r.relative_position_true, "rp_hat": r.paper_relative_position,
             "d_hat": r.paper_diameter, "speed": r.speed_true, "speed_hat": r.paper_speed,
             "ratio": r.paper_magnitude_ratio, "dist": r.distance_true,
-            "gap": getattr(r, "neighbour_gap", float("nan"))}
+            "gap": getattr(r, "neighbour_gap", float("nan")),
+            "vs_turn": r.paper_omega / r.omega_turn_5ms_true - 1.0}
 
 
 # -- tables ---------------------------------------------------------------------------------
@@ -480,6 +490,8 @@ def _curved_figures(res: ScenarioResult, figdir: Path) -> dict[str, str]:
         ax.annotate(f"{tk:.0f}", (s["x_c"].iloc[i], s["y_c"].iloc[i]), fontsize=7,
                     textcoords="offset points", xytext=(0, 6), ha="center")
     ax.set_aspect("equal")
+    ax.set_xlim(float(s["x_c"].min()) - 12.0, float(s["x_c"].max()) + 12.0)
+    ax.set_ylim(float(s["y_c"].min()) - 6.0, float(s["y_c"].max()) + 6.0)
     ax.set_xlabel("x (um)")
     ax.set_ylabel("y (um)")
     ax.set_title("curved vessel: the robot's path (ticks every 10 ms)", fontsize=9)
@@ -494,8 +506,11 @@ def _curved_figures(res: ScenarioResult, figdir: Path) -> dict[str, str]:
     a1.plot(s["time_ms"], s["wall_rate_5ms_true"], "C0--",
             label="-d theta_wall/dt, 5 ms mean")
     a1.plot(s["time_ms"], s["wall_rate_true"], "C0:", lw=0.8, label="-d theta_wall/dt")
+    span = pd.concat([s["omega_true"], s["omega"], s["wall_rate_5ms_true"]]).dropna()
+    pad = 0.15 * float(span.max() - span.min()) + 1.0
+    a1.set_ylim(float(span.min()) - pad, float(span.max()) + pad)
     a1.set_xlabel("time (ms)")
-    a1.set_ylabel("rad/s")
+    a1.set_ylabel("rad/s (instantaneous -d theta_wall/dt clipped)")
     a1.legend(fontsize=7)
     a1.set_title("(a) angular velocity", fontsize=9)
     a2.plot(s["time_ms"], s["correlation_n"], "C1-", label="normal")
@@ -648,7 +663,7 @@ def _curved_section(res: ScenarioResult, figs: dict) -> list[str]:
                 g["diameter"] - g["diameter_true"]))),
             "distance |err| median (um)": float(np.median(np.abs(
                 g["distance"] - g["distance_true"]))),
-            "speed |rel err| median": float(np.median(np.abs(g["speed"] / g["speed_true"]
+            "speed |rel err| median": float(np.median(np.abs(go["speed"] / go["speed_true"]
                                                              - 1.0))) if len(go) else np.nan,
             "omega - actual, RMS (rad/s)": float(np.sqrt(np.mean(
                 (go["omega"] - go["omega_true"]) ** 2))) if len(go) else np.nan,
@@ -659,6 +674,15 @@ def _curved_section(res: ScenarioResult, figs: dict) -> list[str]:
             else np.nan,
         })
     lag = _lag(ok)
+    bend = ok[ok["time_ms"] > 60.0]
+    bend_text = ""
+    if len(bend):
+        rms_act = float(np.sqrt(np.mean((bend["omega"] - bend["omega_true"]) ** 2)))
+        rms_wall = float(np.sqrt(np.mean((bend["omega"] - bend["wall_rate_5ms_true"]) ** 2)))
+        bend_text = (f"In the bend (t > 60 ms) the omega estimate differs from the actual "
+                     f"angular velocity by {rms_act:.3g} rad/s RMS but from -d theta_wall/dt "
+                     f"(5 ms mean) by {rms_wall:.3g} rad/s: it measures the turn relative to "
+                     "the wall, eq. 'changing direction to wall' (the paper's observation).")
     lines = [
         f"{len(s)} stored states from {s['time_ms'].min():.1f} to {s['time_ms'].max():.1f} "
         "ms. The angular velocity at t is from the patterns at t - 5 ms and t (the pattern "
@@ -667,7 +691,7 @@ def _curved_section(res: ScenarioResult, figs: dict) -> list[str]:
         markdown_table(pd.DataFrame(rows)) if rows else "_no states_",
         "",
         f"Lag of the omega estimate behind the actual value (the shift maximising their "
-        f"cross-correlation): {lag} (paper: about 5 ms).",
+        f"cross-correlation): {lag} (paper: about 5 ms). {bend_text}",
         "",
         *[f"![{k}](figures/{v})" for k, v in figs.items()],
         "",
