@@ -211,3 +211,94 @@ def test_outlet_condition_far_from_robot():
     far = CurvedVessel(outlet_length=PAPER_VESSEL.outlet_length + 5 * PAPER_VESSEL.d)
     b = solve_curved(72.8, 11.9, far)
     assert max(_rel_changes(a, b)) < 1e-6
+
+
+# -- the scenario pipeline and the stored scenario ----------------------------------------
+
+@pytest.mark.slow
+def test_pipeline_resumes_and_ignores_worker_count(tmp_path):
+    """A short path (1 ms) in the compact vessel: 1 and 2 workers give identical tables; a
+    rerun reads every solve from the cache (same table); a damaged entry is recomputed."""
+    from flowdata.curved import curved_scenario
+
+    kw = dict(progress=False, vessel=SMALL, t_end=1e-3, dt_store=5e-4)
+    a, _ = curved_scenario(tmp_path / "one", workers=1, **kw)
+    b, _ = curved_scenario(tmp_path / "two", workers=2, **kw)
+    assert len(a) == 3
+    for col in a.columns:
+        assert all(np.array_equal(np.asarray(x), np.asarray(y))
+                   for x, y in zip(a[col], b[col], strict=True)), col
+    cache = next((tmp_path / "two").glob(".curved-*"))
+    entry = sorted(cache.glob("state_*.json"))[1]
+    entry.write_bytes(entry.read_bytes()[:-5])
+    with pytest.warns(UserWarning, match="recomputing"):
+        c, _ = curved_scenario(tmp_path / "two", workers=2, **kw)
+    for col in a.columns:
+        assert all(np.array_equal(np.asarray(x), np.asarray(y))
+                   for x, y in zip(a[col], c[col], strict=True)), col
+
+
+def test_curved_is_registered():
+    from flowdata.scenarios import SCENARIOS
+
+    assert "curved" in SCENARIOS
+
+
+@pytest.fixture(scope="module")
+def stored():
+    from flowdata.scenario_store import read_scenario
+
+    return read_scenario("curved")
+
+
+def test_stored_scenario_layout(stored):
+    df, meta = stored
+    assert meta["n_phi"] == 720 and len(df) == 201
+    np.testing.assert_allclose(df["time"], np.arange(201) * 5e-4, atol=1e-12)
+    assert (df["scenario"] == "curved").all() and (df["role"] == "robot").all()
+    assert set(meta["walls"]) == {"lower", "upper"}
+    assert all(len(v) == 1500 for v in meta["walls"].values())
+    assert "bump" in meta["choices"] and "outlet" in meta["choices"]
+    assert df["force_residual"].max() < 1e-8 and df["torque_residual"].max() < 1e-8
+
+
+def test_stored_path_integrates_stored_velocities(stored):
+    """Positions (RK45 dense output, rtol 1e-6: global error ~1e-4 um over a 60 um path)
+    against Simpson's cumulative integral of the solved velocities on the 0.5 ms grid
+    (error ~ dt^4 |x^(5)| T, far smaller): they agree to 1e-3 um (rad for the angle)."""
+    from scipy.integrate import cumulative_simpson
+
+    df, _ = stored
+    t = df["time"].to_numpy()
+    for pos, vel in (("x_c", "vx"), ("y_c", "vy"), ("angle", "omega")):
+        integral = cumulative_simpson(df[vel].to_numpy(), x=t, initial=0.0)
+        err = np.abs(df[pos].to_numpy() - df[pos].iloc[0] - integral).max()
+        assert err < 1e-3, (pos, err)
+
+
+def test_stored_truth_and_timeline(stored):
+    df, _ = stored
+    for k in (0, 90, 200):
+        row = df.iloc[k]
+        t = PAPER_VESSEL.truth((row["x_c"], row["y_c"]))
+        for c in ("wall_direction", "wall_distance", "local_diameter", "contact_radius"):
+            assert abs(t[c] - row[c]) < 1e-9
+    # the paper's timeline: straight part first, bump around 35-55 ms, bend after ~60 ms
+    at = df.set_index("state")
+    x_bump_time = np.interp(PAPER_VESSEL.x_bump, at["x_c"], at["time"])
+    x_bend_time = np.interp(PAPER_VESSEL.x_bend, at["x_c"], at["time"])
+    assert 0.035 <= x_bump_time <= 0.055
+    assert 0.05 <= x_bend_time <= 0.07
+    assert (df["wall_distance"] - df["contact_radius"]).min() > 0.03
+
+
+@pytest.mark.slow
+def test_stored_states_resolve(stored):
+    """Three stored states re-solved from their positions reproduce motion and patterns."""
+    df, _ = stored
+    for k in (0, 88, 170):
+        row = df.iloc[k]
+        s = solve_curved(float(row["x_c"]), float(row["y_c"]))
+        fn, ft = s.pattern(PHI)
+        assert abs(s.vx - row["vx"]) < 1e-9 * 1000 and abs(s.omega - row["omega"]) < 1e-9 * 100
+        assert np.abs(fn - row["fn"]).max() < 1e-9 and np.abs(ft - row["ft"]).max() < 1e-9
