@@ -116,7 +116,17 @@ def _final(e: pd.DataFrame) -> pd.DataFrame:
 
 
 def _labels(name: str, res: ScenarioResult) -> pd.DataFrame:
-    """The final states with a ``label`` matching the paper's rows and a ``setting``."""
+    """The final states with a ``label`` matching the paper's rows and a ``setting``
+    (computed once per result)."""
+    cached = getattr(res, "_labelled", None)
+    if cached is not None and cached[0] is res.estimates:
+        return cached[1]
+    e = _label_rows(name, res)
+    res._labelled = (res.estimates, e)
+    return e
+
+
+def _label_rows(name: str, res: ScenarioResult) -> pd.DataFrame:
     e = _final(res.estimates).copy()
     if name == "ellipse":
         deg = np.degrees(np.mod(e["angle"], np.pi))
