@@ -25,6 +25,7 @@ import pandas as pd
 
 from ..storage import write_text_atomic
 from ..study.scenarios import (
+    CORRELATION_THRESHOLD,
     FLAG_MARGIN,
     MAGNITUDE_FACTOR,
     NOISE_REALIZATIONS,
@@ -872,7 +873,8 @@ def write_generalizations_report(out_dir="reports", *, results=None, est=None, f
               "cubic in rp and d), flagged outside a factor "
               f"{MAGNITUDE_FACTOR:g}; *principal components* — (p1, p2) beyond the training "
               f"range widened by {FLAG_MARGIN:g} of its width; *correlation* — the 5 ms "
-              "pattern correlation below the smallest on the stored motion pairs.", ""]
+              f"pattern correlation below {CORRELATION_THRESHOLD:g} (the paper's smallest "
+              "over its straight-vessel samples).", ""]
     if est is not None:
         q = est.test_magnitude_ratio
         lines += [f"Calibration on the stored test split (noise-free, paper's estimates): the "
@@ -920,7 +922,8 @@ def write_generalizations_report(out_dir="reports", *, results=None, est=None, f
     if len(plaus):
         lines += ["Counts of flagged states per scenario (paper's estimates):", "",
                   markdown_table(_plausibility_summary(plaus)), "",
-                  "Every state with a 5 ms partner (curved vessel: every state):", "",
+                  "Every state with a 5 ms partner (when there are more than 40, the "
+                  "flagged ones and, per scenario, a summary of the rest):", "",
                   markdown_table(plaus.drop(columns=["p1", "p2"])
                                  if len(plaus) <= 40 else _plausibility_digest(plaus)), ""]
     else:

@@ -56,9 +56,11 @@ Plausibility (paper, section "Vessels With Multiple Robots"), two tests on every
 * *principal components*: (p1, p2) outside the training range widened by ``FLAG_MARGIN`` of
   its width on each side (``NavigationEstimator.outside_training_range``, the design sweep's
   margin);
-* and, beside them, the pattern correlation over the 5 ms below the smallest value on the
-  stored motion pairs (where the straight-vessel shape is steady; the paper's "drop in
-  correlation" at the bump).
+* and, beside them, the pattern correlation over the 5 ms below ``CORRELATION_THRESHOLD``
+  = 0.999, the paper's smallest over its straight-vessel motion samples ("above 99.9 %";
+  ours is 1 - 4e-16 in the infinite vessel, too strict a threshold for a finite one: the
+  curved vessel's straight part reaches 1 - 2e-6) — the paper's "drop in correlation" at the
+  bump.
 
 Units: um, um/s, rad, rad/s, Pa, s.
 """
@@ -86,7 +88,8 @@ from .patterns import _evaluate_modes, vessel_modes
 from .reproduce import MOTION_DT, fit_on_train
 from .sensor_array import SensorArray
 
-__all__ = ["SCENARIOS", "STATIC_SCENARIOS", "MAGNITUDE_FACTOR", "PAPER_ELLIPSE_AXES",
+__all__ = ["SCENARIOS", "STATIC_SCENARIOS", "MAGNITUDE_FACTOR", "CORRELATION_THRESHOLD",
+           "PAPER_ELLIPSE_AXES",
            "ScenarioEstimators", "MagnitudeModel", "fit_scenario_estimators",
            "scenario_readings", "ellipse_radius", "ellipse_support", "body_axes",
            "estimate_scenario", "curved_series", "extrapolation_weights",
@@ -96,6 +99,7 @@ __all__ = ["SCENARIOS", "STATIC_SCENARIOS", "MAGNITUDE_FACTOR", "PAPER_ELLIPSE_A
 SCENARIOS = ("ellipse", "cells", "group", "locomotion", "curved")
 STATIC_SCENARIOS = ("ellipse", "cells", "group")
 MAGNITUDE_FACTOR = 2.0
+CORRELATION_THRESHOLD = 0.999  # the paper's: "above 99.9 % for all the samples"
 PATTERN_MODES = 359  # all modes of the 720 stored angles but the Nyquist one
 PAIR_TOLERANCE = 1e-9  # s: a stored state this close to t - dt is used as it is
 #: The paper's ellipse (section "Elongated Robots"): a = 1.3 um, b = r^(3/2) / sqrt(a), r = 1.
@@ -369,7 +373,7 @@ def _apply(est: ScenarioEstimators, f: np.ndarray, prev: np.ndarray, dt: float,
     out["magnitude"] = magnitude
     p = np.column_stack([paper["p1"], paper["p2"]])
     out["pc_flag"] = est.paper.outside_training_range(p, FLAG_MARGIN)
-    out["correlation_flag"] = np.minimum(corr[:, 0], corr[:, 1]) < est.min_pair_correlation
+    out["correlation_flag"] = np.minimum(corr[:, 0], corr[:, 1]) < CORRELATION_THRESHOLD
     return pd.DataFrame(out)
 
 
