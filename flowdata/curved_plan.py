@@ -131,4 +131,6 @@ def plan_curved():
                                  * vessel.outlet_normal).tolist(),
                                 (vessel.outlet_center + 0.5 * vessel.d
                                  * vessel.outlet_normal).tolist()]}}
-    return ScenarioPlan("curved", tasks, meta)
+    # the rows depend on flowdata.channel and flowdata.curved too: their settings and sources
+    # are in curved.cache_key
+    return ScenarioPlan("curved", tasks, meta, key_extra=cv.cache_key())
