@@ -15,7 +15,7 @@ Every solve runs in a worker, so the output does not depend on the worker count.
 
 Cache: ``<out dir>/.curved-<key16>/`` with ``rhs_<hash>.json`` (motion at one state) and
 ``state_<k>.json`` (a stored state), key = SHA-256 of every setting and of the solver's
-sources (``cache_key``).
+sources (``cache_key``; the descriptive texts live in ``curved_choices.py``, outside the key).
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ import pandas as pd
 
 from . import __version__
 from .channel import EMPTY_PRODUCTION, PAPER_VESSEL, CurvedVessel, EmptyResolution, solve_curved
+from .curved_choices import CHOICES, DESCRIPTION
 from .scenario_store import SCENARIO_DIR, write_scenario
 from .taskcache import (
     CacheEntryError,
@@ -259,51 +260,13 @@ def _table(records: dict, vessel: CurvedVessel) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-CHOICES = {
-    "diameter": "d = 8 um nominal (a capillary a few robot diameters wide, inside the stored "
-                "set's range 5-10 um)",
-    "inlet": "straight inlet from x = -40 um (5 d before the robot's start): fully developed "
-             "Poiseuille u = 1000 um/s imposed on the inlet cross-section",
-    "start": "robot centre at (0, -1.5) um, front along +x: below the axis, on the bump's "
-             "side, so that the bump at x = 35 um passes at a 0.4-0.5 um gap and the robot "
-             "reaches it after about 40 ms (paper: straight part for about 30 ms)",
-    "bump": "lower wall y = -d/2 + h_b exp(1 - 1/(1 - xi^2)), xi = (x - 35)/1.41, h_b = 1 um: "
-            "compactly supported and C-infinity (joins the straight wall without a jump of any "
-            "derivative), tip radius of curvature w_b^2 / (2 h_b) = 0.99 um, about the robot's "
-            "radius (paper: a bump with radius of curvature similar to the robot size); the "
-            "robot passes its zone of influence (about one diameter either side) during about "
-            "35-55 ms (paper's text)",
-    "bend": "circular bend from x = 47 um, centreline radius 30 um (30x the robot radius: "
-            "'gradual curvature, large compared to the robot'), 70 deg counterclockwise, so "
-            "that the robot is in the bend from about 60 ms to the end (paper: after about "
-            "60 ms)",
-    "outlet": "straight outlet 40 um (5 d) after the bend, Poiseuille at the inlet's flux "
-              "imposed on the outlet cross-section in its own frame (the paper's zero-pressure "
-              "outlet differs by modes that decay like exp(-4.2 s/d) from the outlet; the "
-              "robot stays more than 5 d away; README 'Curved vessel' measures the effect)",
-    "panels": "every piece junction (bump ends, bend ends, corners) is a panel break; panels "
-              "graded by distance to the robot (0.6x, at most 0.75 d, at most 0.35 um on the "
-              "bump); empty vessel (the background flow) at 0.5 d panels, 0.2 um on the bump, "
-              "8 dyadic refinements towards each corner",
-    "integration": f"quasi-static, scipy RK45, rtol {RTOL}, atol {ATOL} (um, rad), max step "
-                   f"{MAX_STEP * 1e3:g} ms, t = 0-100 ms; states stored every "
-                   f"{DT_STORE * 1e3:g} ms from the dense output, each solved afresh",
-    "angle": "angle = orientation of the robot's front, integrated from omega (starts at 0)",
-    "truth": "wall_direction: centre to the nearest point of either wall (cross-sections "
-             "excluded); local_diameter: chord through the centre along that direction, wall "
-             "to wall; contact_radius: 1 um (circle)",
-}
-
-
 def _meta(records, stats, vessel, resolution, empty_resolution, t_end, dt_store) -> dict:
     walls = vessel.polylines(1500)
     vx = np.array([records[k]["vx"] for k in sorted(records)])
     vy = np.array([records[k]["vy"] for k in sorted(records)])
     om = np.array([records[k]["omega"] for k in sorted(records)])
     gap = np.array([records[k]["gap"] for k in sorted(records)])
-    return {"description": "Free circular robot (r = 1 um) carried through a finite curved "
-                           "vessel with a bump (paper, section 'Curved Vessels'), u = 1000 um/s "
-                           "at the inlet; quasi-static RK45 path, states every 0.5 ms",
+    return {"description": DESCRIPTION,
             "choices": CHOICES,
             "settings": _settings(vessel, resolution, empty_resolution, t_end, dt_store),
             "integrator": {"method": "RK45", "rtol": RTOL, "atol": ATOL,

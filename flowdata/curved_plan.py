@@ -116,9 +116,7 @@ def plan_curved():
     tasks = tuple(Task("robot", curved_state_task, s) for s in states)
     vessel = PAPER_VESSEL
     walls = vessel.polylines(1500)
-    meta = {"description": "Free circular robot (r = 1 um) carried through a finite curved "
-                           "vessel with a bump (paper, section 'Curved Vessels'), u = 1000 um/s "
-                           "at the inlet; quasi-static RK45 path, states every 0.5 ms",
+    meta = {"description": cv.DESCRIPTION,
             "choices": cv.CHOICES,
             "settings": cv._settings(vessel, PRODUCTION, EMPTY_PRODUCTION, cv.T_END,
                                      cv.DT_STORE),
