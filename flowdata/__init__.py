@@ -8,11 +8,13 @@ Public API: ``solve_vessel`` (one geometry), ``solve_boundaries`` (general bodie
 ``load`` (stored sample set), ``generate`` (regenerate it), ``load_sensitivities`` (stored
 derivatives of the patterns in rp and d, ``flowdata.sensitivities``), ``solve_scene`` (several
 bodies in a straight vessel), ``read_scenario`` / ``generate_scenario`` / ``SCENARIOS`` (the
-paper's generalization scenarios, ``flowdata.scenarios``).
+paper's generalization scenarios, ``flowdata.scenarios``), ``CurvedVessel`` /
+``solve_curved`` (the finite curved vessel with a bump, ``flowdata.channel``).
 """
 
 __version__ = "0.1.0"
 
+from .channel import PAPER_VESSEL, CurvedVessel, solve_curved  # noqa: E402
 from .dataset import DatasetError, SampleSet, load  # noqa: E402
 from .scenario_store import ScenarioError, read_scenario  # noqa: E402
 from .scenarios import SCENARIOS, generate_scenario  # noqa: E402
@@ -30,4 +32,5 @@ from .vessel import (  # noqa: E402
 __all__ = ["solve_vessel", "Resolution", "PRODUCTION", "FINE", "VesselSolution", "load",
            "SampleSet", "DatasetError", "SolveError", "load_sensitivities", "SensitivitySet",
            "SensitivityError", "read_scenario", "ScenarioError", "generate_scenario",
-           "SCENARIOS", "solve_scene", "StraightVessel", "__version__"]
+           "SCENARIOS", "solve_scene", "StraightVessel", "CurvedVessel", "PAPER_VESSEL",
+           "solve_curved", "__version__"]
