@@ -149,6 +149,21 @@ class MonteCarloResult:
     def summary(self) -> pd.DataFrame:
         """One row per variant: the paper's metrics (``evaluation.summary``) flattened, the
         plausibility flag rate and the errors of unflagged estimates."""
+        return pd.DataFrame(self._summary_rows())
+
+    def summary_records(self) -> list[dict]:
+        """``summary().to_dict("records")`` without the frame (what a sweep stores): the same
+        keys and values, numpy scalars as Python numbers. Falls back to the frame where the
+        rows' keys or a key's types differ (the frame would align or convert them)."""
+        rows = self._summary_rows()
+        keys = list(rows[0])
+        if any(list(r) != keys for r in rows) or any(
+                len({type(r[k]) for r in rows}) > 1 for k in keys):
+            return pd.DataFrame(rows).to_dict("records")
+        return [{k: v.item() if isinstance(v, np.generic) else v for k, v in r.items()}
+                for r in rows]
+
+    def _summary_rows(self) -> list[dict]:
         from ..estimation.evaluation import _columns, _mean
 
         variant = self.estimates["variant"].to_numpy()
@@ -167,7 +182,7 @@ class MonteCarloResult:
                      wall_direction_error_deg_unflagged=_mean(
                          e["wall_direction_error_deg"][ok]) if ok.any() else float("nan"))
             rows.append(s)
-        return pd.DataFrame(rows)
+        return rows
 
 
 #: Groups of the design answer: every sample, and those at least this far from the axis.
@@ -254,6 +269,9 @@ def monte_carlo(flow: FlowSet, array: SensorArray, *, realizations: int = 50, se
     t = truth(scored)
     t = t.loc[t.index.repeat(realizations)].reset_index(drop=True)
     t.insert(1, "realization", np.tile(np.arange(realizations), g))
+    # the truth columns as arrays: each variant's frame is built once from one dict (the
+    # error columns by ``errors`` on the dict, the same operations as on a frame)
+    truth_columns = {c: t[c].to_numpy() for c in t.columns}
 
     frames = []
     for variant in variants:
@@ -273,11 +291,12 @@ def monte_carlo(flow: FlowSet, array: SensorArray, *, realizations: int = 50, se
             lead = -0.5 * e["omega"] * array.time
             e["theta_wall"] = np.mod(e["theta_wall"] + lead, 2 * np.pi)
             e["theta_motion"] = np.mod(e["theta_motion"] + lead, 2 * np.pi)
-        frame = pd.concat([t, pd.DataFrame(e)], axis=1)
-        frame.insert(0, "variant", variant)
-        frame["flagged"] = (False if variant == "efficient" else est.outside_training_range(
-            np.column_stack([e["p1"], e["p2"]]), FLAG_MARGIN))
-        frames.append(errors(frame))
+        flagged = (np.zeros(len(t), dtype=bool) if variant == "efficient"
+                   else est.outside_training_range(np.column_stack([e["p1"], e["p2"]]),
+                                                   FLAG_MARGIN))
+        columns = {"variant": np.full(len(t), variant, dtype=object), **truth_columns,
+                   **{k: np.asarray(v) for k, v in e.items()}, "flagged": flagged}
+        frames.append(pd.DataFrame(errors(columns)))
     return MonteCarloResult(array, speed_scale, pd.concat(frames, ignore_index=True), snr)
 
 

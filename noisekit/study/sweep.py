@@ -250,13 +250,13 @@ def run_design(point: DesignPoint, config: SweepConfig, bound: dict | None = Non
     noisy = monte_carlo(flow, array, realizations=config.realizations, **kw)
     floor = monte_carlo(flow, SensorArray(design, point.time, rotation=point.rotation,
                                           noise=False), realizations=1, **kw)
-    floor_rows = {r["variant"]: r for r in floor.summary().to_dict("records")}
+    floor_rows = {r["variant"]: r for r in floor.summary_records()}
     if bound is None:
         bound = bound_records([point], config)[0]
     test = noisy.estimates.drop_duplicates("sample_id")
     snr_a = analytic_snr(array)
     records = []
-    for row in noisy.summary().to_dict("records"):
+    for row in noisy.summary_records():
         rec = {**asdict(point), "sensor_size": design.size, "variant": row.pop("variant"),
                "realizations": config.realizations, "seed": config.seed,
                "snr_analytic": snr_a, "snr_analytic_db": to_db(snr_a),

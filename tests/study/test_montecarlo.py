@@ -190,3 +190,22 @@ def test_sensor_array_refuses_bad_input(flow):
         SensorArray(PAPER_DESIGN, 1e-3).readings(modes, psi, omega * np.nan, 2, 1)
 
 
+
+
+def test_summary_records_are_the_summary_frames_records(flow):
+    """What a sweep stores (``summary_records``, no frame) equals ``summary()``'s records:
+    the same keys in the same order, values and Python types, with and without noise and
+    the turn."""
+    import math
+
+    design = SensorDesign.from_coverage(15, 0.5, 1e-6)
+    for rotation, noise in ((True, True), (False, True), (True, False)):
+        array = SensorArray(design, 5e-3, rotation=rotation, noise=noise)
+        res = monte_carlo(flow, array, realizations=2, max_samples=20)
+        fast, ref = res.summary_records(), res.summary().to_dict("records")
+        assert len(fast) == len(ref)
+        for a, b in zip(fast, ref, strict=True):
+            assert list(a) == list(b)
+            for k in a:
+                assert type(a[k]) is type(b[k]), k
+                assert a[k] == b[k] or (math.isnan(a[k]) and math.isnan(b[k])), k
