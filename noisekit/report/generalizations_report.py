@@ -744,32 +744,75 @@ def _locomotion_section(res: ScenarioResult) -> tuple[list[str], pd.DataFrame]:
     noise = pd.DataFrame(lo.get("noise", []))
     amp = lo.get("amplification", {})
     a_int = lo.get("intended_actuation")
+    two = traj[traj["kind"] == "two-measurement"] if len(traj) else traj
+    off = traj[traj["kind"] == "switch-off"] if len(traj) else traj
+    cols2 = [c for c in ("case", "window_s", "displacement_um", "y_change_um", "turn_rad",
+                         "actuation_residual", "actuation_residual_pa", "vs_passive_window_2",
+                         "vs_passive_end", "vs_passive_2T", "vs_passive_start",
+                         "window_1_actuated_vs_passive") if c in two.columns]
+    cols0 = [c for c in ("case", "window_s", "displacement_um", "turn_rad", "mean_T_vs_start",
+                         "mean_2T_vs_start", "mean_T_vs_start_pa", "mean_2T_vs_start_pa")
+             if c in off.columns]
+    summary = []
+    if len(static):
+        summary.append(f"without drift the extrapolation recovers the passive stresses to "
+                       f"{static['rel_error'].max():.1e} relative (largest error "
+                       f"{static['max_abs_error_pa'].max():.1e} Pa), while the actuation "
+                       f"itself changes them by {static['a1_vs_passive_rel'].min():.0%} to "
+                       f"{static['a2_vs_passive_rel'].max():.0%}")
+    sd = {round(n["window_s"], 6): n["extrapolated_sd_pa"] for n in lo.get("noise", [])}
+    for r in two.itertuples():
+        noise_sd = sd.get(round(r.window_s, 6))
+        summary.append(f"with the robot moving ({r.displacement_um:.1f} um, "
+                       f"{r.y_change_um:+.2f} um across, {r.turn_rad:.2f} rad turned over "
+                       f"2 x {1e3 * r.window_s:g} ms) the actuation's part cancels to "
+                       f"{r.actuation_residual:.1%} ({r.actuation_residual_pa:.3g} Pa"
+                       + (f", against the extrapolated reading's noise sd of {noise_sd:.3g} Pa"
+                          if noise_sd else "") + "), but the "
+                       f"result differs from the passive reading over the second window by "
+                       f"{r.vs_passive_window_2:.0%} and at the end by {r.vs_passive_end:.0%}, "
+                       "because the pattern sweeps past the sensors as the robot turns and "
+                       "the weights extrapolate that sweep in time")
     lines = [
-        f"Intended actuation A = {_num(a_int, '.4g')} um/s (slip B1 sin(theta)). Stresses are "
-        "the readings of the reference design's 30 sensors (ideal, noise-free); errors are "
-        "relative RMS over sensors and both components.",
+        f"Intended actuation A = {_num(a_int, '.4g')} um/s (slip B1 sin(theta - angle)). "
+        "Stresses are the readings of the reference design's 30 sensors (ideal, noise-free), "
+        "a window's reading the time average over its stored states (0.5 ms apart); errors "
+        "are relative RMS over sensors and both components. In short: "
+        + "; ".join(summary) + ".",
         "",
         "**No drift** (static solves at one geometry): f(0) = w1 f(a1) + w2 f(a2) against "
-        "the passive solve (solver precision expected; Stokes flow is linear in the slip):",
+        "the passive solve (Stokes flow is linear in the slip):",
         "",
         markdown_table(static) if len(static) else "_no static solves_",
         "",
-        "**With drift** (stored trajectories: the robot moves and turns during the windows). "
-        "'drift_rel_error' compares with the passive solve's pattern read by the same turning "
-        "sensors (geometry change only: a passive robot turns as well); "
-        "'rel_error_vs_start_snapshot' with the passive snapshot at the start (turn and "
-        "geometry change together):",
+        "**With drift**, two-measurement protocol (2x A for T, then 0.5x A for T; the stored "
+        "passive companion gives the passive readings P at the same geometries): "
+        "'actuation_residual' against w1 <P>_1 + w2 <P>_2 (the drift error proper: what is "
+        "left of the actuation's part after the geometry changed between the windows); "
+        "'vs_passive_window_2', 'vs_passive_end', 'vs_passive_2T', 'vs_passive_start' against "
+        "what a passive robot reads over the second window, at the end, over both windows, "
+        "at the start:",
         "",
-        markdown_table(traj) if len(traj) else "_no trajectories_",
+        markdown_table(two[cols2]) if len(two) else "_no two-measurement trajectory_",
+        "",
+        "**Switch-off** (passive for 2T from the same start): the readings are passive by "
+        "construction; what changes is the geometry during the average (mean over T and over "
+        "2T against the start snapshot; mostly the robot's own turn) and the robot's lag "
+        "behind its locomoting path (last column of the noise table):",
+        "",
+        markdown_table(off[cols0]) if len(off) else "_no switch-off trajectory_",
         "",
         f"**Noise amplification** (analytic): w1 = {_num(amp.get('w1'))}, w2 = "
         f"{_num(amp.get('w2'))}, sd of f(0) = sqrt(w1^2 + w2^2) sigma(T) = "
         f"{_num(amp.get('per_window'), '.4g')} sigma(T); against a passive average over the "
         f"same total time 2T: {_num(amp.get('vs_passive_same_total_time'), '.4g')}x the sd "
         "(sqrt(34)/3 for 2x and 0.5x). Reference design (n = 30, coverage 0.5, g = 8), exact "
-        "finite-time noise of one reading (normal axis; the tangential is the same); "
-        "'switch_off_path_deviation_um' is how far the robot falls behind its locomoting path "
-        "while locomotion is off for T (|v_passive - v_A| T): drift against noise.",
+        "finite-time noise sd of one reading (normal axis; the tangential is the same), and "
+        "relative to the passive pattern's RMS "
+        f"({_num(lo.get('pattern_rms_pa'))} Pa); 'switch_off_path_lag_um' = "
+        "|v_passive - v_A| T, how far the robot falls behind its locomoting path while "
+        f"locomotion is off for T (v_passive = {_vec(lo.get('passive_velocity_um_s'))}, "
+        f"v_A = {_vec(lo.get('intended_velocity_um_s'))} um/s): drift against noise.",
         "",
         markdown_table(noise) if len(noise) else "",
         "",
@@ -780,6 +823,10 @@ def _locomotion_section(res: ScenarioResult) -> tuple[list[str], pd.DataFrame]:
     flat = pd.concat([static.assign(part="static"), traj.assign(part="trajectory"),
                       noise.assign(part="noise")], ignore_index=True)
     return lines, flat
+
+
+def _vec(v) -> str:
+    return "–" if not v else "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
 
 
 def _noise_section(results: dict[str, ScenarioResult]) -> tuple[list[str], pd.DataFrame]:

@@ -107,6 +107,8 @@ PAPER_ELLIPSE_AXES = (1.3, 1.0 / math.sqrt(1.3))
 ROBOT_RADIUS_UM = 1.0
 NOISE_TIMES = (5e-3, 2e-2)  # s, the averaging times of the noise spreads
 NOISE_REALIZATIONS = 30
+#: s: the curved vessel's states with noise spreads: straight part, bump, bend
+CURVED_NOISE_TIMES = (0.020, 0.045, 0.080)
 
 
 # -- estimators -----------------------------------------------------------------------------
@@ -476,11 +478,14 @@ def locomotion_analysis(df: pd.DataFrame, est: ScenarioEstimators,
 
     * no drift: f(0) = w1 f(a1) + w2 f(a2) from every pair of actuated static solves against
       the passive one (Stokes linearity: solver precision);
-    * with drift (two-measurement): f0 = w1 <f>_1 + w2 <f>_2 against the passive readings at
-      the same geometries: averaged over the whole 2T ("vs_passive_2T"), at the last state,
-      when the estimate is available ("vs_passive_end"), at the start, and combined with the
-      same weights w1 <P>_1 + w2 <P>_2 ("actuation_residual": what is left of the
-      actuation's part);
+    * with drift (two-measurement): f0 = w1 <f>_1 + w2 <f>_2 against the passive readings P
+      at the same geometries (the companion case): combined with the same weights,
+      w1 <P>_1 + w2 <P>_2 ("actuation_residual": what is left of the actuation's part once
+      the geometry has changed between the windows, the drift error proper); and against
+      what a passive robot would read: over the second window ("vs_passive_window_2"), at the
+      last state when the estimate is available ("vs_passive_end"), over the whole 2T, at
+      the start. These include the pattern's sweep past the sensors as the robot turns,
+      which the weights (-1/3 on the first window) extrapolate in time;
     * switch-off: its readings are passive by construction; the drift is the change of the
       geometry during the average: the window mean over T and over 2T against the start
       snapshot, and the robot's lag behind its locomoting path, |v_0 - v_A| T;
@@ -548,14 +553,16 @@ def locomotion_analysis(df: pd.DataFrame, est: ScenarioEstimators,
             f0 = w1 * _mean_over(t[r1], f[r1]) + w2 * _mean_over(t[r2], f[r2])
             p1, p2 = _mean_over(t[r1], fp[r1]), _mean_over(t[r2], fp[r2])
             whole = 0.5 * (p1 + p2)
+            ref = w1 * p1 + w2 * p2
             rec.update(kind="two-measurement", a1=a1, a2=a2,
                        window_s=float(t[r1][-1] - t[r1][0]),
-                       vs_passive_2T=_rel(f0, whole),
-                       vs_passive_2T_pa=float(np.sqrt(np.mean((f0 - whole) ** 2))),
+                       actuation_residual=_rel(f0, ref),
+                       actuation_residual_pa=float(np.sqrt(np.mean((f0 - ref) ** 2))),
+                       vs_passive_window_2=_rel(f0, p2),
                        vs_passive_end=_rel(f0, fp[-1]),
+                       vs_passive_2T=_rel(f0, whole),
                        vs_passive_start=_rel(f0, fp[0]),
-                       actuation_residual=_rel(f0, w1 * p1 + w2 * p2),
-                       window_1_vs_passive=_rel(_mean_over(t[r1], f[r1]), p1))
+                       window_1_actuated_vs_passive=_rel(_mean_over(t[r1], f[r1]), p1))
         elif all(a == 0.0 for a in run_acts):
             half = 0.5 * (t[-1] + t[0])
             first = t <= half + 1e-12
@@ -598,7 +605,8 @@ def locomotion_analysis(df: pd.DataFrame, est: ScenarioEstimators,
 def noise_spread(e: pd.DataFrame, df: pd.DataFrame, est: ScenarioEstimators,
                  design: SensorDesign | None = None, times=NOISE_TIMES,
                  realizations: int = NOISE_REALIZATIONS, seed: int = 0,
-                 max_states: int | None = None, axes=PAPER_ELLIPSE_AXES) -> pd.DataFrame:
+                 max_states: int | None = None, axes=PAPER_ELLIPSE_AXES,
+                 at_times=None) -> pd.DataFrame:
     """Spread of the estimates over noise realizations for the robot states of ``e`` that
     have a 5 ms partner: median and 5 / 95 % quantiles per (state, family, time, quantity).
 
@@ -606,12 +614,17 @@ def noise_spread(e: pd.DataFrame, df: pd.DataFrame, est: ScenarioEstimators,
     average, the paper's model) plus the design's exact finite-time noise
     (:meth:`SensorArray.noise_sd`), windows of length t ending 5 ms apart, the noise of
     overlapping windows correlated as :class:`SensorArray` draws it (rho = 1 - 5 ms / t).
+    ``at_times`` (s): only the states nearest these times; ``max_states``: at most this many,
+    evenly spaced.
     Standard normals from SeedSequence(seed); the efficient family weighted by n / sd^2.
     """
     realizations = require_count("realizations", realizations, 1)
     seed = require_seed("seed", seed)
     design = design if design is not None else SensorDesign.from_coverage(30, 0.5, 1e-6)
     rows = e[np.isfinite(e["paper_omega"])]
+    if at_times is not None and len(rows):
+        t = rows["time"].to_numpy()
+        rows = rows.iloc[sorted({int(np.argmin(np.abs(t - x))) for x in at_times})]
     if max_states is not None and len(rows) > max_states:
         rows = rows.iloc[np.linspace(0, len(rows) - 1, max_states).round().astype(int)]
     if rows.empty:
@@ -695,7 +708,7 @@ def load_scenario(name: str, folder=None):
 
 def run_scenarios(folder=None, est: ScenarioEstimators | None = None, *, names=SCENARIOS,
                   noise: bool = True, realizations: int = NOISE_REALIZATIONS, seed: int = 0,
-                  curved_noise_states: int = 5) -> dict[str, ScenarioResult]:
+                  curved_noise_times=CURVED_NOISE_TIMES) -> dict[str, ScenarioResult]:
     """Every scenario from the stored data in ``folder`` (default flowdata's); a scenario
     whose file is missing or damaged gets ``missing`` set instead of failing."""
     from flowdata.scenario_store import ScenarioError
@@ -721,7 +734,7 @@ def run_scenarios(folder=None, est: ScenarioEstimators | None = None, *, names=S
             if noise and not res.estimates.empty:
                 res.noise = noise_spread(
                     res.estimates, df, est, realizations=realizations, seed=seed,
-                    max_states=curved_noise_states if name == "curved" else None,
+                    at_times=curved_noise_times if name == "curved" else None,
                     axes=body_axes(meta)[:2])
         out[name] = res
     return out
