@@ -594,7 +594,8 @@ def _gaps(cmp: pd.DataFrame, name: str, labelled: pd.DataFrame) -> list[str]:
     return out
 
 
-def _static_section(name: str, res: ScenarioResult, cmp: pd.DataFrame, fig: str) -> list[str]:
+def _static_section(name: str, res: ScenarioResult, cmp: pd.DataFrame, fig: str,
+                    est=None) -> list[str]:
     lines = [
         "Relative errors (estimate / actual - 1) of speed and angular velocity at t = 0; the "
         "angular velocity from the pattern shift over the 5 ms leading to the state, against "
@@ -630,17 +631,32 @@ def _static_section(name: str, res: ScenarioResult, cmp: pd.DataFrame, fig: str)
                           f"{r.label} {r.paper_distance_to_wall_support:.3g} um"
                           for r in ell.itertuples()) + f" (axes {body_axes(res.meta)[2]})."]
     if name == "group":
-        lines += _robot3(res)
+        lines += _robot3(res, est)
     return lines
 
 
-def _robot3(res: ScenarioResult) -> list[str]:
+def _robot3(res: ScenarioResult, est=None) -> list[str]:
     e = _labels("group", res)
     r3 = e[(e["label"] == "robot 3") & (e["setting"] == "group")]
     if r3.empty:
         return []
     r = r3.iloc[0]
     paper = PAPER["group_robot3_measured_over_implied"]
+    why = ""
+    if est is not None:
+        g_hat = float(est.magnitude.predict(r["paper_relative_position"], r["paper_diameter"]))
+        g_true = float(est.magnitude.predict(r["relative_position_true"], r["diameter_true"]))
+        raised = r["magnitude"] / (r["speed_true"] * g_true)
+        why = (f" The ratio factors as (measured / what a robot alone at its true place and "
+               f"speed would measure = {raised:.2f}: the neighbours raise its stresses) / "
+               f"(estimated / actual speed = {r['paper_speed'] / r['speed_true']:.2f}) / "
+               f"(stress per unit speed of the estimated narrow vessel and rp against the true "
+               f"ones = {g_hat / g_true:.1f}). The paper's robot 3 also overestimated its "
+               "speed 2.3x (+130 %), ours by only "
+               f"{r['paper_speed'] / r['speed_true'] - 1:+.0%}, and our neighbours raise its "
+               "stresses: hence 1/"
+               f"{1 / r['paper_magnitude_ratio']:.1f} rather than 1/40 (a gap beyond 2x from "
+               "the arrangement chosen, sidecar 'robots'); the test flags it all the same.")
     return ["", f"Robot 3 in the group: measured / predicted pattern magnitude "
             f"{r['paper_magnitude_ratio']:.3g} (paper: about {paper:.3g}, i.e. 1/40; ratio ours "
             f"/ paper {r['paper_magnitude_ratio'] / paper:.3g}); estimated speed "
@@ -649,7 +665,7 @@ def _robot3(res: ScenarioResult) -> list[str]:
             + (", ".join(k for k, on in (("magnitude", r["paper_magnitude_flag"]),
                                         ("principal components", r["pc_flag"]),
                                         ("correlation", r["correlation_flag"])) if on)
-               or "none") + "."]
+               or "none") + "." + why]
 
 
 def _curved_section(res: ScenarioResult, figs: dict) -> list[str]:
@@ -943,7 +959,7 @@ def write_generalizations_report(out_dir="reports", *, results=None, est=None, f
             continue
         fig = _arrows_figure(name, res, figdir)
         figures[f"arrows {name}"] = fig
-        lines += _static_section(name, res, cmp, fig) + [""]
+        lines += _static_section(name, res, cmp, fig, est) + [""]
     res = results.get("curved")
     lines += [f"## {TITLES['curved']}", ""]
     if res is None or res.missing:
