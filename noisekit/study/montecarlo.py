@@ -69,11 +69,20 @@ def fit_on_array(flow: FlowSet, array: SensorArray, modes: int = 6,
 @lru_cache(maxsize=64)
 def _fit_on_array(flow_id: int, array: SensorArray, modes: int,
                   speed_scale: float) -> NavigationEstimator:
+    train = _FLOWS[flow_id].split("train")
+    return fit_on_readings(train, _train_readings(flow_id, array, speed_scale), modes)
+
+
+@lru_cache(maxsize=4)
+def _train_readings(flow_id: int, array: SensorArray, speed_scale: float) -> np.ndarray:
+    """Noise-free readings of ``array`` on the training split (read-only; shared by the
+    paper's and the efficient estimators' fits of one turning design)."""
     flow = _FLOWS[flow_id]
     train = flow.split("train")
     f = array._mean_readings(flow.modes[flow.rows(train.index)], train["psi"].to_numpy(),
                              train["omega"].to_numpy(), speed_scale)
-    return fit_on_readings(train, f, modes)
+    f.setflags(write=False)
+    return f
 
 
 def efficient_on_array(flow: FlowSet, array: SensorArray, modes: int = 6,
@@ -100,11 +109,9 @@ def _count_design(n: int):
 @lru_cache(maxsize=64)
 def _efficient_on_array(flow_id: int, array: SensorArray, modes: int,
                         speed_scale: float) -> EfficientEstimator:
-    flow = _FLOWS[flow_id]
-    train = flow.split("train")
+    train = _FLOWS[flow_id].split("train")
     omega = train["omega"].to_numpy()
-    f = array._mean_readings(flow.modes[flow.rows(train.index)], train["psi"].to_numpy(),
-                             omega, speed_scale)
+    f = _train_readings(flow_id, array, speed_scale)
     turn = 0.5 * speed_scale * omega * array.time if array.rotation else 0.0
     return fit_efficient_on_readings(train, f, modes, turn=turn)
 
@@ -256,10 +263,12 @@ def monte_carlo(flow: FlowSet, array: SensorArray, *, realizations: int = 50, se
     # internals skip the checks of its public methods.
     f0, f1 = array._readings(modes_vessel, psi0, omega, realizations, rng, speed_scale)
 
-    residual = f0[:, :, 0, :] - array._mean_readings(modes_vessel, psi0, omega,
-                                                      speed_scale)[:, None, 0, :]
-    snr = (snr_from_residuals(residual, 1.0, array.n) if array.noise
-           else SNREstimate(np.inf, np.inf, np.inf, 0.95, residual.size))
+    if array.noise:
+        residual = f0[:, :, 0, :] - array._mean_readings(modes_vessel, psi0, omega,
+                                                          speed_scale)[:, None, 0, :]
+        snr = snr_from_residuals(residual, 1.0, array.n)
+    else:  # noise-free readings: no residual to measure (its size is the record's)
+        snr = SNREstimate(np.inf, np.inf, np.inf, 0.95, int(np.prod(f0[:, :, 0, :].shape)))
 
     scored = samples.copy()
     for col in ("vx", "vy", "omega"):
