@@ -162,34 +162,46 @@ class MonteCarloResult:
         """``summary().to_dict("records")`` without the frame (what a sweep stores): the same
         keys and values, numpy scalars as Python numbers. Falls back to the frame where the
         rows' keys or a key's types differ (the frame would align or convert them)."""
-        rows = self._summary_rows()
-        keys = list(rows[0])
-        if any(list(r) != keys for r in rows) or any(
-                len({type(r[k]) for r in rows}) > 1 for k in keys):
-            return pd.DataFrame(rows).to_dict("records")
-        return [{k: v.item() if isinstance(v, np.generic) else v for k, v in r.items()}
-                for r in rows]
+        return _records(self._summary_rows())
 
     def _summary_rows(self) -> list[dict]:
-        from ..estimation.evaluation import _columns, _mean
+        from ..estimation.evaluation import _columns
 
         variant = self.estimates["variant"].to_numpy()
         cols = _columns(self.estimates)
-        rows = []
-        for name in dict.fromkeys(variant):  # in order of appearance
-            sel = variant == name
-            e = {k: v[sel] for k, v in cols.items()}
-            s = _flatten(summary(e))
-            flagged = e["flagged"].astype(bool)
-            ok = ~flagged
-            s.update(design_metrics(e))
-            s.update(variant=name, flagged_fraction=_mean(flagged),
-                     rp_rms_unflagged=float(np.sqrt(_mean(e["rp_error"][ok] ** 2)))
-                     if ok.any() else float("nan"),
-                     wall_direction_error_deg_unflagged=_mean(
-                         e["wall_direction_error_deg"][ok]) if ok.any() else float("nan"))
-            rows.append(s)
-        return rows
+        return _summary_rows([(name, {k: v[variant == name] for k, v in cols.items()})
+                              for name in dict.fromkeys(variant)])  # in order of appearance
+
+
+def _records(rows: list[dict]) -> list[dict]:
+    """``pd.DataFrame(rows).to_dict("records")`` without the frame where that is the identity
+    up to types: numpy scalars as Python numbers (the frame otherwise, where the rows' keys
+    or a key's types differ: it would align or convert them)."""
+    keys = list(rows[0])
+    if any(list(r) != keys for r in rows) or any(
+            len({type(r[k]) for r in rows}) > 1 for k in keys):
+        return pd.DataFrame(rows).to_dict("records")
+    return [{k: v.item() if isinstance(v, np.generic) else v for k, v in r.items()}
+            for r in rows]
+
+
+def _summary_rows(variant_columns) -> list[dict]:
+    """One summary row per (variant name, its error columns as arrays)."""
+    from ..estimation.evaluation import _mean
+
+    rows = []
+    for name, e in variant_columns:
+        s = _flatten(summary(e))
+        flagged = e["flagged"].astype(bool)
+        ok = ~flagged
+        s.update(design_metrics(e))
+        s.update(variant=name, flagged_fraction=_mean(flagged),
+                 rp_rms_unflagged=float(np.sqrt(_mean(e["rp_error"][ok] ** 2)))
+                 if ok.any() else float("nan"),
+                 wall_direction_error_deg_unflagged=_mean(
+                     e["wall_direction_error_deg"][ok]) if ok.any() else float("nan"))
+        rows.append(s)
+    return rows
 
 
 #: Groups of the design answer: every sample, and those at least this far from the axis.
@@ -236,6 +248,19 @@ def monte_carlo(flow: FlowSet, array: SensorArray, *, realizations: int = 50, se
                 speed_scale: float = 1.0, split: str = "test", modes: int = 6,
                 variants=VARIANTS, max_samples: int | None = None) -> MonteCarloResult:
     """Estimates and errors for every sample of ``split`` x ``realizations`` noise draws."""
+    columns, snr = _simulate(flow, array, realizations=realizations, seed=seed,
+                             speed_scale=speed_scale, split=split, modes=modes,
+                             variants=variants, max_samples=max_samples)
+    frames = [pd.DataFrame(c) for _, c in columns]
+    return MonteCarloResult(array, speed_scale, pd.concat(frames, ignore_index=True), snr)
+
+
+def _simulate(flow: FlowSet, array: SensorArray, *, realizations: int, seed: int,
+              speed_scale: float, split: str, modes: int, variants, max_samples
+              ) -> tuple[list[tuple[str, dict]], SNREstimate]:
+    """:func:`monte_carlo` without the frame: ([(variant, its columns as arrays)], SNR), the
+    columns those of the variant's rows of ``MonteCarloResult.estimates`` (the sweep
+    summarises them directly)."""
     if not isinstance(flow, FlowSet):
         raise ValueError(f"flow must be a FlowSet (load_flow()); got {type(flow).__name__}")
     if not isinstance(array, SensorArray):
@@ -305,8 +330,21 @@ def monte_carlo(flow: FlowSet, array: SensorArray, *, realizations: int = 50, se
                                                    FLAG_MARGIN))
         columns = {"variant": np.full(len(t), variant, dtype=object), **truth_columns,
                    **{k: np.asarray(v) for k, v in e.items()}, "flagged": flagged}
-        frames.append(pd.DataFrame(errors(columns)))
-    return MonteCarloResult(array, speed_scale, pd.concat(frames, ignore_index=True), snr)
+        frames.append((variant, errors(columns)))
+    return frames, snr
+
+
+def _summary_records(flow: FlowSet, array: SensorArray, *, realizations: int, seed: int,
+                     speed_scale: float, modes: int, max_samples: int | None
+                     ) -> tuple[list[dict], SNREstimate, dict]:
+    """What a sweep keeps of :func:`monte_carlo` on the test split with every variant: the
+    records of ``summary()`` (as ``summary_records``), the SNR, and the columns of the first
+    variant's rows once per sample (each sample's truth, in order), without the frames."""
+    columns, snr = _simulate(flow, array, realizations=realizations, seed=seed,
+                             speed_scale=speed_scale, split="test", modes=modes,
+                             variants=VARIANTS, max_samples=max_samples)
+    per_sample = {k: v[::realizations] for k, v in columns[0][1].items()}
+    return _records(_summary_rows(columns)), snr, per_sample
 
 
 def _complete(e: dict, radius: float) -> dict:

@@ -239,7 +239,7 @@ def run_design(point: DesignPoint, config: SweepConfig, bound: dict | None = Non
     """Monte Carlo and noise-free floor of one design: one record per estimator variant.
     ``bound``: the design's bound row when computed already (:func:`bound_records`)."""
     from ..sensor.snr import to_db
-    from .montecarlo import analytic_snr, monte_carlo
+    from .montecarlo import _summary_records, analytic_snr
     from .sensor_array import SensorArray
 
     flow = _flow(config.flow_path)
@@ -247,23 +247,25 @@ def run_design(point: DesignPoint, config: SweepConfig, bound: dict | None = Non
     array = SensorArray(design, point.time, rotation=point.rotation)
     kw = dict(seed=config.seed, speed_scale=point.speed_scale, modes=config.modes,
               max_samples=config.max_samples)
-    noisy = monte_carlo(flow, array, realizations=config.realizations, **kw)
-    floor = monte_carlo(flow, SensorArray(design, point.time, rotation=point.rotation,
-                                          noise=False), realizations=1, **kw)
-    floor_rows = {r["variant"]: r for r in floor.summary_records()}
+    # monte_carlo(...).summary_records() without the estimates frames
+    noisy_rows, snr, test = _summary_records(flow, array, realizations=config.realizations,
+                                             **kw)
+    floor_rows, _, _ = _summary_records(flow, SensorArray(design, point.time,
+                                                          rotation=point.rotation,
+                                                          noise=False), realizations=1, **kw)
+    floor_rows = {r["variant"]: r for r in floor_rows}
     if bound is None:
         bound = bound_records([point], config)[0]
-    test = noisy.estimates.drop_duplicates("sample_id")
+    speed_true, omega_true = pd.Series(test["speed_true"]), pd.Series(test["omega_true"])
     snr_a = analytic_snr(array)
     records = []
-    for row in noisy.summary_records():
+    for row in noisy_rows:
         rec = {**asdict(point), "sensor_size": design.size, "variant": row.pop("variant"),
                "realizations": config.realizations, "seed": config.seed,
                "snr_analytic": snr_a, "snr_analytic_db": to_db(snr_a),
-               "snr_mc": noisy.snr.snr, "snr_mc_low": noisy.snr.low,
-               "snr_mc_high": noisy.snr.high,
-               "distance_travelled_um": float(test["speed_true"].mean() * point.time),
-               "angle_turned_deg": float(np.degrees(np.abs(test["omega_true"]).mean()
+               "snr_mc": snr.snr, "snr_mc_low": snr.low, "snr_mc_high": snr.high,
+               "distance_travelled_um": float(speed_true.mean() * point.time),
+               "angle_turned_deg": float(np.degrees(np.abs(omega_true).mean()
                                                     * point.time)) if point.rotation else 0.0}
         rec.update(row)
         fl = floor_rows[rec["variant"]]

@@ -209,3 +209,27 @@ def test_summary_records_are_the_summary_frames_records(flow):
             for k in a:
                 assert type(a[k]) is type(b[k]), k
                 assert a[k] == b[k] or (math.isnan(a[k]) and math.isnan(b[k])), k
+
+
+def test_the_sweeps_frame_free_summary_equals_the_monte_carlo_results(flow):
+    """run_design's path (``_summary_records``: no estimates frame) gives the records of
+    ``monte_carlo(...).summary_records()``, its SNR, and each test sample's truth as the
+    frame's first rows per sample (``drop_duplicates("sample_id")``)."""
+    import math
+
+    from noisekit.study.montecarlo import _summary_records
+
+    design = SensorDesign.from_coverage(15, 0.5, 1e-6)
+    for rotation in (True, False):
+        array = SensorArray(design, 1e-2, rotation=rotation)
+        kw = dict(realizations=3, seed=4, speed_scale=2.0, modes=6, max_samples=25)
+        rows, snr, per_sample = _summary_records(flow, array, **kw)
+        res = monte_carlo(flow, array, **kw)
+        assert snr == res.snr
+        ref = res.summary_records()
+        assert [list(r) for r in rows] == [list(r) for r in ref]
+        for a, b in zip(rows, ref, strict=True):
+            assert all(a[k] == b[k] or (math.isnan(a[k]) and math.isnan(b[k])) for k in a)
+        first = res.estimates.drop_duplicates("sample_id")
+        for col in ("speed_true", "omega_true", "sample_id"):
+            assert np.array_equal(per_sample[col], first[col].to_numpy())
