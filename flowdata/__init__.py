@@ -17,7 +17,6 @@ __version__ = "0.1.0"
 from .channel import PAPER_VESSEL, CurvedVessel, solve_curved  # noqa: E402
 from .dataset import DatasetError, SampleSet, load  # noqa: E402
 from .scenario_store import ScenarioError, read_scenario  # noqa: E402
-from .scenarios import SCENARIOS, generate_scenario  # noqa: E402
 from .scene import StraightVessel, solve_scene  # noqa: E402
 from .sensitivities import SensitivityError, SensitivitySet, load_sensitivities  # noqa: E402
 from .vessel import (  # noqa: E402
@@ -28,6 +27,15 @@ from .vessel import (  # noqa: E402
     VesselSolution,
     solve_vessel,
 )
+
+
+def __getattr__(name):  # the scenario registry loads on first use (it imports every plan)
+    if name in ("SCENARIOS", "generate_scenario"):
+        from . import scenarios
+
+        return getattr(scenarios, name)
+    raise AttributeError(f"module 'flowdata' has no attribute {name!r}")
+
 
 __all__ = ["solve_vessel", "Resolution", "PRODUCTION", "FINE", "VesselSolution", "load",
            "SampleSet", "DatasetError", "SolveError", "load_sensitivities", "SensitivitySet",

@@ -1,0 +1,204 @@
+"""Stored scenarios (flowdata.scenario_store, flowdata.scenarios): round trip, refusals of a
+wrong version or an altered file, the pipeline's resume and worker independence, the
+regeneration of stored cases, and the ``flowdata scenario`` CLI's errors."""
+
+import json
+import math
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from flowdata import scenarios as S
+from flowdata.cli import main
+from flowdata.scenario_store import (
+    SCENARIO_COLUMNS,
+    SCENARIO_DIR,
+    SCENARIO_SCHEMA_VERSION,
+    ScenarioError,
+    read_scenario,
+    write_scenario,
+)
+
+STORED = ("ellipse", "cells", "group", "locomotion")
+
+
+def _table(n=3, n_phi=8):
+    rows = []
+    for i in range(n):
+        r = {c: 0.0 for c in SCENARIO_COLUMNS}
+        r.update(scenario="demo", case=f"c{i}", state=i, body=0, role="robot",
+                 shape="circle", free=True, x_c=0.1 * i, y_c=-0.5, angle=1.0 + i,
+                 fn=np.linspace(-1, 1, n_phi) * (i + 1), ft=np.cos(np.arange(n_phi) + i))
+        rows.append(r)
+    return pd.DataFrame(rows)[SCENARIO_COLUMNS + ["fn", "ft"]]
+
+
+def test_store_round_trip(tmp_path):
+    df = _table()
+    meta = write_scenario(df, {"description": "demo", "choices": {"x": "why"}}, "demo",
+                          tmp_path)
+    assert meta["schema_version"] == SCENARIO_SCHEMA_VERSION and meta["n_rows"] == 3
+    back, m2 = read_scenario("demo", tmp_path)
+    assert m2 == json.loads((tmp_path / "demo.json").read_text())
+    pd.testing.assert_frame_equal(back.drop(columns=["fn", "ft"]),
+                                  df.drop(columns=["fn", "ft"]))
+    for a, b in zip(back["fn"], df["fn"], strict=True):
+        np.testing.assert_array_equal(a, b)
+    for a, b in zip(back["ft"], df["ft"], strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_store_refuses_wrong_version_and_altered_files(tmp_path):
+    write_scenario(_table(), {"description": "demo"}, "demo", tmp_path)
+    side = tmp_path / "demo.json"
+    good = side.read_text()
+    meta = json.loads(good)
+    meta["schema_version"] = SCENARIO_SCHEMA_VERSION + 1
+    side.write_text(json.dumps(meta))
+    with pytest.raises(ScenarioError, match="schema_version"):
+        read_scenario("demo", tmp_path)
+    side.write_text(good)
+    pq = tmp_path / "demo.parquet"
+    raw = bytearray(pq.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    pq.write_bytes(bytes(raw))
+    with pytest.raises(ScenarioError, match="SHA-256"):
+        read_scenario("demo", tmp_path)
+    pq.write_bytes(bytes(raw[: len(raw) // 3]))
+    with pytest.raises(ScenarioError, match="SHA-256"):
+        read_scenario("demo", tmp_path)
+    side.write_text("{not json")
+    with pytest.raises(ScenarioError, match="JSON"):
+        read_scenario("demo", tmp_path)
+    side.unlink()
+    with pytest.raises(ScenarioError, match="not found"):
+        read_scenario("demo", tmp_path)
+    with pytest.raises(ValueError, match="lacks columns"):
+        write_scenario(_table().drop(columns=["omega"]), {}, "demo", tmp_path)
+
+
+def _tiny_plan():
+    """Three one-solve cases (passive and slip circles): a cheap plan for the pipeline."""
+    tasks = []
+    for k, (y, b1) in enumerate(((-0.5, 0.0), (0.8, 100.0), (1.2, 50.0))):
+        spec = S.BodySpec("circle", 0.0, y, 0.3 * k, actuation=b1)
+        tasks.append(S.Task(f"c{k}", S.static_task, ("tiny", f"c{k}", [spec.to_dict()], 6.0,
+                                                     1000.0)))
+    return S.ScenarioPlan("tiny", tuple(tasks), {"description": "test", "choices": {}})
+
+
+def test_pipeline_resumes_and_does_not_depend_on_workers(tmp_path):
+    plan = _tiny_plan()
+    df1, meta1 = S.compute_plan(plan, workers=2, cache=tmp_path / "c1", progress=False)
+    df2, _ = S.compute_plan(plan, workers=1, cache=None, progress=False)
+    assert list(df1["case"]) == ["c0", "c1", "c2"]
+    a = write_scenario(df1, meta1, "tiny", tmp_path / "a")
+    b = write_scenario(df2, meta1, "tiny", tmp_path / "b")
+    assert a["sha256"] == b["sha256"]
+    # resume: untouched entries are reused, a damaged one is recomputed with a warning
+    entries = sorted((tmp_path / "c1").glob("task_*.json"))
+    assert len(entries) == 3
+    stamp = {p.name: p.stat().st_mtime_ns for p in entries}
+    raw = bytearray(entries[1].read_bytes())
+    raw[-5] ^= 0x01
+    entries[1].write_bytes(bytes(raw))
+    stamp[entries[1].name] = entries[1].stat().st_mtime_ns
+    with pytest.warns(UserWarning, match="recomputing"):
+        df3, _ = S.compute_plan(plan, workers=1, cache=tmp_path / "c1", progress=False)
+    after = {p.name: p.stat().st_mtime_ns for p in sorted((tmp_path / "c1").glob("task_*"))}
+    assert after[entries[0].name] == stamp[entries[0].name]
+    assert after[entries[2].name] == stamp[entries[2].name]
+    assert after[entries[1].name] != stamp[entries[1].name]
+    c = write_scenario(df3, meta1, "tiny", tmp_path / "c")
+    assert c["sha256"] == a["sha256"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        S.compute_plan(plan, workers=1, cache=tmp_path / "c1", progress=False)
+
+
+def test_rows_hold_the_truth_columns():
+    plan = _tiny_plan()
+    res = plan.tasks[1].func(*plan.tasks[1].args)
+    (row,) = res.rows
+    assert row["wall_direction"] == pytest.approx(math.pi / 2)
+    assert row["wall_distance"] == pytest.approx(3.0 - 0.8)
+    assert row["local_diameter"] == 6.0 and row["contact_radius"] == pytest.approx(1.0)
+    assert row["actuation"] == 100.0 and len(row["fn"]) == S.N_PHI
+
+
+@pytest.mark.parametrize("name", STORED)
+def test_stored_scenarios_load_and_are_complete(name):
+    df, meta = read_scenario(name)
+    assert set(df["scenario"]) == {name}
+    assert meta["choices"] and meta["description"]
+    assert {len(v) for v in df["fn"]} == {S.N_PHI}
+    assert np.isfinite(df[["vx", "vy", "omega", "x_c", "y_c", "angle"]].to_numpy()).all()
+    free = df[df["free"]]
+    assert free["force_residual"].max() < 1e-8 and free["torque_residual"].max() < 1e-8
+    if name in ("ellipse", "cells", "group"):  # motion pairs: t = -5 ms and t = 0
+        for _, g in df.groupby("case"):
+            assert sorted(set(g["time"])) == [-0.005, 0.0]
+    if name == "cells":
+        assert (df["role"] == "cell").sum() == 4
+        cells = df[df["role"] == "cell"]
+        assert np.allclose(cells["vx"], 1000.0)
+
+
+def test_stored_locomotion_static_cases_regenerate_identically():
+    """Recompute the locomotion scenario's four one-solve cases through the pipeline
+    (spawned worker, single-threaded BLAS): every stored value is identical."""
+    df, _ = read_scenario("locomotion")
+    full = S.plan_scenario("locomotion")
+    plan = S.ScenarioPlan("locomotion", tuple(t for t in full.tasks
+                                              if t.case.startswith("static_")), full.meta)
+    assert len(plan.tasks) == 4
+    fresh, _ = S.compute_plan(plan, workers=1, progress=False)
+    stored = df[df["case"].str.startswith("static_")].reset_index(drop=True)
+    pd.testing.assert_frame_equal(fresh.drop(columns=["fn", "ft"]),
+                                  stored.drop(columns=["fn", "ft"]), check_exact=True)
+    for c in ("fn", "ft"):
+        for a, b in zip(fresh[c], stored[c], strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.slow
+def test_stored_ellipse_scenario_regenerates_byte_identically(tmp_path):
+    meta = S.generate_scenario("ellipse", tmp_path, workers=2, progress=False)
+    stored = json.loads((SCENARIO_DIR / "ellipse.json").read_text())
+    assert meta["sha256"] == stored["sha256"]
+
+
+def _fails(capsys, argv, text):
+    assert main(argv) == 2
+    cap = capsys.readouterr()
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("flowdata: error: ") and text in lines[0]
+    assert "Traceback" not in cap.err and cap.out == ""
+    assert main(argv + ["--json"]) == 2
+    cap = capsys.readouterr()
+    assert text in json.loads(cap.out)["error"]
+
+
+def test_cli_scenario_errors(capsys, tmp_path):
+    _fails(capsys, ["scenario", "nope"], "NAME must be one of")
+    _fails(capsys, ["scenario"], "NAME")
+    _fails(capsys, ["scenario", "ellipse", "--workers", "0"], "--workers")
+    _fails(capsys, ["scenario", "ellipse", "--workers", "x"], "--workers")
+    f = tmp_path / "file"
+    f.write_text("x")
+    _fails(capsys, ["scenario", "ellipse", "--out", str(f)], "--out")
+    (tmp_path / "d" / "ellipse.parquet").mkdir(parents=True)
+    _fails(capsys, ["scenario", "ellipse", "--out", str(tmp_path / "d")], "not a regular file")
+    assert not list(tmp_path.glob("d/.scenario-*"))  # nothing written before the checks
+
+
+def test_cli_scenario_help_names_every_option(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["scenario", "--help"])
+    assert exc.value.code == 0
+    out = " ".join(capsys.readouterr().out.split())
+    for text in ("NAME", "--out", "flowdata/data/scenarios/", "--workers", "default 2",
+                 "--json", *STORED):
+        assert text in out
