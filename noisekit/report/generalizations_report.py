@@ -446,6 +446,9 @@ def _arrows_figure(name: str, res: ScenarioResult, figdir: Path) -> str:
         _vessel(ax, both, res.meta, (x0, x1))
         shown = (data[data["case"].isin(cases) & data["time"].isin(times)] if name == "curved"
                  else final_all[final_all["case"].isin(cases)])
+        if name == "cells" and len(shown):  # the whole cells in view
+            x0 = min(x0, float(shown["x_c"].min()) - 3.8)
+            x1 = max(x1, float(shown["x_c"].max()) + 3.8)
         for r in shown.itertuples():
             out = _outline(r, axes, cell)
             ax.fill(out[:, 0], out[:, 1], color="0.6" if r.role == "robot" else "#e7b3b3",
