@@ -47,8 +47,8 @@ GRID = 64  # matched-filter grid over theta (refined by Newton)
 NEWTON = 4
 GAUSS_NEWTON = 10
 #: A Gauss-Newton iteration has settled when its last step changes theta (rad), rp and d
-#: (um) by at most this; the compiled kernel's unsettled readings are redone by the
-#: numpy reference (see ``_gauss_newton``).
+#: (um) by at most this and no step was clipped; the compiled kernel's other readings are
+#: redone by the numpy reference (see ``_gauss_newton``).
 GN_SETTLED = 1e-9
 METHODS = ("posterior", "ml")
 #: The noise assumed when none is given, Pa: far below any pattern (and above the
@@ -397,11 +397,13 @@ def _gauss_newton(c, w, surrogate, theta, rp, d, rp_max):
                                     float(radius), GAUSS_NEWTON, DIAMETER_RANGE[0],
                                     DIAMETER_RANGE[1])
     fit = dict(zip(("theta", "amplitude", "rp", "d", "cost"), out, strict=True))
-    # Where the iteration has not settled (its last step above GN_SETTLED), the result is
-    # the iterate after exactly GAUSS_NEWTON steps of a map that is not contracting there,
-    # and another order of rounding moves it by far more than rounding (measured up to 1e-6
-    # relative on sweep columns of long turning windows, where one more step moves them by
-    # 1e-2): those readings are taken from the numpy reference, so results stay its own.
+    # Where the iteration has not settled (its last step above GN_SETTLED) or was clipped on
+    # the way (a step limit or a bound), the result is the iterate after exactly
+    # GAUSS_NEWTON steps of a map that is not a smooth contraction there, and another order
+    # of rounding moves it by far more than rounding (measured up to 1e-6 relative on sweep
+    # columns of long turning windows, where one more step moves them by 1e-2; 4.5e-8 with
+    # the first criterion alone at 50 s): those readings are taken from the numpy
+    # reference, so results stay its own.
     redo = ~(last <= GN_SETTLED)
     if np.any(redo):
         def limit(dd):
@@ -437,7 +439,9 @@ def _gauss_newton_rows(c, w, coef, theta0, rp0, d0, gap, radius, iterations, d_l
     na, nb = coef.shape[0], coef.shape[1]
     out_theta, out_amp = np.empty(rows), np.empty(rows)
     out_rp, out_d, out_cost = np.empty(rows), np.empty(rows), np.empty(rows)
-    out_last = np.empty(rows)  # the largest change of theta, rp, d (rad, 1, um) in the last step
+    # the largest change of theta, rp, d (rad, 1, um) in the last step; inf where a step was
+    # clipped or a bound reached on the way
+    out_last = np.empty(rows)
     px, dpx, py, dpy = np.empty(na), np.empty(na), np.empty(nb), np.empty(nb)
     tx = np.empty((nb, 2, m))
     tdx = np.empty((nb, 2, m))
@@ -452,6 +456,7 @@ def _gauss_newton_rows(c, w, coef, theta0, rp0, d0, gap, radius, iterations, d_l
         amp = 0.0
         cost = 0.0
         last = 0.0
+        clipped = False
         for it in range(iterations + 1):
             _legendre_pair(2.0 * rp - 1.0, na, px, dpx)
             _legendre_pair((d - 7.5) / 2.5, nb, py, dpy)
@@ -525,8 +530,11 @@ def _gauss_newton_rows(c, w, coef, theta0, rp0, d0, gap, radius, iterations, d_l
             limit = 1.0 - gap / (d / 2.0 - radius)
             rp = min(max(rp + min(max(-step[1], -0.2), 0.2), 0.0), limit)
             last = max(abs(theta - before[0]), abs(rp - before[1]), abs(d - before[2]))
+            if (abs(step[0]) >= 0.5 or abs(step[1]) >= 0.2 or abs(step[2]) >= 1.0
+                    or d <= d_lo or d >= d_hi or rp <= 0.0 or rp >= limit):
+                clipped = True  # a step or a bound cut the iteration short
         out_theta[r], out_amp[r], out_rp[r], out_d[r], out_cost[r] = theta, amp, rp, d, cost
-        out_last[r] = last
+        out_last[r] = np.inf if clipped else last
     return out_theta, out_amp, out_rp, out_d, out_cost, out_last
 
 
