@@ -537,10 +537,11 @@ def plan_group() -> ScenarioPlan:
                            "to top (body index k - 1 in case 'group'), and each alone at the "
                            "same position (cases 'alone_k'); states at t = -5 ms and t = 0.",
             "choices": {
-                "vessel": f"d = {GROUP_D} um, u = {GROUP_U:g} um/s: the smallest diameter of "
-                          "the stored set's range (5-10 um) where a robot alone reaches the "
-                          "paper's -40 % speed error (near the axis; d = 7 and 8 have no "
-                          "position below -11 %) and four robots fit across",
+                "vessel": f"d = {GROUP_D} um, u = {GROUP_U:g} um/s: of the scanned diameters "
+                          "(6, 7, 8, 9, 10 um, rp from 0.05 or 0.1 to 0.9) the smallest where "
+                          "a robot alone reaches the paper's -40 % speed error (near the "
+                          "axis: -39 % at rp 0.05; the lowest at d = 7 is -25 %, at d = 8 "
+                          "-11 %, d = 6 is positive) and four robots fit across",
                 "robots": "centres (x, y) um = " + ", ".join(f"({x}, {y})" for x, y in
                                                             GROUP_ROBOTS)
                           + " (rp = " + ", ".join(f"{r:.3f}" for r in rp) + "); heights "
@@ -613,9 +614,9 @@ def plan_locomotion() -> ScenarioPlan:
                 "actuation": f"intended B_1 = {LOCO_B1:g} um/s: free-space swimming speed "
                              f"B_1/2 = {LOCO_B1 / 2:g} um/s (5 % of the flow; tens of um/s "
                              "is typical of propelled micro-robots), slip traction "
-                             f"2 mu B_1 / a = {2e-3 * LOCO_B1:.2g} Pa, about 10-25 % of the "
-                             "passive stresses (0.8-3.9 Pa in the paper's example), so "
-                             "locomotion visibly changes the pattern",
+                             f"2 mu B_1 / a = {2e-3 * LOCO_B1:.2g} Pa; at the start geometry the "
+                             "1x slip changes the pattern by 28 % of its RMS (0.8-3.9 Pa in "
+                             "the paper's example), so locomotion visibly changes it",
                 "protocol": "the paper's: measure at 2x and 0.5x the intended actuation and "
                             "extrapolate linearly to zero, f_0 = (4 f_0.5 - f_2) / 3; windows "
                             "T = 5 and 20 ms; states every 0.5 ms; the boundary instant T "
