@@ -529,6 +529,11 @@ def _summaries(geo: _Geometry, per: dict) -> list[dict]:
     for (label, _), sel in zip(_GROUPS, geo.masks, strict=True):
         # contiguous rows: a mean over a row is then numpy's pairwise sum of that row alone
         # (a boolean selection on the last axis is laid out column by column)
+        if not np.any(sel):  # an empty group (a run on a few samples): no summary
+            for name in ("wall_direction_median_error_deg", "wall_direction_mean_error_deg",
+                         "wrong_side_fraction", "rp_rms", "diameter_rms"):
+                cols[f"{name}{label}"] = np.full(len(per["J"]), np.nan)
+            continue
         c = {k: np.ascontiguousarray(per[k][:, sel])
              for k in ("crb_direction_deg", "wrong_side_union", "crb_rp", "crb_diameter_um")}
         cols[f"wall_direction_median_error_deg{label}"] = _mixture_medians(

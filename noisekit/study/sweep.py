@@ -306,11 +306,12 @@ def run_sweep(points, config: SweepConfig = SweepConfig(), *, workers: int | Non
     if not isinstance(config, SweepConfig):
         raise ValueError(f"config must be a SweepConfig; got {type(config).__name__}")
     workers = check_parallel(workers, scheduler)
-    bounds = _bounds_to_compute(points, config, cache_dir)
-    if scheduler is not None:
-        results = _run_dask(points, config, scheduler, cache_dir, progress, bounds)
+    if scheduler is not None:  # connect first: an unreachable scheduler fails before any work
+        results = _run_dask(points, config, scheduler, cache_dir, progress,
+                            lambda: _bounds_to_compute(points, config, cache_dir))
     else:
-        results = _run_local(points, config, workers, cache_dir, progress, bounds)
+        results = _run_local(points, config, workers, cache_dir, progress,
+                             _bounds_to_compute(points, config, cache_dir))
     table = pd.DataFrame([r for res in results for r in res])
     return table
 
@@ -432,6 +433,7 @@ def limit_blas_threads(threads: int = 1) -> list[str]:
 
 
 def _run_dask(points, config, scheduler, cache_dir, progress, bounds):
+    """``bounds``: a callable giving the batched bound rows, called once connected."""
     try:
         from distributed import Client, as_completed
     except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -446,6 +448,7 @@ def _run_dask(points, config, scheduler, cache_dir, progress, bounds):
             raise OSError(f"scheduler {scheduler} is unreachable (no answer within "
                           f"{CONNECT_TIMEOUT} s): {exc}") from None
     try:
+        bounds = bounds()
         futures = client.map(_run_cached, points, [config] * len(points),
                              [cache_dir] * len(points), bounds, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}

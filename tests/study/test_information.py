@@ -92,3 +92,23 @@ def test_batched_bound_rows_match_the_per_design_path(flow):
     for i in (0, 3, len(designs) - 1):
         alone = bound_rows(flow, designs[i: i + 1], s)[0]
         np.testing.assert_array_equal(list(alone.values()), list(rows[i].values()))
+
+
+def test_batched_bound_rows_of_an_empty_group_are_nan_without_warnings(flow):
+    # Two test geometries near the axis leave the rp >= 0.5 group empty: its columns are
+    # NaN (as in the per-design path), the other columns finite, and nothing warns.
+    import warnings
+
+    from noisekit.study.information import bound_rows
+
+    test = flow.split("test")
+    s = test[test["relative_position"] < 0.2].iloc[:2]
+    design = (SensorArray(DESIGN, 2e-2, rotation=False), 1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        row = bound_rows(flow, [design], s)[0]
+    ref = bound_summary(bounds_per_geometry(flow, design[0], s, 1.0), s)
+    assert np.isnan(row["rp_rms:rp>=0.5"]) and np.isnan(ref["rp_rms:rp>=0.5"])
+    assert np.isfinite(row["rp_rms"])
+    np.testing.assert_allclose([row[k] for k in ref], list(ref.values()), rtol=1e-10,
+                               equal_nan=True)
