@@ -23,7 +23,6 @@ from __future__ import annotations
 import hashlib
 import json
 import multiprocessing as mp
-import os
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
@@ -42,6 +41,7 @@ from .taskcache import (
     encode_entry,
     read_entry_payload,
     remove_stale_partials,
+    single_threaded_workers,
     write_atomic,
 )
 from .vessel import MU, PRODUCTION, RADIUS, Resolution
@@ -59,7 +59,6 @@ N_PHI = 720
 CACHE_FORMAT = "flowdata-curved-v1"
 COMPUTE_SOURCES = ("channel.py", "curved.py", "scene.py", "solver.py", "geometry.py",
                    "quadrature.py", "stokes.py", "vessel.py", "taskcache.py")
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 _PACKAGE_DIR = Path(__file__).resolve().parent
 _PHI = 2.0 * np.pi * np.arange(N_PHI) / N_PHI
 
@@ -220,22 +219,13 @@ def curved_scenario(out_dir: Path | None = None, workers: int = 2, progress: boo
     cache = out_dir / f".curved-{key[:16]}"
     cache.mkdir(parents=True, exist_ok=True)
     remove_stale_partials(cache, "*.json")
-    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
-    try:
-        for v in _THREAD_VARS:
-            os.environ[v] = "1"
+    with single_threaded_workers():
         pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))
         try:
             records, stats = _integrate(pool, workers, vessel, resolution, empty_resolution,
                                         cache, key, t_end, dt_store, progress)
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
-    finally:
-        for v, val in saved.items():
-            if val is None:
-                os.environ.pop(v, None)
-            else:
-                os.environ[v] = val
     return _table(records, vessel), _meta(records, stats, vessel, resolution,
                                           empty_resolution, t_end, dt_store)
 

@@ -42,6 +42,7 @@ from .taskcache import (
     encode_entry,
     read_entry_payload,
     remove_stale_partials,
+    single_threaded_workers,
     write_atomic,
 )
 from .vessel import PRODUCTION, Resolution, validate_resolution
@@ -56,7 +57,6 @@ MAX_SAMPLES = 100_000  # about 14 h of solves on 2 cores
 MAX_PAIRS = 100_000
 MAX_WORKERS = 64
 MAX_SEED = 2**64 - 1
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 _PACKAGE_DIR = Path(__file__).resolve().parent
 
 
@@ -212,10 +212,7 @@ def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED
                 path.unlink(missing_ok=True)
             todo.append(k)
     t0 = time.perf_counter()
-    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
-    try:
-        for v in _THREAD_VARS:
-            os.environ[v] = "1"
+    with single_threaded_workers():
         ctx = mp.get_context("spawn")
         args = [(k, seed, n_samples, n_pairs, resolution, str(cache), key) for k in todo]
         if todo:
@@ -226,12 +223,6 @@ def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED
                 for k, payload in tqdm(it, total=len(todo), disable=not progress,
                                        desc="flowdata", unit="task"):
                     records[k] = json.loads(payload)
-    finally:
-        for v, val in saved.items():
-            if val is None:
-                os.environ.pop(v, None)
-            else:
-                os.environ[v] = val
     elapsed = time.perf_counter() - t0
     rows = []
     for k in range(n_tasks):

@@ -66,6 +66,7 @@ from .taskcache import (
     encode_entry,
     read_entry_payload,
     remove_stale_partials,
+    single_threaded_workers,
     write_atomic,
 )
 from .vessel import MU, RADIUS, SolveError, spectral_tail
@@ -88,7 +89,6 @@ U_REF = 1000.0  # um/s: the flow of the cells' second (fixed-cell) solve
 CELL_PATTERN_NOTE = ("cell rows: f_n, f_t at the cell's curve parameter t_j = 2 pi j / n_phi "
                      "(shapes.CellShape; the cell is not star-shaped about its centre), not at "
                      "polar angles")
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 PHI = 2.0 * np.pi * np.arange(N_PHI) / N_PHI
 
 
@@ -791,25 +791,18 @@ def compute_plan(plan: ScenarioPlan, workers: int = 2, cache: Path | None = None
             cdir = tmp.name
         else:
             cdir = str(cache)
-        saved = {v: os.environ.get(v) for v in _THREAD_VARS}
         try:
-            for v in _THREAD_VARS:
-                os.environ[v] = "1"
-            from tqdm import tqdm
+            with single_threaded_workers():
+                from tqdm import tqdm
 
-            ctx = mp.get_context("spawn")
-            with ctx.Pool(min(int(workers), len(todo))) as pool:
-                it = pool.imap_unordered(_work, [(plan.tasks[k], k, cdir, key)
-                                                 for k in todo], chunksize=1)
-                for k, payload in tqdm(it, total=len(todo), disable=not progress,
-                                       desc=f"scenario {name}", unit="case"):
-                    results[k] = json.loads(payload)
+                ctx = mp.get_context("spawn")
+                with ctx.Pool(min(int(workers), len(todo))) as pool:
+                    it = pool.imap_unordered(_work, [(plan.tasks[k], k, cdir, key)
+                                                     for k in todo], chunksize=1)
+                    for k, payload in tqdm(it, total=len(todo), disable=not progress,
+                                           desc=f"scenario {name}", unit="case"):
+                        results[k] = json.loads(payload)
         finally:
-            for v, val in saved.items():
-                if val is None:
-                    os.environ.pop(v, None)
-                else:
-                    os.environ[v] = val
             if tmp is not None:
                 tmp.cleanup()
     elapsed = time.perf_counter() - t0

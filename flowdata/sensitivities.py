@@ -96,6 +96,7 @@ from .taskcache import (
     encode_entry,
     read_entry_payload,
     remove_stale_partials,
+    single_threaded_workers,
     write_atomic,
 )
 from .vessel import (
@@ -128,7 +129,6 @@ ARRAY_COLUMNS = ["d_fn_drp", "d_ft_drp", "d_fn_dd", "d_ft_dd"]
 MOTION_COLUMNS = ["d_vx_drp", "d_vy_drp", "d_omega_drp", "d_vx_dd", "d_vy_dd", "d_omega_dd"]
 SCALAR_COLUMNS = ["sample_id", "split", "u", "d", "y_c", "relative_position", "h_rp", "h_d",
                   "stencil_rp", "stencil_d"] + MOTION_COLUMNS
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 _PACKAGE_DIR = Path(__file__).resolve().parent
 _PHI = 2.0 * np.pi * np.arange(N_PHI) / N_PHI
 
@@ -490,21 +490,12 @@ def compute_sensitivities(out: str | Path | None = None, workers: int = 2, *,
             todo.append(sid)
     rows = sel.set_index("sample_id")
     t0 = time.perf_counter()
-    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
-    try:
-        for v in _THREAD_VARS:
-            os.environ[v] = "1"
+    with single_threaded_workers():
         args = [(sid, float(rows.at[sid, "d"]), float(rows.at[sid, "y_c"]),
                  float(rows.at[sid, "u"]), float(rows.at[sid, "x_c"]), float(h_rp),
                  float(h_d), resolution, str(cache), key) for sid in todo]
         if todo:
             _run_pool(args, min(workers, len(todo)), records, progress, cache, len(ids))
-    finally:
-        for v, val in saved.items():
-            if val is None:
-                os.environ.pop(v, None)
-            else:
-                os.environ[v] = val
     elapsed = time.perf_counter() - t0
     table = []
     for sid in ids:

@@ -8,10 +8,13 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 __all__ = ["CacheEntryError", "encode_entry", "read_entry_payload", "write_atomic",
-           "remove_stale_partials"]
+           "remove_stale_partials", "single_threaded_workers", "THREAD_VARS"]
+
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class CacheEntryError(ValueError):
@@ -88,3 +91,22 @@ def remove_stale_partials(cache: Path, pattern: str) -> None:
         pid = f.name.rsplit(".partial", 1)[1]
         if pid.isdigit() and not _pid_alive(int(pid)):
             f.unlink(missing_ok=True)
+
+
+@contextmanager
+def single_threaded_workers():
+    """Within the block, worker processes started from here get one BLAS/OpenMP thread each
+    (``THREAD_VARS`` = "1", read by a spawned child at start-up), so a pipeline's output does
+    not depend on threading and 2 workers do not oversubscribe 2 cores; the previous values
+    are restored afterwards."""
+    saved = {v: os.environ.get(v) for v in THREAD_VARS}
+    try:
+        for v in THREAD_VARS:
+            os.environ[v] = "1"
+        yield
+    finally:
+        for v, val in saved.items():
+            if val is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = val
