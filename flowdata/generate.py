@@ -36,7 +36,7 @@ import scipy
 
 from . import __version__
 from .sampling import MOTION_DT, N_PHI, compute_motion_pair, compute_sample, sample_streams
-from .store import DATA_DIR, write_dataset
+from .store import DATA_DIR, check_parquet_path, write_dataset
 from .taskcache import (
     CacheEntryError,
     encode_entry,
@@ -157,22 +157,7 @@ def validate_options(n_samples, n_pairs, seed, workers, out, resolution,
     validate_resolution(resolution)
     o = nm["out"]
     out = Path(out) if out is not None else DATA_DIR / "samples.parquet"
-    if out.suffix != ".parquet":
-        raise ValueError(f"{o} must be a file path ending in .parquet (its sidecar is the "
-                         f".json beside it), got {str(out)!r}")
-    if out.is_dir():
-        raise ValueError(f"{o} {str(out)!r} is a directory; give a .parquet file path")
-    for f in (out, out.with_suffix(".json")):
-        if f.exists() and not f.is_file():
-            raise ValueError(f"{o}: {str(f)!r} exists and is not a regular file")
-    anc = out.parent
-    while not anc.exists() and anc != anc.parent:
-        anc = anc.parent
-    if not anc.is_dir():
-        raise ValueError(f"{o}: {str(anc)!r} is not a directory")
-    if not os.access(anc, os.W_OK | os.X_OK):
-        raise ValueError(f"{o}: directory {str(anc)!r} is not writable")
-    return out
+    return check_parquet_path(out, o)
 
 
 def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED,

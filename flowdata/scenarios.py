@@ -61,6 +61,7 @@ from .sampling import MOTION_DT, N_PHI
 from .scenario_store import SCENARIO_COLUMNS, SCENARIO_DIR, scenario_path, write_scenario
 from .scene import StraightVessel, pattern, solve_scene
 from .shapes import cell_shape, contact_distance, ellipse_body
+from .store import check_output_files
 from .taskcache import (
     CacheEntryError,
     encode_entry,
@@ -731,16 +732,7 @@ def validate_scenario_options(name, workers, out, names: dict | None = None) -> 
     if folder.exists() and not folder.is_dir():
         raise ValueError(f"{nm['out']} {str(folder)!r} exists and is not a directory")
     target = scenario_path(name, folder)
-    for f in (target, target.with_suffix(".json")):
-        if f.exists() and not f.is_file():
-            raise ValueError(f"{nm['out']}: {str(f)!r} exists and is not a regular file")
-    anc = folder
-    while not anc.exists() and anc != anc.parent:
-        anc = anc.parent
-    if not anc.is_dir():
-        raise ValueError(f"{nm['out']}: {str(anc)!r} is not a directory")
-    if not os.access(anc, os.W_OK | os.X_OK):
-        raise ValueError(f"{nm['out']}: directory {str(anc)!r} is not writable")
+    check_output_files((target, target.with_suffix(".json")), folder, nm["out"])
     return folder
 
 

@@ -90,7 +90,7 @@ import scipy
 
 from . import __version__
 from .sampling import N_PHI
-from .store import DATA_DIR, DatasetError, sha256_file
+from .store import DATA_DIR, DatasetError, check_parquet_path, sha256_file
 from .taskcache import (
     CacheEntryError,
     encode_entry,
@@ -425,22 +425,7 @@ def validate_options(workers, out, names: dict | None = None) -> Path:
                          f"got {workers!r}")
     o = nm["out"]
     out = Path(out) if out is not None else DEFAULT_PATH
-    if out.suffix != ".parquet":
-        raise ValueError(f"{o} must be a file path ending in .parquet (its sidecar is the "
-                         f".json beside it), got {str(out)!r}")
-    if out.is_dir():
-        raise ValueError(f"{o} {str(out)!r} is a directory; give a .parquet file path")
-    for f in (out, out.with_suffix(".json")):
-        if f.exists() and not f.is_file():
-            raise ValueError(f"{o}: {str(f)!r} exists and is not a regular file")
-    anc = out.parent
-    while not anc.exists() and anc != anc.parent:
-        anc = anc.parent
-    if not anc.is_dir():
-        raise ValueError(f"{o}: {str(anc)!r} is not a directory")
-    if not os.access(anc, os.W_OK | os.X_OK):
-        raise ValueError(f"{o}: directory {str(anc)!r} is not writable")
-    return out
+    return check_parquet_path(out, o)
 
 
 def compute_sensitivities(out: str | Path | None = None, workers: int = 2, *,

@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 __all__ = ["SCHEMA_VERSION", "DatasetError", "DATA_DIR", "write_dataset", "read_dataset",
-           "sha256_file"]
+           "sha256_file", "check_parquet_path", "check_output_files"]
 
 SCHEMA_VERSION = 1
 DATA_DIR = Path(__file__).resolve().parent / "data"
@@ -51,6 +51,33 @@ def sha256_file(path: Path) -> str:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+def check_output_files(files, folder: Path, option: str) -> None:
+    """Raise ValueError (naming ``option``) unless each of ``files`` that exists is a regular
+    file and the nearest existing ancestor of ``folder`` is a writable directory."""
+    for f in files:
+        if f.exists() and not f.is_file():
+            raise ValueError(f"{option}: {str(f)!r} exists and is not a regular file")
+    anc = Path(folder)
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise ValueError(f"{option}: {str(anc)!r} is not a directory")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise ValueError(f"{option}: directory {str(anc)!r} is not writable")
+
+
+def check_parquet_path(out: Path, option: str) -> Path:
+    """A table path ``out`` ending in .parquet whose file and .json sidecar can be written
+    (``check_output_files``); raises ValueError naming ``option``."""
+    if out.suffix != ".parquet":
+        raise ValueError(f"{option} must be a file path ending in .parquet (its sidecar is the "
+                         f".json beside it), got {str(out)!r}")
+    if out.is_dir():
+        raise ValueError(f"{option} {str(out)!r} is a directory; give a .parquet file path")
+    check_output_files((out, out.with_suffix(".json")), out.parent, option)
+    return out
 
 
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
