@@ -35,14 +35,15 @@ whatever the scenario adds (for the curved vessel: the wall polylines).
 
 from __future__ import annotations
 
+import io
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from .store import DATA_DIR, sha256_file
+from .taskcache import write_atomic
 
 __all__ = ["SCENARIO_SCHEMA_VERSION", "SCENARIO_DIR", "SCENARIO_COLUMNS", "ScenarioError",
            "write_scenario", "read_scenario", "scenario_path"]
@@ -66,14 +67,6 @@ def scenario_path(name: str, folder: Path | None = None) -> Path:
     return Path(SCENARIO_DIR if folder is None else folder) / f"{name}.parquet"
 
 
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(path.name + f".partial{os.getpid()}")
-    write(tmp)
-    with open(tmp, "rb+") as fh:
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def write_scenario(df: pd.DataFrame, meta: dict, name: str, folder: Path | None = None) -> dict:
     """Validate the table's columns, then write table and sidecar atomically; returns the
     sidecar's content."""
@@ -85,14 +78,15 @@ def write_scenario(df: pd.DataFrame, meta: dict, name: str, folder: Path | None 
         raise ValueError(f"stress arrays of unequal lengths {sorted(n_phi)}")
     path = scenario_path(name, folder)
     path.parent.mkdir(parents=True, exist_ok=True)
-    _atomic(path, lambda p: df.to_parquet(p, engine="pyarrow", compression="zstd",
-                                          index=False))
+    buf = io.BytesIO()
+    df.to_parquet(buf, engine="pyarrow", compression="zstd", index=False)
+    write_atomic(path, buf.getvalue())
     meta = dict(meta)
     meta.update(schema_version=SCENARIO_SCHEMA_VERSION, scenario=name, file=path.name,
                 sha256=sha256_file(path), n_rows=int(len(df)), n_phi=int(n_phi.pop()),
                 bytes=path.stat().st_size)
     text = (json.dumps(meta, indent=2, sort_keys=True, allow_nan=False) + "\n").encode()
-    _atomic(path.with_suffix(".json"), lambda p: Path(p).write_bytes(text))
+    write_atomic(path.with_suffix(".json"), text)
     return meta
 
 

@@ -31,6 +31,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .taskcache import write_atomic
+
 __all__ = ["SCHEMA_VERSION", "DatasetError", "DATA_DIR", "write_dataset", "read_dataset",
            "sha256_file", "check_parquet_path", "check_output_files"]
 
@@ -80,15 +82,6 @@ def check_parquet_path(out: Path, option: str) -> Path:
     return out
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + f".partial{os.getpid()}")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def write_dataset(df: pd.DataFrame, meta: dict, parquet_path: Path) -> dict:
     """Write the table and its sidecar atomically; returns the metadata written."""
     parquet_path = Path(parquet_path)
@@ -101,7 +94,7 @@ def write_dataset(df: pd.DataFrame, meta: dict, parquet_path: Path) -> dict:
                 sha256=sha256_file(parquet_path), n_rows=int(len(df)),
                 bytes=parquet_path.stat().st_size)
     side = parquet_path.with_suffix(".json")
-    _atomic_write_bytes(side, (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode())
+    write_atomic(side, (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode())
     return meta
 
 
