@@ -23,10 +23,8 @@ from __future__ import annotations
 import hashlib
 import json
 import multiprocessing as mp
-import os
 import platform
 import time
-import warnings
 from dataclasses import asdict
 from pathlib import Path
 
@@ -40,6 +38,7 @@ from .store import DATA_DIR, check_parquet_path, write_dataset
 from .taskcache import (
     CacheEntryError,
     encode_entry,
+    load_entries,
     read_entry_payload,
     remove_stale_partials,
     single_threaded_workers,
@@ -179,23 +178,8 @@ def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED
                       f"{exc.strerror or exc}") from exc
     remove_stale_partials(cache, "task_*.json")
     n_tasks = n_samples + n_pairs
-    records: dict[int, list] = {}
-    todo = []
-    for k in range(n_tasks):
-        path = _task_path(cache, k)
-        if not os.path.lexists(path):
-            todo.append(k)
-            continue
-        try:
-            records[k] = read_task(path, key, k)
-        except CacheEntryError as exc:
-            warnings.warn(f"flowdata generate: cache entry {path} {exc}; recomputing it",
-                          stacklevel=2)
-            if path.is_dir() and not path.is_symlink():  # not ours to delete: move aside
-                os.replace(path, path.with_name(f"{path.name}.broken-{os.getpid()}"))
-            else:
-                path.unlink(missing_ok=True)
-            todo.append(k)
+    records, todo = load_entries(range(n_tasks), lambda k: _task_path(cache, k),
+                                 lambda path, k: read_task(path, key, k), "flowdata generate")
     t0 = time.perf_counter()
     with single_threaded_workers():
         ctx = mp.get_context("spawn")

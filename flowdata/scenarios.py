@@ -42,10 +42,8 @@ import hashlib
 import json
 import math
 import multiprocessing as mp
-import os
 import platform
 import time
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -65,6 +63,7 @@ from .store import check_output_files
 from .taskcache import (
     CacheEntryError,
     encode_entry,
+    load_entries,
     read_entry_payload,
     remove_stale_partials,
     single_threaded_workers,
@@ -754,25 +753,15 @@ def compute_plan(plan: ScenarioPlan, workers: int = 2, cache: Path | None = None
         cache = Path(cache)
         cache.mkdir(parents=True, exist_ok=True)
         remove_stale_partials(cache, "task_*.json")
-        todo = []
-        for k in range(len(plan.tasks)):
-            path = _task_path(cache, k)
-            if not os.path.lexists(path):
-                todo.append(k)
-                continue
-            try:
-                results[k] = read_entry_payload(path, CACHE_FORMAT, key, ("task", k))
-                if not isinstance(results[k], dict) or "rows" not in results[k]:
-                    raise CacheEntryError("payload is not a task result")
-            except CacheEntryError as exc:
-                results.pop(k, None)
-                warnings.warn(f"flowdata scenario: cache entry {path} {exc}; recomputing it",
-                              stacklevel=2)
-                if path.is_dir() and not path.is_symlink():
-                    os.replace(path, path.with_name(f"{path.name}.broken-{os.getpid()}"))
-                else:
-                    path.unlink(missing_ok=True)
-                todo.append(k)
+
+        def read(path, k):
+            payload = read_entry_payload(path, CACHE_FORMAT, key, ("task", k))
+            if not isinstance(payload, dict) or "rows" not in payload:
+                raise CacheEntryError("payload is not a task result")
+            return payload
+
+        results, todo = load_entries(range(len(plan.tasks)), lambda k: _task_path(cache, k),
+                                     read, "flowdata scenario")
     t0 = time.perf_counter()
     if todo:
         tmp = None

@@ -78,7 +78,6 @@ import multiprocessing as mp
 import os
 import platform
 import time
-import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass
@@ -94,6 +93,7 @@ from .store import DATA_DIR, DatasetError, check_parquet_path, sha256_file
 from .taskcache import (
     CacheEntryError,
     encode_entry,
+    load_entries,
     read_entry_payload,
     remove_stale_partials,
     single_threaded_workers,
@@ -456,23 +456,9 @@ def compute_sensitivities(out: str | Path | None = None, workers: int = 2, *,
         raise OSError(f"out: cannot create the cache directory {cache}: "
                       f"{exc.strerror or exc}") from exc
     remove_stale_partials(cache, "sample_*.json")
-    records: dict[int, dict] = {}
-    todo = []
-    for sid in ids:
-        path = _entry_path(cache, sid)
-        if not os.path.lexists(path):
-            todo.append(sid)
-            continue
-        try:
-            records[sid] = read_entry(path, key, sid)
-        except CacheEntryError as exc:
-            warnings.warn(f"flowdata sensitivities: cache entry {path} {exc}; recomputing it",
-                          stacklevel=2)
-            if path.is_dir() and not path.is_symlink():  # not ours to delete: move aside
-                os.replace(path, path.with_name(f"{path.name}.broken-{os.getpid()}"))
-            else:
-                path.unlink(missing_ok=True)
-            todo.append(sid)
+    records, todo = load_entries(ids, lambda sid: _entry_path(cache, sid),
+                                 lambda path, sid: read_entry(path, key, sid),
+                                 "flowdata sensitivities")
     rows = sel.set_index("sample_id")
     t0 = time.perf_counter()
     with single_threaded_workers():

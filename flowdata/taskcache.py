@@ -8,11 +8,13 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
 __all__ = ["CacheEntryError", "encode_entry", "read_entry_payload", "write_atomic",
-           "remove_stale_partials", "single_threaded_workers", "THREAD_VARS"]
+           "remove_stale_partials", "single_threaded_workers", "THREAD_VARS",
+           "load_entries"]
 
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
@@ -110,3 +112,27 @@ def single_threaded_workers():
                 os.environ.pop(v, None)
             else:
                 os.environ[v] = val
+
+
+def load_entries(ids, path_of, read, label: str) -> tuple[dict, list]:
+    """The finished tasks of a resumable run: ``(records, todo)``, records[i] = read(path, i)
+    for every task i of ``ids`` whose entry ``path_of(i)`` exists and reads back, todo the
+    others in the order of ``ids``. An entry that ``read`` refuses (CacheEntryError) is
+    recomputed, with a warning naming ``label`` (the command), and removed (a directory in
+    its place is moved aside to ``<name>.broken-<pid>``, not deleted)."""
+    records, todo = {}, []
+    for i in ids:
+        path = path_of(i)
+        if not os.path.lexists(path):
+            todo.append(i)
+            continue
+        try:
+            records[i] = read(path, i)
+        except CacheEntryError as exc:
+            warnings.warn(f"{label}: cache entry {path} {exc}; recomputing it", stacklevel=3)
+            if path.is_dir() and not path.is_symlink():  # not ours to delete: move aside
+                os.replace(path, path.with_name(f"{path.name}.broken-{os.getpid()}"))
+            else:
+                path.unlink(missing_ok=True)
+            todo.append(i)
+    return records, todo
