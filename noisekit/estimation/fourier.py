@@ -42,8 +42,13 @@ def fourier_coefficients(f, modes: int = DEFAULT_MODES) -> np.ndarray:
 
 def _coefficients(f: np.ndarray, modes: int) -> np.ndarray:
     """:func:`fourier_coefficients` of a checked float array (internal callers)."""
-    # numpy's inverse FFT is exactly (1/n) sum_j f_j exp(+2 pi i j k / n).
-    return np.fft.ifft(f, axis=-1)[..., : modes + 1]
+    # (1/n) sum_j f_j exp(+2 pi i j k / n) is the conjugate of the real FFT over n for real
+    # f (half the work of the complex inverse FFT; equal to it to rounding).
+    n = f.shape[-1]
+    c = np.fft.rfft(f, axis=-1)[..., : modes + 1]
+    np.conjugate(c, out=c)
+    c /= n
+    return c
 
 
 def check_coefficients(c) -> np.ndarray:

@@ -16,8 +16,11 @@ from ..study.sweep import (
     SweepConfig,
     check_parallel,
     default_grid,
+    process_pool,
     run_sweep,
     shortest_times,
+    submit_designs,
+    sweep_table,
 )
 from ..study.tracking import tracking_study
 from .design_report import answer, answer_table, shortest_table, write_design_report
@@ -32,37 +35,104 @@ EFFICIENCY_TIMES = (5e-3, 2e-2, 0.1, 1.0)  # s, the frozen robot's efficiency st
 TRACKING_REALIZATIONS = 10  # noise draws per geometry and window count in the tracking study
 
 
+def _reference() -> SensorDesign:
+    """The reference design of the efficiency, tracking and finite-time stages."""
+    return SensorDesign.from_coverage(30, 0.5, 1e-6)
+
+
+def _reproduction_stage(out: Path, seed: int, version: str) -> Path:
+    rep = reproduce(seed=seed)
+    return write_reproduction_report(rep, out, command=f"noisekit report --out {out}",
+                                     seed=seed, version=version)
+
+
+def _finite_time_stage(out: Path, version: str) -> None:
+    write_finite_time_report(_reference(), out, f"noisekit report --out {out}", version)
+
+
+def _generalizations_stage(out: Path, seed: int, version: str) -> dict:
+    return write_generalizations_report(out, flow=load_flow(), seed=seed, version=version,
+                                        command=f"noisekit report --out {out}")
+
+
+def _efficiency_stage(realizations: int, seed: int):
+    return efficiency_study(load_flow(), _reference(), EFFICIENCY_TIMES,
+                            realizations=realizations, seed=seed)
+
+
+def _tracking_stage(seed: int):
+    return tracking_study(load_flow(), _reference(), realizations=TRACKING_REALIZATIONS,
+                          seed=seed)[0]
+
+
+def _stages(out: Path, realizations: int, seed: int, version: str) -> dict:
+    """The stages that do not need the sweep, longest first (name: (function, arguments));
+    module-level functions, so that a spawned worker can run them."""
+    return {"tracking": (_tracking_stage, (seed,)),
+            "reproduction": (_reproduction_stage, (out, seed, version)),
+            "generalizations": (_generalizations_stage, (out, seed, version)),
+            "efficiency": (_efficiency_stage, (realizations, seed)),
+            "finite_time": (_finite_time_stage, (out, version))}
+
+
+def _run_pooled(stages: dict, grid, config: SweepConfig, workers: int, cache_dir: str,
+                progress: bool):
+    """The stages and the sweep's designs on one pool of ``workers`` processes: the stages
+    are submitted first; the designs' bound rows are batched here meanwhile, then the
+    designs are submitted. Returns ({stage: result}, sweep table)."""
+    from concurrent.futures import as_completed
+
+    from tqdm.auto import tqdm
+
+    with process_pool(workers) as pool:
+        side = {pool.submit(fn, *args): name for name, (fn, args) in stages.items()}
+        designs = submit_designs(pool, grid, config, cache_dir)
+        done, results = {}, [None] * len(grid)
+        index = {fut: i for i, fut in enumerate(designs)}
+        with tqdm(total=len(side) + len(grid), disable=not progress, unit="task",
+                  desc=f"main job ({len(grid)} designs, {len(side)} other stages)") as bar:
+            for fut in as_completed([*side, *designs]):
+                if fut in side:
+                    done[side[fut]] = fut.result()
+                else:
+                    results[index[fut]] = fut.result()
+                bar.update()
+    return done, sweep_table(results)
+
+
 def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=None,
                scheduler=None, progress: bool = True, version: str = "") -> dict:
     """Run everything and write the index; returns the paths and the headline answer.
 
-    Every option is checked before anything is computed or written.
+    Every option is checked before anything is computed or written. With local workers
+    (more than one, no scheduler) the stages that do not need the sweep (the reproduction,
+    the finite-time note, the generalizations page, the efficiency and tracking studies) run
+    as tasks of the sweep's process pool, submitted before its designs, while this process
+    batches the designs' bound rows: every core stays busy. Each stage computes the same
+    thing wherever it runs (its seed fixes it), so the pages do not depend on the workers.
     """
     out = check_output_folder(out, "out")
     config = SweepConfig(realizations=realizations, seed=seed)
-    check_parallel(workers, scheduler)
+    workers = check_parallel(workers, scheduler)
     t0 = time.perf_counter()
-    rep = reproduce(seed=seed)
-    page_rep = write_reproduction_report(rep, out, command=f"noisekit report --out {out}",
-                                         seed=seed, version=version)
-    t1 = time.perf_counter()
-    table = run_sweep(default_grid(), config, workers=workers, scheduler=scheduler,
-                      cache_dir=str(out / ".cache" / "sweep"), progress=progress)
+    grid = default_grid()
+    cache_dir = str(out / ".cache" / "sweep")
+    stages = _stages(out, realizations, seed, version)
+    if scheduler is None and workers > 1:
+        done, table = _run_pooled(stages, grid, config, workers, cache_dir, progress)
+    else:
+        done = {name: fn(*args) for name, (fn, args) in stages.items()}
+        table = run_sweep(grid, config, workers=workers, scheduler=scheduler,
+                          cache_dir=cache_dir, progress=progress)
+    page_rep, scenarios = done["reproduction"], done["generalizations"]
+    efficiency, per_geometry = done["efficiency"]
+    tracking = done["tracking"]
     shortest = shortest_times(table)
-    sweep_s = time.perf_counter() - t1
     design = write_design_report(table, shortest, out,
                                  command=f"noisekit report --out {out} --realizations "
                                          f"{realizations} --seed {seed}",
-                                 seed=seed, version=version, seconds=sweep_s)
-    reference = SensorDesign.from_coverage(30, 0.5, 1e-6)
-    write_finite_time_report(reference, out, f"noisekit report --out {out}", version)
-    flow = load_flow()
-    scenarios = write_generalizations_report(out, flow=flow, seed=seed, version=version,
-                                             command=f"noisekit report --out {out}")
-    efficiency, per_geometry = efficiency_study(flow, reference, EFFICIENCY_TIMES,
-                                                realizations=realizations, seed=seed)
-    tracking, _ = tracking_study(flow, reference, realizations=TRACKING_REALIZATIONS,
-                                 seed=seed)
+                                 seed=seed, version=version,
+                                 seconds=time.perf_counter() - t0)
     limit = write_information_report(efficiency, per_geometry, tracking, table, out,
                                      command=f"noisekit report --out {out}", seed=seed,
                                      version=version)

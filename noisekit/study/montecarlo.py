@@ -116,6 +116,24 @@ def _efficient_on_array(flow_id: int, array: SensorArray, modes: int,
     return fit_efficient_on_readings(train, f, modes, turn=turn)
 
 
+@lru_cache(maxsize=2)
+def _window_means(flow_id: int, array: SensorArray, speed_scale: float, split: str,
+                  max_samples: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """Noise-free readings of both windows of ``array`` on ``split`` (read-only; shared by
+    a design's Monte Carlo, its SNR residual and its noise-free floor run, whose arrays
+    differ only in ``noise``)."""
+    flow = _FLOWS[flow_id]
+    samples = flow.split(split)
+    if max_samples is not None:
+        samples = samples.iloc[:max_samples]
+    means = array._window_means(flow.modes[flow.rows(samples.index)],
+                                samples["psi"].to_numpy(), samples["omega"].to_numpy(),
+                                speed_scale)
+    for m in means:
+        m.setflags(write=False)
+    return means
+
+
 @lru_cache(maxsize=16)
 def _snapshot_estimator(flow_id: int, n: int, modes: int) -> NavigationEstimator:
     return fit_on_train(_FLOWS[flow_id], n, modes, bootstrap=0)
@@ -286,11 +304,16 @@ def _simulate(flow: FlowSet, array: SensorArray, *, realizations: int, seed: int
     rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(array.n,)))
     # The stored set is validated on load and the arguments above: the array's trusted
     # internals skip the checks of its public methods.
-    f0, f1 = array._readings(modes_vessel, psi0, omega, realizations, rng, speed_scale)
+    _FLOWS[id(flow)] = flow
+    means = (None if array.integrator == "em" else
+             _window_means(id(flow), replace(array, noise=True), float(speed_scale), split,
+                           max_samples))
+    f0, f1 = array._readings(modes_vessel, psi0, omega, realizations, rng, speed_scale, means)
 
     if array.noise:
-        residual = f0[:, :, 0, :] - array._mean_readings(modes_vessel, psi0, omega,
-                                                          speed_scale)[:, None, 0, :]
+        m0 = (means[0] if means is not None else
+              array._mean_readings(modes_vessel, psi0, omega, speed_scale))
+        residual = f0[:, :, 0, :] - m0[:, None, 0, :]
         snr = snr_from_residuals(residual, 1.0, array.n)
     else:  # noise-free readings: no residual to measure (its size is the record's)
         snr = SNREstimate(np.inf, np.inf, np.inf, 0.95, int(np.prod(f0[:, :, 0, :].shape)))

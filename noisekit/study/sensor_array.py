@@ -151,16 +151,27 @@ class SensorArray:
         rng = np.random.default_rng(require_random_state("rng", rng))
         return self._readings(np.asarray(modes), psi, omega, realizations, rng, speed_scale)
 
-    def _readings(self, modes: np.ndarray, psi: np.ndarray, omega: np.ndarray,
-                  realizations: int, rng: np.random.Generator, speed_scale: float):
-        """:meth:`readings` on checked input (internal callers: the Monte Carlo)."""
-        # The robot turns between the windows in either model; rotation=False only freezes it
-        # during each average (the paper's snapshot).
+    def _window_means(self, modes: np.ndarray, psi: np.ndarray, omega: np.ndarray,
+                      speed_scale: float) -> tuple[np.ndarray, np.ndarray]:
+        """The noise-free readings (G, 2, n), Pa, of both windows (exact response): the
+        first starts at ``psi``, the second ``window_interval`` later. The robot turns
+        between the windows in either model; rotation=False only freezes it during each
+        average (the paper's snapshot)."""
         psi1 = psi + speed_scale * omega * self.window_interval
+        return tuple(self._mean_readings(modes, p, omega, speed_scale) for p in (psi, psi1))
+
+    def _readings(self, modes: np.ndarray, psi: np.ndarray, omega: np.ndarray,
+                  realizations: int, rng: np.random.Generator, speed_scale: float,
+                  means: tuple[np.ndarray, np.ndarray] | None = None):
+        """:meth:`readings` on checked input (internal callers: the Monte Carlo). ``means``:
+        :meth:`_window_means` of the same arguments when the caller has them already."""
         if self.integrator == "em":
+            psi1 = psi + speed_scale * omega * self.window_interval
             return tuple(self._em_readings(modes, p, omega, realizations, rng, speed_scale)
                          for p in (psi, psi1))
-        means = [self._mean_readings(modes, p, omega, speed_scale)[:, None] for p in (psi, psi1)]
+        if means is None:
+            means = self._window_means(modes, psi, omega, speed_scale)
+        means = [m[:, None] for m in means]
         if not self.noise:
             return tuple(np.repeat(m, realizations, axis=1) for m in means)
         z = rng.standard_normal((2, len(psi), realizations, 2, self.n))

@@ -18,6 +18,7 @@ import json
 import math
 import os
 import warnings
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -35,7 +36,8 @@ from ..validation import (
 )
 
 __all__ = ["DesignPoint", "SweepConfig", "design_grid", "default_grid", "run_design", "run_sweep",
-           "shortest_times", "limit_blas_threads", "FLOOR_METRICS", "TARGETS"]
+           "shortest_times", "limit_blas_threads", "process_pool", "submit_designs",
+           "sweep_table", "FLOOR_METRICS", "TARGETS"]
 
 FLOOR_METRICS = ("wall_direction_mean_error_deg", "motion_direction_correct_fraction",
                  "rp_rms", "diameter_rms", "distance_rms", "omega_mean_abs_error",
@@ -312,8 +314,7 @@ def run_sweep(points, config: SweepConfig = SweepConfig(), *, workers: int | Non
     else:
         results = _run_local(points, config, workers, cache_dir, progress,
                              _bounds_to_compute(points, config, cache_dir))
-    table = pd.DataFrame([r for res in results for r in res])
-    return table
+    return sweep_table(results)
 
 
 def _bounds_to_compute(points, config: SweepConfig, cache_dir: str | None) -> list:
@@ -362,29 +363,59 @@ def _run_local(points, config, workers, cache_dir, progress, bounds):
                 results[i] = _run_cached(p, config, cache_dir, bounds[i])
                 bar.update()
             return results
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import as_completed
 
-        # One BLAS thread per worker process: the tasks are small matrix products, for which
-        # a multithreaded BLAS on top of process parallelism only oversubscribes the cores
-        # (measured: 2.6x the CPU time for the same work, benchmarks/bench_design.py).
-        saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
-        os.environ.update(dict.fromkeys(_BLAS_THREADS, "1"))
-        try:
-            with ProcessPoolExecutor(max_workers=workers,
-                                     mp_context=mp.get_context("spawn")) as pool:
-                futures = {pool.submit(_run_cached, p, config, cache_dir, bounds[i]): i
-                           for i, p in enumerate(points)}
-                for fut in as_completed(futures):
-                    results[futures[fut]] = fut.result()
-                    bar.update()
-        finally:
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
+        with process_pool(workers) as pool:
+            futures = submit_designs(pool, points, config, cache_dir, bounds)
+            index = {fut: i for i, fut in enumerate(futures)}
+            for fut in as_completed(futures):
+                results[index[fut]] = fut.result()
+                bar.update()
     return results
+
+
+def submit_designs(pool, points, config: SweepConfig, cache_dir: str | None,
+                   bounds: list | None = None) -> list:
+    """Submit every design of ``points`` to ``pool`` (a :func:`process_pool`, which may run
+    other tasks too); returns one future per design, in the order of ``points``, whose result
+    is that design's records (:func:`run_design`, through the cache). ``bounds``: the batched
+    bound rows (default: computed here, in this process, for the designs without an entry)."""
+    if bounds is None:
+        bounds = _bounds_to_compute(points, config, cache_dir)
+    return [pool.submit(_run_cached, p, config, cache_dir, bounds[i])
+            for i, p in enumerate(points)]
+
+
+def sweep_table(results) -> pd.DataFrame:
+    """The sweep table from each design's records, in the order of the designs."""
+    return pd.DataFrame([r for res in results for r in res])
+
+
+@contextmanager
+def process_pool(workers: int):
+    """A pool of ``workers`` spawned processes with one BLAS thread each.
+
+    One BLAS thread per worker process: the tasks are small matrix products, for which a
+    multithreaded BLAS on top of process parallelism only oversubscribes the cores
+    (measured: 2.6x the CPU time for the same work, benchmarks/bench_design.py). Spawned,
+    not forked, so that a worker starts from a clean interpreter whatever threads this
+    process runs.
+    """
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
+    os.environ.update(dict.fromkeys(_BLAS_THREADS, "1"))
+    try:
+        with ProcessPoolExecutor(max_workers=workers,
+                                 mp_context=mp.get_context("spawn")) as pool:
+            yield pool
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 _BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
