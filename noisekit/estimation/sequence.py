@@ -21,15 +21,29 @@ estimator's), the direction is refined with that shape, and it is reported at a 
 reference time: ``reference`` "end" (default: when the estimate is available), "middle" or
 "start" of the observation.
 
-All fitting is batched over readings; every step is a fixed number of array operations.
+All fitting is batched over readings; every step is a fixed number of array operations. The
+two inner loops, the profiled likelihood over the omega grids and the normal equations of
+the joint fit (sums over every window), run in compiled kernels reading by reading
+(:func:`_profile_rows`, :func:`_normal_equations_rows`); the numpy versions
+(:func:`_refine_omega_reference`, :func:`_joint_fit_reference`) are the reference that the
+tests compare them with (equal to rounding: the kernels sum in another order).
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from ..validation import require_count, require_physical, require_stress_array
-from .efficient import EfficientEstimator, _matched_filter, _motion, _refine, _shift
+from .efficient import (
+    GRID,
+    NEWTON,
+    EfficientEstimator,
+    _matched_filter,
+    _motion,
+    _refine,
+    _shift,
+)
 from .fourier import _coefficients
 from .surrogate import DIAMETER_RANGE, wall_frame
 
@@ -90,8 +104,7 @@ def _fit(est, f, window, w, reference):
     # 4. the joint maximum likelihood of (theta_0, omega, rp, d) over all windows, from
     #    there: it removes the bias that the template's and the posterior shape's own errors
     #    put on omega (of order 1/T^2), and the grid's resolution
-    theta0, _ = _matched_filter(_stack(c, centres, omega, window, k)[0],
-                                shape0 * _stack(c, centres, omega, window, k)[1], w)
+    theta0, _ = _matched_filter(stack, shape0 * atten, w)
     theta0, omega = _joint_fit(est, c, centres, window, w, theta0, omega, rp, d)
     stack, atten = _stack(c, centres, omega, window, k)
     shape = shape0 * atten
@@ -112,13 +125,40 @@ def _refine_omega(c, centres, omega, span, count, window, w, template,
                   stages: int = OMEGA_STAGES):
     """Coarse-to-fine maximisation of the profiled likelihood over omega: ``stages`` grids of
     ``count`` (then ``OMEGA_GRID``) nodes, each 5x finer around the best node and closed by a
-    parabola; returns (omega, last step)."""
-    b = len(c)
-    rows = np.arange(b)
+    parabola; returns (omega, last step). :func:`_refine_omega_reference` with the scores of
+    every grid from the compiled :func:`_profile_rows`."""
+    c_re, c_im = np.ascontiguousarray(c.real), np.ascontiguousarray(c.imag)
+    k = np.arange(1, c.shape[-1] + 1)
+    nodes = np.pi * (2.0 * np.arange(GRID) / GRID - 1.0)  # as efficient._maximise
+    cos_kt, sin_kt = np.cos(np.outer(k, nodes)), np.sin(np.outer(k, nodes))
+    template = np.ascontiguousarray(template, dtype=float)
+    w = np.ascontiguousarray(w, dtype=float)
+
+    def score(trials):
+        return _profile_rows(c_re, c_im, np.ascontiguousarray(trials), float(window),
+                             float(centres[0]), w, template, cos_kt, sin_kt, NEWTON)
+
+    return _omega_stages(score, omega, span, count, stages)
+
+
+def _refine_omega_reference(c, centres, omega, span, count, window, w, template,
+                            stages: int = OMEGA_STAGES):
+    """:func:`_refine_omega` in numpy, one trial omega after another (:func:`_profile`)."""
+
+    def score(trials):
+        return np.stack([_profile(c, centres, trials[:, i], window, w, template)
+                         for i in range(trials.shape[1])], axis=1)
+
+    return _omega_stages(score, omega, span, count, stages)
+
+
+def _omega_stages(score_of, omega, span, count, stages):
+    """The grids of :func:`_refine_omega` with the profiled likelihood ``score_of(trials)``
+    (B, count) at trial omegas (B, count), rad/s."""
+    rows = np.arange(len(omega))
     for _ in range(stages):
         trials = omega[:, None] + np.linspace(-span, span, count)[None, :]
-        score = np.stack([_profile(c, centres, trials[:, i], window, w, template)
-                          for i in range(count)], axis=1)
+        score = score_of(trials)
         best = np.clip(np.argmax(score, axis=1), 1, count - 2)
         step = 2.0 * span / (count - 1)
         y0, y1, y2 = score[rows, best - 1], score[rows, best], score[rows, best + 1]
@@ -129,10 +169,229 @@ def _refine_omega(c, centres, omega, span, count, window, w, template,
     return omega, step
 
 
+@numba.njit(cache=True, nogil=True)
+def _profile_rows(c_re, c_im, trials, window, centre0, w, template, cos_kt, sin_kt, newton
+                  ):  # pragma: no cover - compiled
+    """Reading by reading, :func:`_profile` at each trial omega of ``trials`` (B, T), rad/s:
+    the stack by Horner's rule, the attenuated template, the matched filter (the best of the
+    grid of angles whose cos(k theta), sin(k theta) are ``cos_kt``, ``sin_kt`` (M, GRID),
+    then ``newton`` Newton steps, as efficient._maximise) and G^2 / (W sum w T^2)."""
+    rows, nw, _, m = c_re.shape
+    nt = trials.shape[1]
+    grid = cos_kt.shape[1]
+    out = np.empty((rows, nt))
+    sr, si = np.empty((2, m)), np.empty((2, m))
+    zr, zi, z0r, z0i = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    tmpl = np.empty((2, m))
+    br, bi = np.empty(m), np.empty(m)
+    g = np.empty(grid)
+    clip = np.pi / grid
+    for r in range(rows):
+        for t in range(nt):
+            omega = trials[r, t]
+            norm = 0.0
+            for q in range(m):
+                kw = (q + 1) * omega
+                arg = kw * window
+                zr[q], zi[q] = np.cos(arg), np.sin(arg)
+                arg0 = kw * centre0
+                z0r[q], z0i[q] = np.cos(arg0), np.sin(arg0)
+                x = arg / (2.0 * np.pi)  # np.sinc(x) = sin(pi x) / (pi x)
+                y = np.pi * (x if x != 0.0 else 1e-20)
+                atten = np.sin(y) / y
+                for s in range(2):
+                    tmpl[s, q] = template[s, q] * atten
+                    norm += w[s] * tmpl[s, q] ** 2
+            # Horner's rule over the windows, the (component, mode) chains side by side, real
+            # and imaginary parts apart (as numpy's complex product: (a b)_r = a_r b_r -
+            # a_i b_i, (a b)_i = a_r b_i + a_i b_r)
+            for s in range(2):
+                for q in range(m):
+                    sr[s, q] = c_re[r, nw - 1, s, q]
+                    si[s, q] = c_im[r, nw - 1, s, q]
+            for j in range(nw - 2, -1, -1):
+                for s in range(2):
+                    for q in range(m):
+                        a_r, a_i = sr[s, q], si[s, q]
+                        sr[s, q] = (a_r * zr[q] - a_i * zi[q]) + c_re[r, j, s, q]
+                        si[s, q] = (a_r * zi[q] + a_i * zr[q]) + c_im[r, j, s, q]
+            for q in range(m):
+                z0 = complex(z0r[q], z0i[q])
+                sn = complex(sr[0, q], si[0, q]) * z0
+                st = complex(sr[1, q], si[1, q]) * z0
+                # b_k = sum_s w_s conj(j_s) T_s S_s with j = (i, 1)
+                wn, wt = w[0] * tmpl[0, q], w[1] * tmpl[1, q]
+                br[q] = wn * sn.imag + wt * st.real
+                bi[q] = wt * st.imag - wn * sn.real
+            # the grid's best |G|, then Newton on G' = 0 towards the lobe's extremum
+            for a in range(grid):
+                g[a] = br[0] * cos_kt[0, a] + bi[0] * sin_kt[0, a]
+            for q in range(1, m):
+                for a in range(grid):
+                    g[a] += br[q] * cos_kt[q, a] + bi[q] * sin_kt[q, a]
+            best, pick = -1.0, 0
+            for a in range(grid):
+                if abs(g[a]) > best:
+                    best, pick = abs(g[a]), a
+            theta = np.pi * (2.0 * pick / grid - 1.0)
+            g0 = 0.0
+            for it in range(newton + 1):
+                cr, ci = np.cos(theta), -np.sin(theta)  # exp(-i theta)
+                pr, pi_ = cr, ci
+                g0, g1, g2 = 0.0, 0.0, 0.0
+                for q in range(m):
+                    er = pr * br[q] - pi_ * bi[q]  # exp(-i k theta) b_k
+                    ei = pr * bi[q] + pi_ * br[q]
+                    pr, pi_ = pr * cr - pi_ * ci, pr * ci + pi_ * cr
+                    g0 += er
+                    g1 += (q + 1) * ei  # Re(-i k e_k)
+                    g2 -= (q + 1) ** 2 * er
+                if it == newton:
+                    break
+                curv = g2 if g0 >= 0 else -g2
+                step = -g1 / (g2 if g2 != 0 else 1.0) if curv < 0 else 0.0
+                theta += min(max(step, -clip), clip)
+            amp = g0 / norm
+            out[r, t] = amp**2 * norm / nw
+    return out
+
+
 def _joint_fit(est, c, centres, window, w, theta, omega, rp, d, iterations: int = 6):
+    """:func:`_joint_fit_reference` with its normal equations (the sums over every window)
+    from the compiled :func:`_normal_equations_rows`; the surrogate, the solve and the
+    clipped steps are the reference's own numpy code."""
+    k = np.arange(1, c.shape[-1] + 1)
+    cc = np.ascontiguousarray(c, dtype=complex)
+    centres = np.ascontiguousarray(centres, dtype=float)
+    w = np.ascontiguousarray(w, dtype=float)
+    rp, d, theta, omega = rp.copy(), d.copy(), theta.copy(), omega.copy()
+    for _ in range(iterations):
+        r, r_rp, r_d = (np.ascontiguousarray(x) for x in est.surrogate.derivatives(rp, d))
+        h, g = _normal_equations_rows(cc, r, r_rp, r_d, theta, omega, centres,
+                                      float(window), w)
+        theta, omega, rp, d = _joint_step(est, h, g, theta, omega, rp, d, k[-1] * window
+                                          * c.shape[1])
+    return theta, omega
+
+
+def _joint_step(est, h, g, theta, omega, rp, d, duration):
+    """One damped Gauss-Newton step of :func:`_joint_fit` from the normal equations h x = -g
+    (B, 4, 4), (B, 4) of (theta_0, omega, rp, d), each parameter's step clipped (omega's to
+    pi / (M T), with ``duration`` = M T, s) and (rp, d) kept feasible."""
+    h = h + 1e-6 * np.eye(4) * np.maximum(np.einsum("bpp->bp", h), 1e-300)[:, None, :]
+    step = -np.linalg.solve(h, g[..., None])[..., 0]
+    theta = theta + np.clip(step[:, 0], -0.2, 0.2)
+    omega = omega + np.clip(step[:, 1], -np.pi / duration, np.pi / duration)
+    d = np.clip(d + np.clip(step[:, 3], -0.5, 0.5), *DIAMETER_RANGE)
+    rp = np.clip(rp + np.clip(step[:, 2], -0.1, 0.1), 0.0, est._rp_limit(d))
+    return theta, omega, rp, d
+
+
+@numba.njit(cache=True, nogil=True)
+def _normal_equations_rows(c, r, r_rp, r_d, theta, omega, centres, window, w
+                           ):  # pragma: no cover - compiled
+    """Reading by reading, the Gauss-Newton normal equations of :func:`_joint_fit_reference`
+    at (theta_0, omega) and the surrogate R, dR/drp, dR/dd (B, 2, M): the windows' model
+    base = j_s sinc(k omega t_w / 2) R exp(i k (theta_0 - omega tau_j)), the profiled
+    amplitude, Kaufman's Jacobian of (theta_0, omega, rp, d) and its products h (B, 4, 4),
+    g (B, 4) with the residual, weighted by ``w`` over every window, mode and component.
+    Two passes over the windows: the model, its derivatives and their projections on it;
+    then the Jacobian and every product at once."""
+    rows, nw, _, m = c.shape
+    h_out = np.empty((rows, 4, 4))
+    g_out = np.empty((rows, 4))
+    base = np.empty((nw, 2, m), dtype=np.complex128)
+    cols = np.empty((nw, 2, m, 4), dtype=np.complex128)
+    atten = np.empty(m)
+    datten = np.empty(m)
+    for row in range(rows):
+        om = omega[row]
+        for q in range(m):
+            x = (q + 1) * om * window / 2.0
+            xs = x / np.pi  # np.sinc(xs) = sin(pi xs) / (pi xs)
+            y = np.pi * (xs if xs != 0.0 else 1e-20)
+            atten[q] = np.sin(y) / y
+            # d sinc(x)/dx = (cos x - sinc x) / x, and dx / d omega = k t_w / 2
+            slope = (np.cos(x) - atten[q]) / x if abs(x) > 1e-8 else -x / 3.0
+            datten[q] = slope * (q + 1) * window / 2.0
+        norm = num = p0 = p1 = p2 = p3 = 0.0
+        for j in range(nw):
+            tau = centres[j]
+            for q in range(m):
+                arg = (q + 1) * (theta[row] - om * tau)
+                ph = complex(np.cos(arg), np.sin(arg))
+                kta = (q + 1) * tau * atten[q]
+                for s in range(2):
+                    # j_s exp(i k (theta_0 - omega tau)): j_n = i, j_t = 1
+                    jp = complex(-ph.imag, ph.real) if s == 0 else ph
+                    bv = jp * (atten[q] * r[row, s, q])
+                    v0 = complex(-(q + 1) * bv.imag, (q + 1) * bv.real)
+                    v1 = (jp * r[row, s, q]) * complex(datten[q], -kta)
+                    v2 = jp * (atten[q] * r_rp[row, s, q])
+                    v3 = jp * (atten[q] * r_d[row, s, q])
+                    base[j, s, q] = bv
+                    cols[j, s, q, 0], cols[j, s, q, 1] = v0, v1
+                    cols[j, s, q, 2], cols[j, s, q, 3] = v2, v3
+                    cv = c[row, j, s, q]
+                    wr, wi = w[s] * bv.real, w[s] * bv.imag  # Re(w conj(base) y)
+                    norm += wr * bv.real + wi * bv.imag
+                    num += wr * cv.real + wi * cv.imag
+                    p0 += wr * v0.real + wi * v0.imag
+                    p1 += wr * v1.real + wi * v1.imag
+                    p2 += wr * v2.real + wi * v2.imag
+                    p3 += wr * v3.real + wi * v3.imag
+        amp = num / norm
+        p0, p1, p2, p3 = p0 / norm, p1 / norm, p2 / norm, p3 / norm
+        h00 = h01 = h02 = h03 = h11 = h12 = h13 = h22 = h23 = h33 = 0.0
+        g0 = g1 = g2 = g3 = 0.0
+        for j in range(nw):
+            for s in range(2):
+                for q in range(m):
+                    bv = base[j, s, q]
+                    # Kaufman: -a (I - P) d base / dp, P onto base
+                    a0 = -amp * (cols[j, s, q, 0] - bv * p0)
+                    a1 = -amp * (cols[j, s, q, 1] - bv * p1)
+                    a2 = -amp * (cols[j, s, q, 2] - bv * p2)
+                    a3 = -amp * (cols[j, s, q, 3] - bv * p3)
+                    cv = c[row, j, s, q]
+                    er = cv.real - amp * bv.real
+                    ei = cv.imag - amp * bv.imag
+                    ws = w[s]
+                    w0r, w0i = ws * a0.real, ws * a0.imag
+                    w1r, w1i = ws * a1.real, ws * a1.imag
+                    w2r, w2i = ws * a2.real, ws * a2.imag
+                    w3r, w3i = ws * a3.real, ws * a3.imag
+                    h00 += w0r * a0.real + w0i * a0.imag
+                    h01 += w0r * a1.real + w0i * a1.imag
+                    h02 += w0r * a2.real + w0i * a2.imag
+                    h03 += w0r * a3.real + w0i * a3.imag
+                    h11 += w1r * a1.real + w1i * a1.imag
+                    h12 += w1r * a2.real + w1i * a2.imag
+                    h13 += w1r * a3.real + w1i * a3.imag
+                    h22 += w2r * a2.real + w2i * a2.imag
+                    h23 += w2r * a3.real + w2i * a3.imag
+                    h33 += w3r * a3.real + w3i * a3.imag
+                    g0 += w0r * er + w0i * ei
+                    g1 += w1r * er + w1i * ei
+                    g2 += w2r * er + w2i * ei
+                    g3 += w3r * er + w3i * ei
+        h_out[row, 0, 0], h_out[row, 1, 1] = h00, h11
+        h_out[row, 2, 2], h_out[row, 3, 3] = h22, h33
+        h_out[row, 0, 1] = h_out[row, 1, 0] = h01
+        h_out[row, 0, 2] = h_out[row, 2, 0] = h02
+        h_out[row, 0, 3] = h_out[row, 3, 0] = h03
+        h_out[row, 1, 2] = h_out[row, 2, 1] = h12
+        h_out[row, 1, 3] = h_out[row, 3, 1] = h13
+        h_out[row, 2, 3] = h_out[row, 3, 2] = h23
+        g_out[row, 0], g_out[row, 1], g_out[row, 2], g_out[row, 3] = g0, g1, g2, g3
+    return h_out, g_out
+
+
+def _joint_fit_reference(est, c, centres, window, w, theta, omega, rp, d, iterations: int = 6):
     """Gauss-Newton on (theta_0, omega, rp, d) of the residual over every window, the
     amplitude profiled out (variable projection, Kaufman's Jacobian); returns the refined
-    (theta_0, omega). rp and d move only within the feasible region."""
+    (theta_0, omega). rp and d move only within the feasible region. In numpy, the
+    reference of :func:`_joint_fit`."""
     k = np.arange(1, c.shape[-1] + 1)
     jw = np.array([1j, 1.0])[None, None, :, None]  # j_s
     wb = w[None, None, :, None]
@@ -161,13 +420,8 @@ def _joint_fit(est, c, centres, window, w, theta, omega, rp, d, iterations: int 
                * (v - base * (inner(base, v) / norm)[:, None, None, None]) for v in cols]
         h = np.stack([np.stack([inner(a, b) for b in jac], -1) for a in jac], -2)
         g = np.stack([inner(a, resid) for a in jac], -1)
-        h = h + 1e-6 * np.eye(4) * np.maximum(np.einsum("bpp->bp", h), 1e-300)[:, None, :]
-        step = -np.linalg.solve(h, g[..., None])[..., 0]
-        theta = theta + np.clip(step[:, 0], -0.2, 0.2)
-        omega = omega + np.clip(step[:, 1], -np.pi / (k[-1] * window * c.shape[1]),
-                                np.pi / (k[-1] * window * c.shape[1]))
-        d = np.clip(d + np.clip(step[:, 3], -0.5, 0.5), *DIAMETER_RANGE)
-        rp = np.clip(rp + np.clip(step[:, 2], -0.1, 0.1), 0.0, est._rp_limit(d))
+        theta, omega, rp, d = _joint_step(est, h, g, theta, omega, rp, d, k[-1] * window
+                                          * c.shape[1])
     return theta, omega
 
 
