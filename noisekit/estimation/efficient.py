@@ -47,8 +47,8 @@ GRID = 64  # matched-filter grid over theta (refined by Newton)
 NEWTON = 4
 GAUSS_NEWTON = 10
 #: A Gauss-Newton iteration has settled when its last step changes theta (rad), rp and d
-#: (um) by at most this and no step was clipped; the compiled kernel's other readings are
-#: redone by the numpy reference (see ``_gauss_newton``).
+#: (um) by at most this and no step was clipped; there the compiled kernel equals the numpy
+#: reference to rounding (see ``_gauss_newton``).
 GN_SETTLED = 1e-9
 METHODS = ("posterior", "ml")
 #: The noise assumed when none is given, Pa: far below any pattern (and above the
@@ -396,23 +396,14 @@ def _gauss_newton(c, w, surrogate, theta, rp, d, rp_max):
                                     np.ascontiguousarray(d, dtype=float), float(gap),
                                     float(radius), GAUSS_NEWTON, DIAMETER_RANGE[0],
                                     DIAMETER_RANGE[1])
+    # Where the iteration has settled (its last step at most GN_SETTLED, no step clipped)
+    # the kernel equals the reference to rounding. Elsewhere the result is the iterate after
+    # exactly GAUSS_NEWTON steps of a map that is not a smooth contraction there, whose last
+    # digits the order of rounding sets: the kernel and the reference differ there by up to
+    # 3e-7 relative (measured; the test bounds it), and sweep columns by up to 1e-6, far
+    # below the 3-4 digits any page prints. The kernel's result is the estimator's.
     fit = dict(zip(("theta", "amplitude", "rp", "d", "cost"), out, strict=True))
-    # Where the iteration has not settled (its last step above GN_SETTLED) or was clipped on
-    # the way (a step limit or a bound), the result is the iterate after exactly
-    # GAUSS_NEWTON steps of a map that is not a smooth contraction there, and another order
-    # of rounding moves it by far more than rounding (measured up to 1e-6 relative on sweep
-    # columns of long turning windows, where one more step moves them by 1e-2; 4.5e-8 with
-    # the first criterion alone at 50 s): those readings are taken from the numpy
-    # reference, so results stay its own.
-    redo = ~(last <= GN_SETTLED)
-    if np.any(redo):
-        def limit(dd):
-            return 1.0 - gap / (dd / 2.0 - radius)
-
-        ref = _gauss_newton_reference(c[redo], w, surrogate, np.asarray(theta)[redo],
-                                      np.asarray(rp)[redo], np.asarray(d)[redo], limit)
-        for key, v in ref.items():
-            fit[key][redo] = v
+    fit["settled"] = last <= GN_SETTLED
     return fit
 
 

@@ -149,12 +149,15 @@ def test_compiled_gauss_newton_equals_the_numpy_reference(flow, fitted):
     """The compiled Gauss-Newton kernel (what the estimators run) against the numpy form kept
     as the reference, on noisy test readings at three noise levels (5 ms to 1 s at the
     reference design, and near noise-free) from the starts the estimators use (the matched
-    filter's direction, both sides, the coarse grid's (rp, d)). Every output agrees to 1e-9
+    filter's direction, both sides, the coarse grid's (rp, d)). Where the iteration has
+    settled (last step at most GN_SETTLED, nothing clipped) every output agrees to 1e-9
     relative (measured: 7e-12 at most): the two do the same steps in another order of
-    rounding, and where the damped steps contract rounding does not grow; readings whose
-    iteration has not settled (last step above GN_SETTLED) are redone by the reference. The
-    raw kernel alone differs by up to 3e-7 on those (rp, 0.378 Pa): there one more step moves
-    the iterate by far more, so their digits are set by the order of rounding."""
+    rounding, and where the damped steps contract rounding does not grow. Elsewhere the
+    iterate after exactly GAUSS_NEWTON steps of a non-contracting map carries digits set by
+    the order of rounding (measured here 1.1e-10 at most, elsewhere up to 3e-7 relative, rp
+    at 0.378 Pa; 3 to 86 % of these readings settle); a wrong step or
+    formula in the kernel would move it by the step itself (1e-3 to 1), so 1e-5 tells the
+    two apart."""
     from noisekit.estimation.efficient import (
         _gauss_newton,
         _gauss_newton_reference,
@@ -174,9 +177,12 @@ def test_compiled_gauss_newton_equals_the_numpy_reference(flow, fitted):
             new = _gauss_newton(c, w, fitted.surrogate, theta, rp0, d0, fitted.rp_max)
             ref = _gauss_newton_reference(c, w, fitted.surrogate, theta, rp0, d0,
                                           fitted._rp_limit)
+            settled = new["settled"]
             for key in ref:
                 scale = np.maximum(np.abs(ref[key]), 1e-3 * np.max(np.abs(ref[key])))
-                assert np.max(np.abs(new[key] - ref[key]) / scale) < 1e-9, (sd, key)
+                rel = np.abs(new[key] - ref[key]) / scale
+                assert np.max(rel[settled], initial=0.0) < 1e-9, (sd, key)
+                assert np.max(rel) < 1e-5, (sd, key)
 
 
 def test_legendre_derivative_columns_equal_one_evaluation_per_column(fitted):
