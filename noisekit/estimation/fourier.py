@@ -199,82 +199,118 @@ MAX_ITERATIONS = 100
 
 def _maximise_trigonometric(b: np.ndarray, grid: int | None = None, iterations: int = 6):
     """:func:`maximise_trigonometric` on a checked complex array (internal callers): the
-    compiled kernel :func:`_maximise_rows` (the same steps, row by row)."""
+    compiled kernel :func:`_extremes_rows` (the same steps, row by row)."""
+    return _extremes(b, grid, iterations, both=False)[:2]
+
+
+def _extremes_trigonometric(b: np.ndarray, grid: int | None = None, iterations: int = 6):
+    """(theta_max, g_max, theta_min, -g_min): :func:`_maximise_trigonometric` of ``b`` and
+    of ``-b`` from one evaluation of g on the grid (internal callers). Negation is exact in
+    floating point, so each half equals its own call to the bit."""
+    return _extremes(b, grid, iterations, both=True)
+
+
+def _extremes(b: np.ndarray, grid, iterations: int, both: bool):
     shape, width = b.shape[:-1], b.shape[-1]
     flat = np.ascontiguousarray(b.reshape(-1, width), dtype=complex)
     n_grid = int(grid) if grid is not None else max(64, 16 * max(width - 1, 1))
-    theta, value = _maximise_rows(flat, n_grid, int(iterations))
-    return theta.reshape(shape), value.reshape(shape)
+    out = _extremes_rows(flat, n_grid, int(iterations), both)
+    return tuple(x.reshape(shape) for x in (out if both else out[:2]))
 
 
 @numba.njit(cache=True, nogil=True)
-def _maximise_rows(b, n_grid, iterations):  # pragma: no cover - compiled
+def _extremes_rows(b, n_grid, iterations, both):  # pragma: no cover - compiled
+    """Row by row: g on the grid (real arithmetic, mode by mode over all nodes: the same
+    sums in the same order as Re sum_k b_k exp(-i k theta_j)), then the best refined lobe of
+    g and, if ``both``, of -g (the rows of -b)."""
     rows, width = b.shape
     h = 2.0 * np.pi / n_grid
-    eps16 = 16.0 * np.finfo(np.float64).eps
-    # exp(-i k theta_j) at the grid nodes, k = 0..K
-    table = np.empty((n_grid, width), dtype=np.complex128)
-    for j in range(n_grid):
-        for k in range(width):
-            table[j, k] = np.exp(-1j * (k * (h * j)))
+    # exp(-i k theta_j) at the grid nodes, k = 0..K, real and imaginary parts
+    t_re = np.empty((width, n_grid))
+    t_im = np.empty((width, n_grid))
+    for k in range(width):
+        for j in range(n_grid):
+            e = np.exp(-1j * (k * (h * j)))
+            t_re[k, j] = e.real
+            t_im[k, j] = e.imag
     g = np.empty(n_grid)
-    out_theta = np.empty(rows)
-    out_value = np.empty(rows)
+    neg = np.empty(n_grid)
+    row = np.empty(width, dtype=np.complex128)
     z = np.empty(width, dtype=np.complex128)
+    theta_max, value_max = np.empty(rows), np.empty(rows)
+    theta_min, value_min = np.empty(rows), np.empty(rows)
     for r in range(rows):
-        curv = 0.0
-        total = 0.0
+        g[:] = 0.0
         for k in range(width):
-            a = abs(b[r, k])
-            curv += k * k * a
-            total += a
-        best = -np.inf
-        for j in range(n_grid):
-            acc = 0.0
+            br, bi = b[r, k].real, b[r, k].imag
+            for j in range(n_grid):
+                g[j] += br * t_re[k, j] - bi * t_im[k, j]
+        for k in range(width):
+            row[k] = b[r, k]
+        theta_max[r], value_max[r] = _best_lobe(row, g, h, iterations, z)
+        if both:
             for k in range(width):
-                acc += (b[r, k] * table[j, k]).real
-            g[j] = acc
-            if acc > best:
-                best = acc
-        margin = 0.25 * h * h * curv
-        rounding = eps16 * total
-        win_theta = 0.0
-        win_value = -np.inf
-        for j in range(n_grid):
-            gj = g[j]
-            if not (gj >= g[j - 1] and gj >= g[(j + 1) % n_grid] and gj >= best - margin):
-                continue
-            theta = h * j
-            for _ in range(iterations):
-                z[0] = 1.0
-                step_z = np.exp(-1j * theta)
-                for k in range(1, width):
-                    z[k] = z[k - 1] * step_z if k > 1 else step_z
-                d1 = 0.0
-                d2 = 0.0
-                for k in range(width):
-                    e = b[r, k] * z[k]
-                    d1 += (e * (-1j * k)).real
-                    d2 += (e * (-(k * k))).real
-                step = -d1 / d2 if d2 < 0.0 else 0.0
-                theta += min(max(step, -h), h)
+                row[k] = -b[r, k]
+            for j in range(n_grid):
+                neg[j] = -g[j]
+            theta_min[r], value_min[r] = _best_lobe(row, neg, h, iterations, z)
+    return theta_max, value_max, theta_min, value_min
+
+
+@numba.njit(cache=True, nogil=True)
+def _best_lobe(b, g, h, iterations, z):  # pragma: no cover - compiled
+    """(theta, g(theta)) of the best lobe of g (values ``g`` on the grid of spacing ``h``)
+    for one row ``b``: every grid local maximum within the largest possible grid deficit of
+    the best, refined by Newton on g' = 0; the first of equal values wins."""
+    n_grid, width = g.size, b.size
+    eps16 = 16.0 * np.finfo(np.float64).eps
+    curv = 0.0
+    total = 0.0
+    for k in range(width):
+        a = abs(b[k])
+        curv += k * k * a
+        total += a
+    best = -np.inf
+    for j in range(n_grid):
+        if g[j] > best:
+            best = g[j]
+    margin = 0.25 * h * h * curv
+    rounding = eps16 * total
+    win_theta = 0.0
+    win_value = -np.inf
+    for j in range(n_grid):
+        gj = g[j]
+        if not (gj >= g[j - 1] and gj >= g[(j + 1) % n_grid] and gj >= best - margin):
+            continue
+        theta = h * j
+        for _ in range(iterations):
             z[0] = 1.0
             step_z = np.exp(-1j * theta)
             for k in range(1, width):
                 z[k] = z[k - 1] * step_z if k > 1 else step_z
-            refined = 0.0
+            d1 = 0.0
+            d2 = 0.0
             for k in range(width):
-                refined += (b[r, k] * z[k]).real
-            if refined >= gj - rounding:
-                value = refined
-            else:
-                theta, value = h * j, gj
-            if value > win_value:  # the first of equal values wins
-                win_theta, win_value = theta, value
-        win_theta = win_theta % (2.0 * np.pi)
-        out_theta[r] = 0.0 if win_theta >= 2.0 * np.pi else win_theta
-        out_value[r] = win_value
-    return out_theta, out_value
+                e = b[k] * z[k]
+                d1 += (e * (-1j * k)).real
+                d2 += (e * (-(k * k))).real
+            step = -d1 / d2 if d2 < 0.0 else 0.0
+            theta += min(max(step, -h), h)
+        z[0] = 1.0
+        step_z = np.exp(-1j * theta)
+        for k in range(1, width):
+            z[k] = z[k - 1] * step_z if k > 1 else step_z
+        refined = 0.0
+        for k in range(width):
+            refined += (b[k] * z[k]).real
+        if refined >= gj - rounding:
+            value = refined
+        else:
+            theta, value = h * j, gj
+        if value > win_value:  # the first of equal values wins
+            win_theta, win_value = theta, value
+    win_theta = win_theta % (2.0 * np.pi)
+    return (0.0 if win_theta >= 2.0 * np.pi else win_theta), win_value
 
 
 def _maximise_trigonometric_numpy(b: np.ndarray, grid: int | None = None,

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fourier import _interpolate, _maximise_trigonometric, check_coefficients
+from .fourier import _extremes_trigonometric, _interpolate, check_coefficients
 
 __all__ = ["direction_to_wall", "direction_of_motion", "angle_error"]
 
@@ -31,8 +31,8 @@ def direction_to_wall(c) -> np.ndarray:
 
 def _direction_to_wall(c: np.ndarray) -> np.ndarray:
     b = _component_polynomial(c, 1)
-    theta_max, f_max = _maximise_trigonometric(b)
-    theta_min, f_min = _maximise_trigonometric(-b)  # the most negative f_t
+    # the largest f_t and the most negative one (the maximum of -f_t), from one grid
+    theta_max, f_max, theta_min, f_min = _extremes_trigonometric(b)
     return np.where(f_max >= f_min, theta_max, theta_min)
 
 

@@ -912,3 +912,23 @@ def test_compiled_trigonometric_maximiser_matches_the_numpy_steps():
         ref_theta, ref_value = _maximise_trigonometric_numpy(b)
         np.testing.assert_allclose(np.angle(np.exp(1j * (theta - ref_theta))), 0.0, atol=1e-12)
         np.testing.assert_allclose(value, ref_value, rtol=1e-12, atol=1e-12)
+
+
+def test_both_extremes_from_one_grid_match_the_numpy_steps_of_b_and_minus_b():
+    """The direction to the wall takes the largest f_t and the most negative one from one grid
+    evaluation (``_extremes_trigonometric``): each half is the numpy reference's maximiser of
+    b and of -b (negation is exact, so nothing but the shared grid differs)."""
+    from noisekit.estimation.fourier import (
+        _extremes_trigonometric,
+        _maximise_trigonometric_numpy,
+    )
+
+    rng = np.random.default_rng(4)
+    for width in (2, 7, 13):
+        b = rng.standard_normal((500, width)) + 1j * rng.standard_normal((500, width))
+        got = _extremes_trigonometric(b)
+        for (theta, value), sign in ((got[:2], 1.0), (got[2:], -1.0)):
+            ref_theta, ref_value = _maximise_trigonometric_numpy(sign * b)
+            np.testing.assert_allclose(np.angle(np.exp(1j * (theta - ref_theta))), 0.0,
+                                       atol=1e-12)
+            np.testing.assert_allclose(value, ref_value, rtol=1e-12, atol=1e-12)
