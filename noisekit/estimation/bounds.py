@@ -221,8 +221,9 @@ def _information(value, name: str = "J") -> np.ndarray:
     return 0.5 * (j + np.swapaxes(j, -1, -2))
 
 
-def _inverse_diagonal(j: np.ndarray, rtol: float) -> np.ndarray:
-    """diag(J^-1) with inf for unidentifiable parameters (see the module docstring)."""
+def _scaled_eigen(j: np.ndarray):
+    """The unit-diagonal scaling s = diag(J)^-1/2 (1 where the diagonal is 0), the mask of
+    zero diagonal entries, and the eigenvalues and eigenvectors of s J s (ascending)."""
     diag = np.diagonal(j, axis1=-2, axis2=-1)
     zero = diag <= 0.0
     s = np.where(zero, 1.0, 1.0 / np.sqrt(np.where(zero, 1.0, diag)))
@@ -232,12 +233,41 @@ def _inverse_diagonal(j: np.ndarray, rtol: float) -> np.ndarray:
     if np.any(lam[..., :1] < -1e-8 * np.maximum(top, 0.0) - 1e-300):
         raise ValueError("J must be positive semi-definite (an eigenvalue below -1e-8 of the "
                          "largest after scaling to unit diagonal)")
+    return s, zero, lam, v
+
+
+def _eigen_inverse_diagonal(s, zero, lam, v, rtol: float) -> np.ndarray:
+    """diag(J^-1) from :func:`_scaled_eigen`, inf for unidentifiable parameters."""
+    top = lam[..., -1:]
     null = (lam <= rtol * top) | (top <= 0.0)
     inv = np.where(null, 0.0, 1.0 / np.where(null, 1.0, lam))
     w2 = v**2
     var = np.einsum("...im,...m->...i", w2, inv) * s**2
     unidentifiable = np.einsum("...im,...m->...i", w2, null.astype(float)) > _NULL_WEIGHT
     return np.where(unidentifiable | zero, np.inf, var)
+
+
+def _inverse_diagonal(j: np.ndarray, rtol: float) -> np.ndarray:
+    """diag(J^-1) with inf for unidentifiable parameters (see the module docstring)."""
+    return _eigen_inverse_diagonal(*_scaled_eigen(j), rtol)
+
+
+def _cramer_rao_covariance(J, *, rtol: float = CRB_RTOL, pinv_rtol: float = 1e-12):
+    """(``cramer_rao(J)``, J^+) from one eigendecomposition of the unit-diagonal-scaled J.
+
+    J^+ = s (s J s)^+ s, the pseudo-inverse dropping eigenvalues |lambda| <= ``pinv_rtol``
+    times the largest |lambda| (numpy.linalg.pinv's rule for a symmetric matrix with rcond
+    ``pinv_rtol``), in the units of J^-1: the covariance bound of every linear combination
+    of the parameters. For the batched bound rows, which need both (a private helper: no
+    checks beyond those of :func:`cramer_rao`)."""
+    j = _information(J)
+    s, zero, lam, v = _scaled_eigen(j)
+    crb = np.sqrt(_eigen_inverse_diagonal(s, zero, lam, v, rtol))
+    size = np.abs(lam)
+    keep = size > pinv_rtol * np.max(size, axis=-1, keepdims=True)
+    inv = np.where(keep, 1.0 / np.where(keep, lam, 1.0), 0.0)
+    cov = (v * inv[..., None, :]) @ np.swapaxes(v, -1, -2)
+    return crb, cov * s[..., :, None] * s[..., None, :]
 
 
 def cramer_rao(J, nuisance=True, *, rtol: float = CRB_RTOL) -> np.ndarray:

@@ -31,8 +31,11 @@ stored set and are left out.
 
 from __future__ import annotations
 
+import cmath
+import math
 from functools import lru_cache
 
+import numba
 import numpy as np
 import pandas as pd
 from scipy.special import ndtr
@@ -40,6 +43,7 @@ from scipy.special import ndtr
 from ..estimation.bounds import (
     _axis_gram,
     _correlation,
+    _cramer_rao_covariance,
     _whitener,
     cramer_rao,
     fisher_information,
@@ -279,25 +283,44 @@ def bound_rows(flow: FlowSet, designs, samples: pd.DataFrame) -> list[dict]:
     every ``(array, speed_scale)`` of ``designs``, batched (the sweep's bound family).
 
     The same equations as the per-design path, arranged for many designs: the geometry (modes,
-    their sensitivities, the prior) is prepared once; a frozen robot's reading derivatives and
-    wrong-side differences depend on the sensor count and the flow-speed scale only, so their
-    per-axis Gram matrices are formed once per (n, speed_scale) and each design only weights
-    them by its sigma_s^-2; a turning robot's derivatives (which depend on the window and the
-    oscillators' response) are formed design by design without the public entries' checks;
-    the Cramer-Rao bounds, the covariances, the Van Trees bounds and the summaries are then
-    computed for all designs at once. No operation mixes designs, so a row does not depend on
-    the other designs of the batch (test: equal to the per-design path within 1e-10).
+    their sensitivities, the prior) is prepared once and each (design, time)'s noise sd once;
+    a frozen robot's reading derivatives and wrong-side differences depend on the sensor count
+    and the flow-speed scale only, so their per-axis Gram matrices are formed once per
+    (n, speed_scale) and each design only weights them by its sigma_s^-2; a turning robot's
+    Gram matrices (which depend on the window and the oscillators' response) are formed
+    design by design in mode space by a compiled kernel (:func:`_turning_batch`); the
+    Cramer-Rao bounds and covariances (one eigendecomposition per J), the Van Trees bounds
+    and the summaries are then computed for all designs at once. No operation mixes designs,
+    so a row does not depend on the other designs of the batch (test).
+
+    The rows agree with the per-design path and with the previous batched arithmetic
+    (:func:`_bound_rows_reference`) to 1e-10 relative where J is well conditioned; where the
+    shortest turning windows leave J near-singular (condition number up to ~1e10), rounding
+    in another order moves a bound by up to ~1e-6 relative (tests).
     """
+    return _bound_rows(flow, designs, samples, reference=False)
+
+
+def _bound_rows_reference(flow: FlowSet, designs, samples: pd.DataFrame) -> list[dict]:
+    """:func:`bound_rows` by the previous arithmetic (the benchmark's baseline and the tests'
+    reference): NumPy turning chunks evaluated at the sensors, the covariance by a separate
+    ``numpy.linalg.pinv``, the mixture medians by bisection."""
+    return _bound_rows(flow, designs, samples, reference=True)
+
+
+def _bound_rows(flow: FlowSet, designs, samples: pd.DataFrame, reference: bool) -> list[dict]:
     designs = [(a, float(s)) for a, s in designs]
     geo = _Geometry(flow, samples)
     out: list[dict | None] = [None] * len(designs)
     groups: dict = {}
     for i, (array, s) in enumerate(designs):
         groups.setdefault((array.n, bool(array.rotation), s), []).append(i)
+    noise: dict = {}  # (design, time, noise) -> sigma_s: a frozen and a turning design share it
     for (n, rotation, s), idx in groups.items():
         arrays = [designs[i][0] for i in idx]
-        per = (_turning_batch if rotation else _frozen_batch)(geo, arrays, n, s)
-        for i, row in zip(idx, _summaries(geo, per), strict=True):
+        sd = _noise_sds(arrays, noise)
+        per = (_turning_batch if rotation else _frozen_batch)(geo, arrays, n, s, sd, reference)
+        for i, row in zip(idx, _summaries(geo, per, reference), strict=True):
             out[i] = row
     return out
 
@@ -325,11 +348,20 @@ class _Geometry:
         return (self.modes * s, self.omega * s, self.u * s, self.d_rp * s, self.d_d * s)
 
 
-def _noise_sds(arrays) -> np.ndarray:
-    return np.stack([a.noise_sd() if a.noise else np.full(2, 1e-300) for a in arrays])
+def _noise_sds(arrays, cache: dict) -> np.ndarray:
+    """sigma_s (D, 2), Pa, of every array (``SensorArray.noise_sd``), each (design, time)
+    computed once (the exact finite-time variance costs a matrix exponential per axis)."""
+    out = []
+    for a in arrays:
+        key = (a.design, a.time, bool(a.noise))
+        if key not in cache:
+            cache[key] = a.noise_sd() if a.noise else np.full(2, 1e-300)
+        out.append(cache[key])
+    return np.stack(out)
 
 
-def _frozen_batch(geo: _Geometry, arrays, n: int, s: float) -> dict:
+def _frozen_batch(geo: _Geometry, arrays, n: int, s: float, sd: np.ndarray,
+                  reference: bool) -> dict:
     modes, _, u, d_rp, d_d = geo.scaled(s)
     deriv = frozen_derivatives(modes, geo.psi, n, d_rp, d_d, u)
     mu = mode_readings(modes, geo.psi, n)
@@ -337,22 +369,336 @@ def _frozen_batch(geo: _Geometry, arrays, n: int, s: float) -> dict:
     gram = _axis_gram(deriv, False, None)  # (G, 2, P, P)
     delta = np.moveaxis(alt - mu, 0, -3)  # (G, A, 2, n)
     gram_side = _axis_gram(delta, False, None)  # (G, 2, A, A)
-    sd = _noise_sds(arrays)  # (D, 2)
     j = _weigh(gram[None], sd)
     d2 = _weigh(np.diagonal(gram_side, axis1=-2, axis2=-1)[None, ..., None], sd)[..., 0]
-    crb = cramer_rao(j)
     rho = np.array([a.window_correlation for a in arrays])
     interval = np.array([a.window_interval for a in arrays])
-    omega_bound = crb[..., 0] * (np.sqrt(2.0 * (1.0 - rho)) / interval)[:, None]
-    return _finish(geo, j, crb, d2, omega_bound, u, ("theta", "rp", "d", "u"))
+    return _finish(geo, j, d2, u, ("theta", "rp", "d", "u"), reference,
+                   omega_scale=np.sqrt(2.0 * (1.0 - rho)) / interval)
 
 
+#: The windows of the turning robot's bound (the Monte Carlo's two).
+_WINDOWS = 2
+
+
+def _turning_batch(geo: _Geometry, arrays, n: int, s: float, sd: np.ndarray,
+                   reference: bool) -> dict:
+    """The turning robot's J and wrong-side distances of every design of ``arrays`` (one
+    sensor count n and flow-speed scale s): the equations of :func:`~noisekit.estimation.
+    reading_derivatives.turning_derivatives`, ``turning_readings`` and
+    ``side_flip.turning_wrong_side_alternatives`` (module docstring of
+    :mod:`~noisekit.estimation.reading_derivatives`), their window-whitened mode
+    coefficients formed element by element and their sensor sums taken in mode space
+    (:func:`_sensor_sum_pairs`), design by design in :func:`_turning_kernel`."""
+    if reference:
+        return _turning_batch_reference(geo, arrays, n, s, sd)
+    modes, omega, u, d_rp, d_d = geo.scaled(s)
+    k = np.arange(modes.shape[-1])
+    pair_k, pair_l, pair_re, pair_im = _sensor_sum_pairs(n, modes.shape[-1])
+    js, d2s = [], []
+    by_interval: dict = {}
+    for i, a in enumerate(arrays):
+        by_interval.setdefault(a.window_interval, []).append(i)
+    order = [i for idx in by_interval.values() for i in idx]
+    for interval, idx in by_interval.items():
+        starts = interval * np.arange(_WINDOWS)
+        # exp(i k (psi_0 +- omega t_w)): (G, W, K + 1), the true and the mirrored turn
+        phase = np.exp(1j * k * (geo.psi[:, None, None] + omega[:, None, None]
+                                 * starts[:, None]))
+        phase_back = np.exp(1j * k * (geo.psi[:, None, None] - omega[:, None, None]
+                                      * starts[:, None]))
+        chunk = [arrays[i] for i in idx]
+        osc = [[a.design.oscillator(x) for x in AXES] for a in chunk]
+        om2 = np.array([[o.omega2 for o in pair] for pair in osc])
+        gam = np.array([[o.gamma for o in pair] for pair in osc])
+        whitener = np.zeros((len(chunk), _WINDOWS, _WINDOWS))  # M (R, W), M^T M = C^+
+        for i, a in enumerate(chunk):
+            m = _whitener(_correlation(a.window_correlation, _WINDOWS))
+            whitener[i, : len(m)] = m  # a dropped rank: a zero row, which adds nothing
+        j, d2 = _turning_kernel(
+            np.ascontiguousarray(modes), np.ascontiguousarray(d_rp),
+            np.ascontiguousarray(d_d), u, omega, phase, phase_back, starts, om2, gam,
+            np.array([a.time for a in chunk]), 1.0 / sd[idx] ** 2, whitener,
+            pair_k, pair_l, pair_re, pair_im, _SERIES_LIMIT, _SERIES_TERMS)
+        js.append(j)
+        d2s.append(d2)
+    back = np.argsort(order)
+    return _finish(geo, np.concatenate(js)[back], np.concatenate(d2s)[back], u,
+                   ("theta", "omega", "rp", "d", "u"), reference)
+
+
+@lru_cache(maxsize=16)
+def _sensor_sum_pairs(n: int, size: int):
+    """The mode pairs (k, l) and weights (a_kl, b_kl) of the sums over n equally spaced
+    sensors theta_j = 2 pi j / n of products of readings y = Re sum_k c_k exp(i k theta_j):
+
+        sum_j y_j y'_j = sum_{k,l} a_kl Re c_k Re c'_l + b_kl Im c_k Im c'_l,
+        a_kl = sum_j cos(k theta_j) cos(l theta_j) = (n/2) ([k = l] + [k + l = 0]),
+        b_kl = sum_j sin(k theta_j) sin(l theta_j) = (n/2) ([k = l] - [k + l = 0]),
+
+    both equalities modulo n (the aliasing of modes above n/2), since
+    sum_j cos(k theta_j) sin(l theta_j) = 0. Only pairs with a weight are listed: the K + 1
+    diagonal ones (k = l) and, for n <= 2K, the aliased ones (4 arrays, k and l int64)."""
+    k = np.arange(size)
+    diff = ((k[:, None] - k[None, :]) % n == 0).astype(float)
+    total = ((k[:, None] + k[None, :]) % n == 0).astype(float)
+    a, b = 0.5 * n * (diff + total), 0.5 * n * (diff - total)
+    kk, ll = np.nonzero((a != 0.0) | (b != 0.0))
+    return kk.astype(np.int64), ll.astype(np.int64), a[kk, ll], b[kk, ll]
+
+
+@numba.njit(cache=True, nogil=True)
+def _window_b_value(x, limit, terms):  # pragma: no cover - compiled
+    """B(x) = int_0^1 s exp(i x s) ds of one x (:func:`~noisekit.estimation.
+    reading_derivatives._window_b`: its series below |x| = ``limit``, the closed form above)."""
+    if abs(x) < limit:
+        series = 0.0 + 0.0j
+        term = 1.0 + 0.0j  # (i x)^m / m!
+        for m in range(terms):
+            series += term / (m + 2)
+            term = term * (1j * x) / (m + 1)
+        return series
+    e = cmath.exp(1j * x)
+    return e / (1j * x) + (e - 1.0) / x**2
+
+
+@numba.njit(cache=True, nogil=True)
+def _turning_kernel(modes, d_rp, d_d, u, omega, phase, phase_back, starts, om2, gam, time,
+                    inv_var, whitener, pair_k, pair_l, pair_re, pair_im, limit, terms
+                    ):  # pragma: no cover - compiled
+    """J (D, G, 5, 5) and the wrong-side distances d2 (D, G, 2) of a turning robot.
+
+    Per design (om2, gam (D, 2): the oscillators' omega^2 in 1/s^2 and gamma in 1/s; time
+    (D,) s; inv_var (D, 2) sigma_s^-2 in 1/Pa^2; whitener (D, R, W)) and geometry (modes,
+    d_rp, d_d (G, 2, K + 1) Pa, Pa, Pa/um; u (G,) um/s; omega (G,) rad/s; phase,
+    phase_back (G, W, K + 1) = exp(i k (psi_0 +- omega t_w)); starts (W,) s): the mode
+    coefficients, with nu = k omega, chi = omega^2 / (omega^2 - nu^2 + i gamma nu),
+    A = exp(i nu t / 2) sinc(nu t / 2), B(nu t), w_k = 1, 2, 2, ..., P_w = phase:
+
+        theta:  -i k w_k chi A D_k P_w                  rp, d: w_k chi A dD_k P_w
+        omega:  w_k k D_k P_w [i chi A (t_w - t) + i chi t B + chi' A]    u: w_k chi A D_k P_w / u
+        wrong side, minus the mean w_k chi A D_k P_w: turned by pi, (-1)^k times the mean;
+        mirrored, -(-1)^k w_k conj(chi A) D_k exp(i k (psi_0 - omega t_w)),
+
+    each whitened over the windows (sum_w M_rw c_w) and summed over the sensors by the
+    weights of :func:`_sensor_sum_pairs`; J = sum_s G_s / sigma_s^2 (equation (J) of
+    :mod:`~noisekit.estimation.bounds`), d2_a = sum_s |delta_a|^2 / sigma_s^2. The direction
+    is stated at the end of the first window (t_ref = t)."""
+    n_designs = time.shape[0]
+    n_geo = modes.shape[0]
+    size = modes.shape[2]
+    windows = starts.shape[0]
+    ranks = whitener.shape[1]
+    j_out = np.zeros((n_designs, n_geo, 5, 5))
+    d2_out = np.zeros((n_designs, n_geo, 2))
+    c = np.zeros((2, 7, ranks, size), dtype=np.complex128)  # (axis, row, rank, k)
+    row = np.empty(7, dtype=np.complex128)
+    gram = np.zeros((2, 7, 7))
+    for di in range(n_designs):
+        t = time[di]
+        for g in range(n_geo):
+            c[:] = 0.0
+            for k in range(size):
+                nu = k * omega[g]
+                wk = 1.0 if k == 0 else 2.0
+                half = 0.5 * nu * t
+                # A = exp(i x / 2) sinc(x / 2), the sinc rounded as numpy.sinc rounds it:
+                # sin(y) / y, y = pi (half / pi)
+                y = math.pi * (half / math.pi)
+                avg = cmath.exp(1j * half) * (math.sin(y) / y if y != 0.0 else 1.0)
+                b = _window_b_value(nu * t, limit, terms)
+                odd = k % 2 == 1
+                for s in range(2):
+                    o2, ga = om2[di, s], gam[di, s]
+                    chi = o2 / (o2 - nu * nu + 1j * ga * nu)
+                    dchi = chi * chi * (2.0 * nu - 1j * ga) / o2
+                    ca = chi * avg
+                    drift = 1j * chi * t * b + dchi * avg
+                    dm = modes[g, s, k]
+                    for w in range(windows):
+                        ph = phase[g, w, k]
+                        common = wk * ca * ph
+                        base = dm * common
+                        row[0] = -1j * k * base
+                        row[1] = dm * wk * k * ph * (1j * ca * (starts[w] - t) + drift)
+                        row[2] = d_rp[g, s, k] * common
+                        row[3] = d_d[g, s, k] * common
+                        row[4] = base / u[g]
+                        row[5] = -2.0 * base if odd else 0.0j
+                        mirror = dm * (wk * ca.conjugate()) * phase_back[g, w, k]
+                        row[6] = (mirror if odd else -mirror) - base
+                        for r in range(ranks):
+                            mw = whitener[di, r, w]
+                            for a in range(7):
+                                c[s, a, r, k] += mw * row[a]
+            gram[:] = 0.0
+            for p in range(pair_k.shape[0]):
+                kp, lp, wre, wim = pair_k[p], pair_l[p], pair_re[p], pair_im[p]
+                for s in range(2):
+                    for r in range(ranks):
+                        for a in range(7):
+                            xr = wre * c[s, a, r, kp].real
+                            xi = wim * c[s, a, r, kp].imag
+                            top = 5 if a < 5 else a + 1
+                            for bb in range(a, top):
+                                y = c[s, bb, r, lp]
+                                gram[s, a, bb] += xr * y.real + xi * y.imag
+            iv0, iv1 = inv_var[di, 0], inv_var[di, 1]
+            for a in range(5):
+                for bb in range(a, 5):
+                    v = gram[0, a, bb] * iv0 + gram[1, a, bb] * iv1
+                    j_out[di, g, a, bb] = v
+                    j_out[di, g, bb, a] = v
+            for a in range(2):
+                d2_out[di, g, a] = gram[0, 5 + a, 5 + a] * iv0 + gram[1, 5 + a, 5 + a] * iv1
+    return j_out, d2_out
+
+
+def _weigh(gram: np.ndarray, sd: np.ndarray) -> np.ndarray:
+    """sum_s gram_s / sigma_s^2 for gram (D, G, 2, P, Q) and sd (D, 2): element by element,
+    so that a design's result does not depend on the others in the batch."""
+    inv_var = (1.0 / sd**2)[:, None, :, None, None]
+    return gram[:, :, 0] * inv_var[:, :, 0] + gram[:, :, 1] * inv_var[:, :, 1]
+
+
+def _finish(geo, j, d2, u, names, reference: bool, omega_scale=None) -> dict:
+    """The per-geometry columns of :func:`bounds_per_geometry` for a stack of designs; the
+    omega bound is omega's CRB, or the direction's times ``omega_scale`` (D,) (frozen)."""
+    if reference:
+        crb, cov = cramer_rao(j), _covariance(j)
+    else:
+        crb, cov = _cramer_rao_covariance(j)
+    i_rp, i_d = names.index("rp"), names.index("d")
+    grad = np.zeros((len(geo.psi), len(names)))  # distance = d/2 - rp (d/2 - r)
+    grad[:, i_rp] = -(geo.d_true / 2.0 - ROBOT_RADIUS_UM)
+    grad[:, i_d] = 0.5 * (1.0 - geo.rp_true)
+    quad = np.sum(np.sum(cov * grad[:, None, :], axis=-1) * grad, axis=-1)
+    dist = np.sqrt(np.maximum(quad, 0.0))
+    pairwise = ndtr(-0.5 * np.sqrt(np.maximum(d2, 0.0)))
+    omega_bound = (crb[..., names.index("omega")] if omega_scale is None
+                   else crb[..., 0] * omega_scale[:, None])
+    return {"crb_direction_deg": np.degrees(crb[..., 0]), "crb_rp": crb[..., i_rp],
+            "crb_diameter_um": crb[..., i_d], "crb_distance_um": dist,
+            "crb_flow_speed_rel": crb[..., names.index("u")] / np.abs(u),
+            "crb_omega": omega_bound,
+            "wrong_side_union": np.minimum(1.0, pairwise.sum(axis=-1)), "J": j}
+
+
+def _mixture_medians(sd: np.ndarray) -> np.ndarray:
+    """:func:`_mixture_median` of every row of ``sd`` (D, G), by Newton's method on
+
+        F(m) = mean_g erf(m / (sqrt(2) sd_g)) - 1/2,
+        F'(m) = mean_g sqrt(2 / pi) exp(-m^2 / (2 sd_g^2)) / sd_g,
+
+    the means over the finite sd_g of the row (an unidentifiable geometry, sd = inf, is left
+    out, as in :func:`_mixture_median`), from m = 0.6745 min_g sd_g (the smallest
+    component's median, where F <= 0): F is increasing and concave for m > 0, so every Newton
+    step stays left of the root and the iterates increase to it; a row stops when its
+    iterate no longer increases (the root of the computed F, as the bisection's, to
+    rounding: about 10 steps instead of 55). Rows with a zero sd, or not settled in 100
+    steps, take the bisection."""
+    sd = np.asarray(sd, dtype=float)
+    finite = np.isfinite(sd)
+    count = finite.sum(axis=-1)
+    easy = (count > 0) & np.all(sd > 0.0, axis=-1)
+    out = np.full(len(sd), np.nan)  # a row without a finite sd: NaN, as _mixture_median
+    s = np.where(finite, sd, 1.0)[easy]
+    weight = (finite / np.maximum(count, 1)[:, None])[easy]  # 1 / count on the finite sd
+    m = 0.6744897501960817 * np.where(finite, sd, np.inf)[easy].min(axis=-1, initial=np.inf)
+    live = np.arange(len(s))
+    slope = np.sqrt(2.0 / np.pi)
+    for _ in range(100):
+        if not live.size:
+            break
+        x = m[live, None] / s[live]
+        w = weight[live]
+        f = np.sum(w * (2.0 * ndtr(x) - 1.0), axis=-1) - 0.5
+        df = np.sum(w * (slope * np.exp(-0.5 * x * x) / s[live]), axis=-1)
+        new = m[live] - f / df
+        moving = new > m[live]
+        m[live[moving]] = new[moving]
+        live = live[moving]
+    out[easy] = m
+    rest = ~easy & (count > 0)
+    if live.size:  # not settled: the bisection (never seen on the stored set)
+        rest[np.flatnonzero(easy)[live]] = True
+    if np.any(rest):
+        out[rest] = _mixture_medians_reference(sd[rest])
+    return out
+
+
+def _mixture_medians_reference(sd: np.ndarray) -> np.ndarray:
+    """:func:`_mixture_median` of every row of ``sd`` (D, G), the bisections side by side."""
+    finite = np.all(np.isfinite(sd), axis=-1)
+    if not np.all(finite):  # rows with unidentifiable geometries: the per-row bisection
+        out = np.empty(len(sd))
+        out[~finite] = [_mixture_median(row) for row in sd[~finite]]
+        if np.any(finite):
+            out[finite] = _mixture_medians_reference(sd[finite])
+        return out
+    lo = np.zeros(len(sd))
+    hi = 10.0 * sd.max(axis=-1)
+    live = np.arange(len(sd))
+    for _ in range(100):
+        mid = 0.5 * (lo[live] + hi[live])
+        # a row whose midpoint is one of its ends has converged: its later steps change
+        # nothing, so dropping it leaves the result of all 100 steps
+        moving = (mid != lo[live]) & (mid != hi[live])
+        live, mid = live[moving], mid[moving]
+        if not live.size:
+            break
+        below = np.mean(2.0 * ndtr(mid[:, None] / sd[live]) - 1.0, axis=-1) < 0.5
+        lo[live] = np.where(below, mid, lo[live])
+        hi[live] = np.where(below, hi[live], mid)
+    return 0.5 * (lo + hi)
+
+
+def _summaries(geo: _Geometry, per: dict, reference: bool) -> list[dict]:
+    """:func:`bound_summary` of each design of a stack of per-geometry columns (D, G)."""
+    mean_abs = np.sqrt(2.0 / np.pi)
+    cols: dict[str, np.ndarray] = {}
+    for (label, _), sel in zip(_GROUPS, geo.masks, strict=True):
+        # contiguous rows: a mean over a row is then numpy's pairwise sum of that row alone
+        # (a boolean selection on the last axis is laid out column by column)
+        if not np.any(sel):  # an empty group (a run on a few samples): no summary
+            for name in ("wall_direction_median_error_deg", "wall_direction_mean_error_deg",
+                         "wrong_side_fraction", "rp_rms", "diameter_rms"):
+                cols[f"{name}{label}"] = np.full(len(per["J"]), np.nan)
+            continue
+        c = {k: np.ascontiguousarray(per[k][:, sel])
+             for k in ("crb_direction_deg", "wrong_side_union", "crb_rp", "crb_diameter_um")}
+        medians = _mixture_medians_reference if reference else _mixture_medians
+        cols[f"wall_direction_median_error_deg{label}"] = medians(c["crb_direction_deg"])
+        cols[f"wall_direction_mean_error_deg{label}"] = mean_abs * np.mean(
+            c["crb_direction_deg"], axis=-1)
+        cols[f"wrong_side_fraction{label}"] = np.mean(c["wrong_side_union"], axis=-1)
+        cols[f"rp_rms{label}"] = np.sqrt(np.mean(c["crb_rp"] ** 2, axis=-1))
+        cols[f"diameter_rms{label}"] = np.sqrt(np.mean(c["crb_diameter_um"] ** 2, axis=-1))
+    cols["distance_rms"] = np.sqrt(np.mean(per["crb_distance_um"] ** 2, axis=-1))
+    cols["omega_mean_abs_error"] = mean_abs * np.mean(per["crb_omega"], axis=-1)
+    cols["speed_mean_rel_error"] = mean_abs * np.mean(per["crb_flow_speed_rel"], axis=-1)
+    per = {k: np.ascontiguousarray(v) for k, v in per.items()}
+    j = per["J"]
+    if j.shape[-1] == 4:  # frozen robot: (theta, rp, d, u), the recipe's prior
+        vt = van_trees_bound(j, geo.prior, geo.prior_weights)
+        cols["rp_rms_van_trees"], cols["diameter_rms_van_trees"] = vt[:, 1], vt[:, 2]
+    else:
+        cols["rp_rms_van_trees"] = cols["diameter_rms_van_trees"] = np.full(len(j), np.nan)
+    cols["direction_bound_quantile_0.9_deg"] = np.quantile(per["crb_direction_deg"], 0.9,
+                                                           axis=-1)
+    return [{k: float(v[i]) for k, v in cols.items()} for i in range(len(j))]
+
+
+# --------------------------------------------------------------------------- reference
 #: Designs of a turning batch evaluated together (bounds the memory to about 30 MB).
 _TURNING_CHUNK = 8
 
 
-def _turning_batch(geo: _Geometry, arrays, n: int, s: float) -> dict:
-    """The turning robot's J and wrong-side distances, a chunk of designs at a time: the
+def _turning_batch_reference(geo: _Geometry, arrays, n: int, s: float,
+                             sd: np.ndarray) -> dict:
+    """:func:`_turning_batch` by the previous arithmetic (:func:`_bound_rows_reference`).
+
+    The turning robot's J and wrong-side distances, a chunk of designs at a time: the
     equations of :func:`~noisekit.estimation.reading_derivatives.turning_derivatives`,
     ``turning_readings`` and ``side_flip.turning_wrong_side_alternatives`` with the
     per-design window, oscillators and noise as leading arrays, every row (five derivatives,
@@ -371,14 +717,13 @@ def _turning_batch(geo: _Geometry, arrays, n: int, s: float) -> dict:
         shared = _TurningShared(geo, modes, omega, interval, k)
         for lo in range(0, len(idx), _TURNING_CHUNK):
             chunk = [arrays[i] for i in idx[lo: lo + _TURNING_CHUNK]]
-            j, d2 = _turning_chunk(shared, chunk, n, modes, omega, u, d_rp, d_d, k, phases)
+            j, d2 = _turning_chunk(shared, chunk, n, modes, omega, u, d_rp, d_d, k, phases,
+                                   sd[idx[lo: lo + _TURNING_CHUNK]])
             js.append(j)
             d2s.append(d2)
     back = np.argsort(order)
-    j = np.concatenate(js)[back]
-    crb = cramer_rao(j)
-    return _finish(geo, j, crb, np.concatenate(d2s)[back], crb[..., 1], u,
-                   ("theta", "omega", "rp", "d", "u"))
+    return _finish(geo, np.concatenate(js)[back], np.concatenate(d2s)[back], u,
+                   ("theta", "omega", "rp", "d", "u"), True)
 
 
 class _TurningShared:
@@ -420,12 +765,12 @@ def _window_b_subset(x: np.ndarray) -> np.ndarray:
     return out
 
 
-def _turning_chunk(sh: _TurningShared, arrays, n, modes, omega, u, d_rp, d_d, k, phases):
+def _turning_chunk(sh: _TurningShared, arrays, n, modes, omega, u, d_rp, d_d, k, phases,
+                   sd):
     osc = [[a.design.oscillator(x) for x in AXES] for a in arrays]
     om2 = np.array([[o.omega2 for o in pair] for pair in osc])[:, None, :, None]  # (D,1,2,1)
     gam = np.array([[o.gamma for o in pair] for pair in osc])[:, None, :, None]
     t = np.array([a.time for a in arrays])[:, None, None, None]  # (D, 1, 1, 1)
-    sd = _noise_sds(arrays)  # (D, 2)
     nu = (k * omega[:, None])[None, :, None, :]  # (1, G, 1, K + 1)
     w = sh.w
 
@@ -470,89 +815,3 @@ def _turning_chunk(sh: _TurningShared, arrays, n, modes, omega, u, d_rp, d_d, k,
     j = _weigh(deriv @ np.swapaxes(deriv, -1, -2), sd)
     d2 = _weigh(np.sum(y[..., 5:, :] ** 2, axis=-1)[..., None], sd)[..., 0]
     return j, d2
-
-
-def _weigh(gram: np.ndarray, sd: np.ndarray) -> np.ndarray:
-    """sum_s gram_s / sigma_s^2 for gram (D, G, 2, P, Q) and sd (D, 2): element by element,
-    so that a design's result does not depend on the others in the batch."""
-    inv_var = (1.0 / sd**2)[:, None, :, None, None]
-    return gram[:, :, 0] * inv_var[:, :, 0] + gram[:, :, 1] * inv_var[:, :, 1]
-
-
-def _finish(geo, j, crb, d2, omega_bound, u, names) -> dict:
-    """The per-geometry columns of :func:`bounds_per_geometry` for a stack of designs."""
-    cov = _covariance(j)
-    i_rp, i_d = names.index("rp"), names.index("d")
-    grad = np.zeros((len(geo.psi), len(names)))  # distance = d/2 - rp (d/2 - r)
-    grad[:, i_rp] = -(geo.d_true / 2.0 - ROBOT_RADIUS_UM)
-    grad[:, i_d] = 0.5 * (1.0 - geo.rp_true)
-    quad = np.sum(np.sum(cov * grad[:, None, :], axis=-1) * grad, axis=-1)
-    dist = np.sqrt(np.maximum(quad, 0.0))
-    pairwise = ndtr(-0.5 * np.sqrt(np.maximum(d2, 0.0)))
-    return {"crb_direction_deg": np.degrees(crb[..., 0]), "crb_rp": crb[..., i_rp],
-            "crb_diameter_um": crb[..., i_d], "crb_distance_um": dist,
-            "crb_flow_speed_rel": crb[..., names.index("u")] / np.abs(u),
-            "crb_omega": omega_bound,
-            "wrong_side_union": np.minimum(1.0, pairwise.sum(axis=-1)), "J": j}
-
-
-def _mixture_medians(sd: np.ndarray) -> np.ndarray:
-    """:func:`_mixture_median` of every row of ``sd`` (D, G), the bisections side by side."""
-    finite = np.all(np.isfinite(sd), axis=-1)
-    if not np.all(finite):  # rows with unidentifiable geometries: the per-row bisection
-        out = np.empty(len(sd))
-        out[~finite] = [_mixture_median(row) for row in sd[~finite]]
-        if np.any(finite):
-            out[finite] = _mixture_medians(sd[finite])
-        return out
-    lo = np.zeros(len(sd))
-    hi = 10.0 * sd.max(axis=-1)
-    live = np.arange(len(sd))
-    for _ in range(100):
-        mid = 0.5 * (lo[live] + hi[live])
-        # a row whose midpoint is one of its ends has converged: its later steps change
-        # nothing, so dropping it leaves the result of all 100 steps
-        moving = (mid != lo[live]) & (mid != hi[live])
-        live, mid = live[moving], mid[moving]
-        if not live.size:
-            break
-        below = np.mean(2.0 * ndtr(mid[:, None] / sd[live]) - 1.0, axis=-1) < 0.5
-        lo[live] = np.where(below, mid, lo[live])
-        hi[live] = np.where(below, hi[live], mid)
-    return 0.5 * (lo + hi)
-
-
-def _summaries(geo: _Geometry, per: dict) -> list[dict]:
-    """:func:`bound_summary` of each design of a stack of per-geometry columns (D, G)."""
-    mean_abs = np.sqrt(2.0 / np.pi)
-    cols: dict[str, np.ndarray] = {}
-    for (label, _), sel in zip(_GROUPS, geo.masks, strict=True):
-        # contiguous rows: a mean over a row is then numpy's pairwise sum of that row alone
-        # (a boolean selection on the last axis is laid out column by column)
-        if not np.any(sel):  # an empty group (a run on a few samples): no summary
-            for name in ("wall_direction_median_error_deg", "wall_direction_mean_error_deg",
-                         "wrong_side_fraction", "rp_rms", "diameter_rms"):
-                cols[f"{name}{label}"] = np.full(len(per["J"]), np.nan)
-            continue
-        c = {k: np.ascontiguousarray(per[k][:, sel])
-             for k in ("crb_direction_deg", "wrong_side_union", "crb_rp", "crb_diameter_um")}
-        cols[f"wall_direction_median_error_deg{label}"] = _mixture_medians(
-            c["crb_direction_deg"])
-        cols[f"wall_direction_mean_error_deg{label}"] = mean_abs * np.mean(
-            c["crb_direction_deg"], axis=-1)
-        cols[f"wrong_side_fraction{label}"] = np.mean(c["wrong_side_union"], axis=-1)
-        cols[f"rp_rms{label}"] = np.sqrt(np.mean(c["crb_rp"] ** 2, axis=-1))
-        cols[f"diameter_rms{label}"] = np.sqrt(np.mean(c["crb_diameter_um"] ** 2, axis=-1))
-    cols["distance_rms"] = np.sqrt(np.mean(per["crb_distance_um"] ** 2, axis=-1))
-    cols["omega_mean_abs_error"] = mean_abs * np.mean(per["crb_omega"], axis=-1)
-    cols["speed_mean_rel_error"] = mean_abs * np.mean(per["crb_flow_speed_rel"], axis=-1)
-    per = {k: np.ascontiguousarray(v) for k, v in per.items()}
-    j = per["J"]
-    if j.shape[-1] == 4:  # frozen robot: (theta, rp, d, u), the recipe's prior
-        vt = van_trees_bound(j, geo.prior, geo.prior_weights)
-        cols["rp_rms_van_trees"], cols["diameter_rms_van_trees"] = vt[:, 1], vt[:, 2]
-    else:
-        cols["rp_rms_van_trees"] = cols["diameter_rms_van_trees"] = np.full(len(j), np.nan)
-    cols["direction_bound_quantile_0.9_deg"] = np.quantile(per["crb_direction_deg"], 0.9,
-                                                           axis=-1)
-    return [{k: float(v[i]) for k, v in cols.items()} for i in range(len(j))]

@@ -188,6 +188,26 @@ def test_cramer_rao_singular_and_masks():
     assert np.isinf(bb[1, 0]) and bb[1, 2] == pytest.approx(0.5)
 
 
+
+def test_cramer_rao_with_covariance_is_the_inverse_and_the_pseudo_inverse():
+    # one eigendecomposition for both: the bounds of cramer_rao, and J^-1 (well conditioned,
+    # wildly different units) or, for a singular J of unit diagonal, its pseudo-inverse (the
+    # inverse on its range, 0 on its null space)
+    from noisekit.estimation.bounds import _cramer_rao_covariance
+
+    a = np.array([[2.0, 0.3, 0.1], [0.3, 1.0, 0.2], [0.1, 0.2, 3.0]])
+    s = np.diag([1e-6, 1.0, 1e5])
+    ja = s @ a @ s
+    v = np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
+    w = np.array([0.0, 0.0, 1.0])
+    singular = 2.0 * np.outer(v, v) + np.outer(w, w)  # rank 2, null (1, -1, 0) / sqrt 2
+    crb, cov = _cramer_rao_covariance(np.stack([ja, singular]))
+    np.testing.assert_array_equal(crb, cramer_rao(np.stack([ja, singular])))
+    inv = np.linalg.inv(ja)
+    np.testing.assert_allclose(cov[0], inv, rtol=1e-12, atol=1e-12 * np.abs(inv).max())
+    pinv = np.outer(v, v) / 2.0 + np.outer(w, w)
+    np.testing.assert_allclose(cov[1], pinv, rtol=0, atol=1e-12)
+
 # --------------------------------------------------------------------------- windows
 def test_window_correlation_limits():
     rng = np.random.default_rng(5)

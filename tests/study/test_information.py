@@ -9,6 +9,7 @@ wrong-side probability lies between its lower (largest single hypothesis) and un
 """
 
 import numpy as np
+import pytest
 
 from noisekit.sensor.design import SensorDesign
 from noisekit.study.information import bound_summary, bounds_per_geometry
@@ -73,7 +74,7 @@ def test_surrogate_derivatives_agree_with_the_solvers_central_differences(flow):
 
 
 def test_batched_bound_rows_match_the_per_design_path(flow):
-    from noisekit.study.information import bound_rows
+    from noisekit.study.information import _bound_rows_reference, bound_rows
     from noisekit.study.sweep import design_grid
 
     s = flow.split("test").iloc[:60]
@@ -83,10 +84,21 @@ def test_batched_bound_rows_match_the_per_design_path(flow):
     designs = [(SensorArray(p.sensor_design(), p.time, rotation=p.rotation), p.speed_scale)
                for p in points]
     rows = bound_rows(flow, designs, s)
-    for (array, scale), row in zip(designs, rows, strict=True):
-        ref = bound_summary(bounds_per_geometry(flow, array, s, scale), s)
+    previous = _bound_rows_reference(flow, designs, s)
+    for (array, scale), row, old in zip(designs, rows, previous, strict=True):
+        per = bounds_per_geometry(flow, array, s, scale)
+        ref = bound_summary(per, s)
         assert row.keys() == ref.keys()
-        np.testing.assert_allclose([row[k] for k in ref], list(ref.values()), rtol=1e-10,
+        # the turning rows' J is summed in mode space instead of at the sensors: the same J
+        # to rounding, which moves a bound by about eps times the condition number kappa of
+        # the unit-diagonal J (kappa ~ 1e5 here at 1e-3 s and 2e-2 s, 4e8 at 0.5 s)
+        j = np.stack(per["J"].to_numpy())
+        diag = np.sqrt(np.einsum("gii->gi", j))
+        kappa = np.linalg.cond(j / diag[:, :, None] / diag[:, None, :]).max()
+        np.testing.assert_allclose([row[k] for k in ref], list(ref.values()),
+                                   rtol=1e-10 + np.finfo(float).eps * kappa, equal_nan=True)
+        # the previous arithmetic, the benchmark's baseline, is the per-design path's
+        np.testing.assert_allclose([old[k] for k in ref], list(ref.values()), rtol=1e-10,
                                    equal_nan=True)
     # a design's row does not depend on the other designs of the batch
     for i in (0, 3, len(designs) - 1):
@@ -112,3 +124,59 @@ def test_batched_bound_rows_of_an_empty_group_are_nan_without_warnings(flow):
     assert np.isfinite(row["rp_rms"])
     np.testing.assert_allclose([row[k] for k in ref], list(ref.values()), rtol=1e-10,
                                equal_nan=True)
+
+
+def test_turning_kernel_gives_the_per_design_fisher_information(flow):
+    # J and the wrong-side probabilities of the compiled mode-space kernel against the public
+    # per-design path (turning_derivatives, fisher_information at the sensors): equal to
+    # rounding, J relative to its diagonal, for aliased (n = 15, 20) and unaliased (n = 90)
+    # sensor counts, overlapping (rho -> 1 at 50 s) and separate (1e-3 s) windows
+    from noisekit.study import information as info
+    from noisekit.study.sweep import design_grid
+
+    s = flow.split("test").iloc[:30]
+    geo = info._Geometry(flow, s)
+    for n in (15, 20, 90):
+        points = design_grid(n=(n,), time=(1e-3, 0.5, 50.0), speed_scale=(2.0,))
+        arrays = [SensorArray(p.sensor_design(), p.time, rotation=True) for p in points]
+        per = info._turning_batch(geo, arrays, n, 2.0, info._noise_sds(arrays, {}), False)
+        for i, array in enumerate(arrays):
+            ref = bounds_per_geometry(flow, array, s, 2.0)
+            j, j_ref = per["J"][i], np.stack(ref["J"].to_numpy())
+            diag = np.sqrt(np.einsum("gii->gi", j_ref))
+            np.testing.assert_allclose(j / diag[:, :, None] / diag[:, None, :],
+                                       j_ref / diag[:, :, None] / diag[:, None, :],
+                                       rtol=0, atol=1e-13)
+            np.testing.assert_allclose(per["wrong_side_union"][i], ref["wrong_side_union"],
+                                       rtol=1e-12, atol=1e-300)
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 15, 30, 49, 90])
+def test_sensor_sum_pairs_against_direct_sums(n):
+    # sum_j Re(c e^{i k theta_j}) Re(c' e^{i l theta_j}) over n equally spaced sensors,
+    # directly and by the mode pairs (aliasing for n <= 2K)
+    from noisekit.study.information import _sensor_sum_pairs
+
+    rng = np.random.default_rng(n)
+    size = 25
+    c, c2 = rng.standard_normal((2, size)) + 1j * rng.standard_normal((2, size))
+    phases = np.exp(1j * np.outer(np.arange(size), 2 * np.pi * np.arange(n) / n))
+    direct = np.sum(np.real(c @ phases) * np.real(c2 @ phases))
+    k, l, a, b = _sensor_sum_pairs(n, size)
+    pairs = np.sum(a * c[k].real * c2[l].real + b * c[k].imag * c2[l].imag)
+    assert pairs == pytest.approx(direct, rel=1e-12, abs=1e-12 * n * size)
+
+
+def test_mixture_medians_newton_equal_the_bisection():
+    # heavy-tailed mixtures (sd over eight decades), unidentifiable (inf) components, a row
+    # with none identifiable (NaN): Newton's root is the bisection's to rounding
+    from noisekit.study.information import _mixture_median, _mixture_medians
+
+    rng = np.random.default_rng(3)
+    sd = np.exp(rng.normal(0.0, 3.0, (40, 200)))
+    sd[:5, :7] = np.inf
+    sd[5] = np.inf
+    out = _mixture_medians(sd)
+    expected = np.array([_mixture_median(row) for row in sd])
+    assert np.isnan(out[5]) and np.isnan(expected[5])
+    np.testing.assert_allclose(out, expected, rtol=1e-13, equal_nan=True)
