@@ -7,27 +7,62 @@ realizations, leaving out wrong-side estimates (> 90 deg off), divided by the Cr
 bound; the rp and diameter RMS divided by their local bounds. Over the set: the wrong-side
 fraction against the ideal detector's, and the rp and diameter RMS against the Van Trees
 bound. The issue's goals are stated where the ratios are used (report page).
+
+Oracles (:func:`oracle_directions`): on the same readings (same seeds and draws, so every
+comparison is paired), two estimators that know everything but the direction: the maximum
+likelihood with the exact template, and the posterior mean under a uniform prior on the
+direction. With the rest known, the direction's bound is 1 / sqrt(J_theta theta); for the
+frozen robot theta is orthogonal to (rp, d, u) in J (the wall-frame shape is real, its
+rotation derivative imaginary), so that is the Cramer-Rao bound above (to 1e-14 on the
+stored set). Where the oracles' ratio to the bound exceeds the goal's 1.3 too, the local
+bound is not attained at that SNR by estimators that know more than any real one (the
+threshold effect: competing lobes of the likelihood in the direction).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from scipy.stats import chi2
 
 from ..estimation.bounds import recipe_prior_information
+from ..estimation.orientation import angle_error
 from ..sensor.design import SensorDesign
+from ..validation import require_count, require_seed
 from .flow import FlowSet
-from .information import bound_summary, bounds_per_geometry
+from .information import SENSITIVITY_MODES, bound_summary, bounds_per_geometry
 from .montecarlo import monte_carlo
+from .patterns import _evaluate_modes
 from .sensor_array import SensorArray
 from .tracking import rms_right_side
 
-__all__ = ["efficiency_study"]
+__all__ = ["efficiency_study", "oracle_directions", "oracle_columns", "oracle_summary"]
+
+
+#: Modes of the oracles' template: the bounds' truncation (modes above are below 5e-9 Pa in
+#: the stored set, 1e-7 of the smallest noise s.d. here).
+ORACLE_MODES = SENSITIVITY_MODES
+#: Nodes of the oracles' global grid over the rotation (0.70 deg apart). The log-likelihood
+#: is a trigonometric polynomial of degree n floor(2 K / n) <= 2 K (30 for n = 30): the grid
+#: resolves it with 17 nodes per period of its highest harmonic.
+ORACLE_GRID = 512
+ORACLE_NEWTON = 3
+#: A sharp posterior lobe (sigma = 1 / sqrt(-L''(delta_ML)) below the global step h) is
+#: integrated on a local grid out to this many global steps from the ML (6 sigma or more:
+#: the lobe's tail there is below exp(-18) of its peak).
+ORACLE_LOBE_HALF_WIDTH = 6
+#: The issue's goal: right-side RMS direction error at most this times the bound.
+GOAL_RATIO = 1.3
 
 
 def efficiency_study(flow: FlowSet, design: SensorDesign, times, *, realizations: int = 30,
-                     seed: int = 0) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(summary, per-geometry frame) over ``times`` (s) for the frozen robot."""
+                     seed: int = 0, oracle: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(summary, per-geometry frame) over ``times`` (s) for the frozen robot.
+
+    With ``oracle`` (default) both frames also carry the oracles' columns on the same
+    readings (:func:`oracle_columns`, :func:`oracle_summary`; about 0.1 s per time for 200
+    geometries x 30 realizations).
+    """
     summary, per_geometry = [], []
     samples = flow.split("test")
     for t in times:
@@ -54,6 +89,11 @@ def efficiency_study(flow: FlowSet, design: SensorDesign, times, *, realizations
             "diameter_ratio": np.sqrt(np.mean(d_err**2, axis=1))
             / bounds["crb_diameter_um"].to_numpy(),
         })
+        if oracle:
+            o = oracle_directions(flow, array, samples, realizations=realizations, seed=seed)
+            for key, v in oracle_columns(o, g["crb_direction_deg"].to_numpy()).items():
+                g[key] = v
+            g["right_side_count"] = (~wrong).sum(axis=1)
         per_geometry.append(g)
         tight = g[g["crb_direction_deg"] < 3.0]
         b = bound_summary(bounds, samples)
@@ -94,4 +134,213 @@ def efficiency_study(flow: FlowSet, design: SensorDesign, times, *, realizations
             "diameter_ratio_to_van_trees": float(np.sqrt(np.mean(d_err**2))
                                                  / b["diameter_rms_van_trees"]),
         })
+        if oracle:
+            summary[-1].update(oracle_summary(tight))
     return pd.DataFrame(summary), pd.concat(per_geometry, ignore_index=True)
+
+
+def oracle_columns(errors: dict[str, np.ndarray], crb_deg: np.ndarray) -> dict:
+    """Per geometry, from :func:`oracle_directions`' errors (rad, (G, R)) and the bound
+    (deg, (G,)): each oracle's right-side RMS over the bound (``oracle_ml_direction_ratio``,
+    ``oracle_mmse_direction_ratio``; the efficient estimator's metric) and wrong-side
+    fraction, and the posterior mean's RMS over every estimate over the bound
+    (``oracle_mmse_direction_ratio_all``: what its optimality is about)."""
+    out = {}
+    for name in ("ml", "mmse"):
+        err = np.degrees(np.abs(errors[name]))
+        wrong = err > 90.0
+        out[f"oracle_{name}_direction_ratio"] = rms_right_side(err, wrong) / crb_deg
+        out[f"oracle_{name}_wrong_side"] = wrong.mean(axis=1)
+        out[f"oracle_{name}_right_side_count"] = (~wrong).sum(axis=1)
+    err = np.degrees(errors["mmse"])
+    out["oracle_mmse_direction_ratio_all"] = np.sqrt(np.mean(err**2, axis=1)) / crb_deg
+    return out
+
+
+def chance_exceedance(count, ratio: float = GOAL_RATIO) -> np.ndarray:
+    """P(RMS of N Gaussian errors > ``ratio`` x their s.d.) = P(chi2_N > ratio^2 N) for
+    N = ``count``: the chance that an estimator at the bound misses the goal in the Monte
+    Carlo (0.011 for N = 30); NaN where N = 0."""
+    n = np.asarray(count, dtype=float)
+    return np.where(n > 0, chi2.sf(ratio**2 * n, np.maximum(n, 1.0)), np.nan)
+
+
+def oracle_summary(tight: pd.DataFrame, ratio: float = GOAL_RATIO) -> dict:
+    """Over the geometries ``tight`` (rows of the per-geometry frame, those whose bound is
+    below 3 deg): the fraction within ``ratio`` for the efficient estimator and the two
+    oracles; the number of failures of each and how many of the efficient estimator's are
+    the oracles' too; the oracles' median ratios; the failures expected by Monte Carlo
+    chance alone for an estimator at the bound (:func:`chance_exceedance`, summed)."""
+    fail = {"efficient": tight["direction_ratio"].to_numpy() > ratio,
+            "oracle_ml": tight["oracle_ml_direction_ratio"].to_numpy() > ratio,
+            "oracle_mmse": tight["oracle_mmse_direction_ratio"].to_numpy() > ratio}
+    out = {}
+    for name in ("oracle_ml", "oracle_mmse"):
+        r = tight[f"{name}_direction_ratio"]
+        out[f"{name}_direction_ratio_median"] = float(r.median())
+        out[f"{name}_direction_ratio_max"] = float(r.max())
+        out[f"{name}_fraction_within_{ratio:g}"] = float((r <= ratio).mean())
+    out["oracle_mmse_direction_ratio_all_median"] = float(
+        tight["oracle_mmse_direction_ratio_all"].median())
+    for name, f in fail.items():
+        out[f"{name}_failures"] = int(f.sum())
+    out["efficient_failures_also_oracle_ml"] = int((fail["efficient"] & fail["oracle_ml"]).sum())
+    out["efficient_failures_also_oracle_mmse"] = int((fail["efficient"]
+                                                      & fail["oracle_mmse"]).sum())
+    out["efficient_failures_also_either_oracle"] = int(
+        (fail["efficient"] & (fail["oracle_ml"] | fail["oracle_mmse"])).sum())
+    out["failures_expected_by_chance"] = float(np.nansum(chance_exceedance(
+        tight["right_side_count"].to_numpy(), ratio)))
+    return out
+
+
+def oracle_directions(flow: FlowSet, array: SensorArray, samples: pd.DataFrame, *,
+                      realizations: int = 30, seed: int = 0) -> dict[str, np.ndarray]:
+    """The oracles' direction errors on the Monte Carlo's first-window readings.
+
+    An oracle knows everything but the direction: the noise-free readings of the array for
+    the geometry (pattern shape and amplitude, with its sign), up to a rotation delta of the
+    robot. With mu(delta) the mean readings at orientation psi + delta (``mean_readings``,
+    modes k <= ``ORACLE_MODES``) and w_s = 1 / sigma_s^2 the design's noise, the exact
+    log-likelihood of the readings f (2, n) is, up to a constant,
+
+        L(delta) = sum_s w_s [f_s . mu_s(delta) - |mu_s(delta)|^2 / 2]
+                 = Re sum_k gamma_k exp(i k delta),                                (OL)
+
+    with the linear part's gamma_k = sum_s w_s C_{s,k} conj(F_s[k mod n]) (C_{s,k} =
+    c_k D_{s,k} exp(i k psi) the readings' mode coefficients, F_s the DFT of f_s over the
+    sensors) and the quadratic part 2 pi / n periodic (rotating by one sensor spacing
+    permutes the sensors), harmonics k = m n (m <= 2 K / n), read off its values at
+    2 floor(2 K / n) + 1 nodes of one period. Two estimators of delta:
+
+    * ``ml``: the maximum of (OL) (the matched filter with the exact template): the higher
+      of the two highest peaks of a global grid of ``ORACLE_GRID`` nodes, each refined by
+      ``ORACLE_NEWTON`` Newton steps from its parabola's vertex.
+    * ``mmse``: the posterior mean on the circle under a uniform prior, arg int exp(L)
+      exp(i delta) d delta: the trapezoid rule on the global grid where the lobe at the ML
+      is at least a grid step wide (relative error below 2 exp(-2 pi^2) = 5e-9 for a
+      Gaussian lobe); otherwise the lobe on a local grid of steps h / 2^j <= sigma out to
+      +- ``ORACLE_LOBE_HALF_WIDTH`` h, the global nodes outside it for the rest. It
+      minimises the mean of |exp(i theta_hat) - exp(i theta)|^2 = 4 sin^2(e / 2) (e^2 for
+      small errors e) over the prior, i.e. over the robot's orientation, among all
+      estimators with everything else known.
+
+    The readings are the Monte Carlo's (:func:`~noisekit.study.montecarlo.monte_carlo`):
+    the same generator (``SeedSequence(seed, spawn_key=(n,))``) and the same draws through
+    ``SensorArray._readings`` for both windows, of which the first is used. ``samples``
+    must be the test split or a prefix of it (a prefix's first-window draws are the
+    split's). Frozen robot only (``rotation=False``).
+
+    Returns the signed direction errors theta_hat - theta_true (rad, wrapped to [-pi, pi))
+    of both oracles, (G, R) each (keys ``ml``, ``mmse``), and ``sharp`` (G, R): where the
+    local grid was used.
+    """
+    if array.rotation:
+        raise ValueError("oracle_directions needs a frozen robot (rotation=False)")
+    if not array.noise:
+        raise ValueError("oracle_directions needs noisy readings (noise=True)")
+    realizations = require_count("realizations", realizations, 1)
+    seed = require_seed("seed", seed)
+    modes = flow.modes[flow.rows(samples.index)]
+    psi, omega = samples["psi"].to_numpy(), samples["omega"].to_numpy()
+    rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(array.n,)))
+    f0, _ = array._readings(modes, psi, omega, realizations, rng, 1.0)  # (G, R, 2, n)
+    gamma = _likelihood_series(modes[..., : ORACLE_MODES + 1], psi, f0,
+                               1.0 / array.noise_sd() ** 2)
+    gamma = gamma.reshape(-1, gamma.shape[-1])
+    delta_ml, delta_mmse, sharp = _oracles(gamma)
+    shape = f0.shape[:2]
+    # the readings look like the robot turned by delta: theta_hat = theta_true - delta
+    return {"ml": angle_error(-delta_ml, 0.0).reshape(shape),
+            "mmse": angle_error(-delta_mmse, 0.0).reshape(shape),
+            "sharp": sharp.reshape(shape)}
+
+
+def _likelihood_series(modes: np.ndarray, psi: np.ndarray, f: np.ndarray,
+                       w: np.ndarray) -> np.ndarray:
+    """gamma_k, k = 0..Kmax, of (OL) for readings ``f`` (G, R, 2, n) of geometries with
+    vessel-frame ``modes`` (G, 2, K + 1) at orientations ``psi`` (G,), weights ``w`` (2,)
+    = 1 / sigma_s^2 (Pa^-2). The constant term is dropped (gamma_0 = 0)."""
+    n, kk = f.shape[-1], modes.shape[-1] - 1
+    k = np.arange(kk + 1)
+    c = modes * np.where(k == 0, 1.0, 2.0) * np.exp(1j * k * psi[:, None, None])  # C_{s,k}
+    spectrum = np.fft.fft(f, axis=-1)[..., k % n]  # F_s[k mod n], (G, R, 2, K + 1)
+    linear = np.einsum("s,gsk,grsk->grk", w, c, np.conj(spectrum))
+    harmonics = 2 * kk // n  # the quadratic part's harmonics m n, m = 0..harmonics
+    p = 2 * harmonics + 1
+    nodes = 2.0 * np.pi * np.arange(p) / (n * p)
+    mu = _evaluate_modes(modes[:, None], psi[:, None] + nodes, n)  # (G, P, 2, n)
+    energy = np.einsum("s,gpsj->gp", w, mu**2)
+    e = np.fft.fft(energy, axis=-1) / p  # e_m, sum_m e_m exp(i m n delta)
+    kmax = max(kk, n * harmonics)
+    gamma = np.zeros(f.shape[:2] + (kmax + 1,), dtype=complex)
+    gamma[..., : kk + 1] = linear
+    for m in range(1, harmonics + 1):  # -|mu|^2 / 2 = -(e_0 + 2 Re sum_m e_m ...) / 2
+        gamma[..., m * n] -= e[:, None, m]
+    gamma[..., 0] = 0.0
+    return gamma
+
+
+def _series_at(gamma: np.ndarray, delta: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(L, L', L'') of L(delta) = Re sum_k gamma_k exp(i k delta) for ``gamma`` (B, K + 1)
+    at ``delta`` (B, C)."""
+    k = np.arange(gamma.shape[-1], dtype=float)
+    e = np.exp(1j * delta[..., None] * k) * gamma[:, None, :]
+    return e.real.sum(axis=-1), -(e.imag @ k), -(e.real @ k**2)
+
+
+def _oracles(gamma: np.ndarray):
+    """(delta_ML, delta_MMSE, sharp) for the series ``gamma`` (B, K + 1) of (OL)."""
+    q = ORACLE_GRID
+    h = 2.0 * np.pi / q
+    spectrum = np.zeros((len(gamma), q // 2 + 1), dtype=complex)
+    spectrum[:, : gamma.shape[-1]] = gamma
+    grid = np.fft.irfft(spectrum, n=q, axis=-1) * (q / 2.0)  # L at delta_q = q h, (B, Q)
+    rows = np.arange(len(grid))
+    # The grid's two highest peaks, each refined by Newton on L' = 0 from the vertex of the
+    # parabola through its three nodes; the higher maximum wins.
+    padded = np.concatenate([grid[:, -1:], grid, grid[:, :1]], axis=-1)
+    peak = (grid >= padded[:, :-2]) & (grid > padded[:, 2:])
+    height = np.where(peak, grid, -np.inf)
+    first = np.argmax(height, axis=-1)
+    height[rows, first] = -np.inf
+    top = np.stack([first, np.argmax(height, axis=-1)], axis=-1)  # (B, 2)
+    up, down = padded[rows[:, None], top + 2], padded[rows[:, None], top]
+    mid = grid[rows[:, None], top]
+    drop = 2.0 * mid - up - down
+    vertex = np.where(drop > 0, 0.5 * (up - down) / np.where(drop > 0, drop, 1.0), 0.0)
+    delta = h * (top + np.clip(vertex, -0.5, 0.5))
+    for _ in range(ORACLE_NEWTON):
+        _, g1, g2 = _series_at(gamma, delta)
+        step = np.where(g2 < 0, -g1 / np.where(g2 < 0, g2, -1.0), np.sign(g1) * h)
+        delta = delta + np.clip(step, -h, h)
+    value, _, curvature = _series_at(gamma, delta)  # (a start off a peak climbs to one)
+    best = np.argmax(value, axis=-1)[:, None]
+    ml = np.take_along_axis(delta, best, axis=-1)[:, 0]
+    top_value = np.take_along_axis(value, best, axis=-1)[:, 0]
+    curvature = np.take_along_axis(curvature, best, axis=-1)[:, 0]
+    sigma = 1.0 / np.sqrt(np.maximum(-curvature, 1e-300))
+    # the posterior, relative to its maximum (weights <= 1 up to the Newton's last digits)
+    weight = np.exp(grid - top_value[:, None], out=grid)
+    sharp = np.flatnonzero(sigma < h)
+    half = ORACLE_LOBE_HALF_WIDTH
+    if sharp.size:  # the lobe's global nodes, |delta_q - ML| <= half h, give way to a local grid
+        centre = ml[sharp] / h
+        near = np.round(centre)[:, None] + np.arange(-half - 1, half + 2)
+        inside = np.abs(near - centre[:, None]) <= half
+        weight[sharp[:, None], np.mod(near, q).astype(int)] *= ~inside
+    nodes = h * np.arange(q)
+    mean = (weight @ np.cos(nodes) + 1j * (weight @ np.sin(nodes))) * h
+    if sharp.size:
+        # shared local nodes ML + offsets, spaced at most the narrowest lobe's sigma (trapezoid
+        # error below 2 exp(-2 pi^2) relative for a Gaussian lobe) by halvings of h
+        step = h / 2.0 ** np.ceil(np.log2(h / np.min(sigma[sharp])))
+        offsets = step * np.arange(-round(half * h / step), round(half * h / step) + 1)
+        k = np.arange(gamma.shape[-1])
+        shifted = gamma[sharp] * np.exp(1j * k * ml[sharp, None])  # (S, K + 1)
+        local = np.real(shifted @ np.exp(1j * np.outer(k, offsets)))  # L(ML + offsets)
+        lw = np.exp(local - top_value[sharp, None], out=local)
+        mean[sharp] += (lw @ np.exp(1j * offsets)) * np.exp(1j * ml[sharp]) * step
+    sharp_mask = np.zeros(len(grid), dtype=bool)
+    sharp_mask[sharp] = True
+    return np.mod(ml, 2.0 * np.pi), np.mod(np.angle(mean), 2.0 * np.pi), sharp_mask
