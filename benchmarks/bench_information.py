@@ -5,15 +5,18 @@ Measures, in one process (best of ``--repeat``):
 * the bound core for the whole default sweep: Fisher information and Cramer-Rao bounds of
   420 designs x 200 geometries x 4 parameters (frozen robot, n = 30, both axes), and the
   full bound columns of the sweep (derivatives, bounds, wrong side, Van Trees, summaries) for
-  every default design, one after another (baseline) and batched (bound_rows);
+  every default design: one after another (the per-design path), batched by the previous
+  arithmetic (``information._bound_rows_reference``: NumPy turning chunks at the sensors,
+  bisection medians; the baseline) and batched as the sweep runs it (bound_rows: the
+  mode-space kernel), wall and CPU seconds, with the ratio to the baseline and the largest
+  relative difference of every column from it;
 * the estimators' throughput on batched noisy readings (reference design, 5 ms): the
   paper's direction to the wall (the baseline, peak of |f_t|), the efficient direction
   estimator (matched filter), the efficient estimator with posterior rp and d, and the
   sequence estimator per window count; ratios against the baseline.
 
 Run: ``OPENBLAS_NUM_THREADS=1 python3 benchmarks/bench_information.py --markdown`` (about a
-minute). The bound columns are timed twice: the per-design path (the baseline) and the
-batched ``bound_rows`` that the sweep runs, with their ratio and largest difference.
+minute). The kernel is compiled (or loaded from numba's cache) on a one-design batch first.
 """
 
 from __future__ import annotations
@@ -29,19 +32,30 @@ from noisekit.estimation.orientation import direction_to_wall
 from noisekit.estimation.sequence import sequence_estimate
 from noisekit.sensor.design import SensorDesign
 from noisekit.study.flow import load_flow
-from noisekit.study.information import bound_rows, bound_summary, bounds_per_geometry
+from noisekit.study.information import (
+    _bound_rows_reference,
+    bound_rows,
+    bound_summary,
+    bounds_per_geometry,
+)
 from noisekit.study.montecarlo import efficient_on_array
 from noisekit.study.sensor_array import SensorArray
 from noisekit.study.sweep import default_grid
 
 
 def best(f, repeat: int) -> float:
-    times = []
+    return timed(f, repeat)[0]
+
+
+def timed(f, repeat: int) -> tuple[float, float, object]:
+    """(wall s, CPU s, result) of ``f``: the best of ``repeat`` calls each, the last result."""
+    wall, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        t0, c0 = time.perf_counter(), time.process_time()
+        out = f()
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return min(wall), min(cpu), out
 
 
 def main(argv=None) -> None:
@@ -68,24 +82,43 @@ def main(argv=None) -> None:
     designs = [(SensorArray(p.sensor_design(), p.time, rotation=p.rotation), p.speed_scale)
                for p in grid]
 
-    def columns():  # the baseline: the per-design path, one design after another
+    def columns():  # the per-design path, one design after another
         return [bound_summary(bounds_per_geometry(flow, a, test, s), test) for a, s in designs]
+
+    def previous():  # the baseline: the previous batched arithmetic
+        return _bound_rows_reference(flow, designs, test)
 
     def batched():  # what the sweep runs: bound_rows over all designs at once
         return bound_rows(flow, designs, test)
 
-    per_design = best(columns, 1)
-    fast = best(batched, args.repeat)
-    ref, new = columns(), batched()
-    worst = max(abs(r[k] - q[k]) / abs(q[k]) for r, q in zip(new, ref, strict=True)
-                for k in q if np.isfinite(q[k]) and q[k] != 0)
-    rows.append(("bound columns of the default sweep, per design (baseline)", per_design, "s",
-                 float("nan")))
-    rows.append(("bound columns of the default sweep, batched (bound_rows)", fast, "s",
-                 float("nan")))
-    notes.append(f"bound columns: batched / per-design time = {fast / per_design:.3g} "
-                 f"(speed-up {per_design / fast:.3g}x); largest relative difference of a "
-                 f"bound number {worst:.1e}")
+    bound_rows(flow, designs[:1], test)  # compile (or load) the kernel
+    *per_design, ref = timed(columns, 1)
+    *base, old = timed(previous, args.repeat)
+    *fast, new = timed(batched, args.repeat)
+
+    def largest(rows, against):  # per column: the largest relative difference
+        out = {}
+        for r, q in zip(rows, against, strict=True):
+            for k in q:
+                if np.isfinite(q[k]) and q[k] != 0:
+                    out[k] = max(out.get(k, 0.0), abs(r[k] - q[k]) / abs(q[k]))
+        return out
+
+    for label, (wall, cpu) in (("per design", per_design), ("batched, previous arithmetic "
+                               "(baseline)", base), ("batched (bound_rows)", fast)):
+        rows.append((f"bound columns of the default sweep, {label}, wall", wall, "s",
+                     float("nan")))
+        rows.append((f"bound columns of the default sweep, {label}, CPU", cpu, "s",
+                     float("nan")))
+    notes.append(f"bound columns: bound_rows / previous batched = {fast[0] / base[0]:.3g} "
+                 f"wall, {fast[1] / base[1]:.3g} CPU (speed-up {base[1] / fast[1]:.3g}x CPU); "
+                 f"previous batched / per design = {base[1] / per_design[1]:.3g} CPU")
+    notes.append(f"bound columns: largest relative difference of the previous batched rows from "
+                 f"the per-design path {max(largest(old, ref).values()):.1e}, of bound_rows "
+                 f"{max(largest(new, ref).values()):.1e}")
+    diff = largest(new, old)
+    notes.append("bound_rows against the previous arithmetic, largest relative difference per "
+                 "column: " + ", ".join(f"{k} {v:.1e}" for k, v in diff.items()))
 
     rng = np.random.default_rng(0)
     ids = rng.choice(test.index.to_numpy(), args.readings)
