@@ -36,15 +36,16 @@ from .patterns import _evaluate_modes
 from .sensor_array import SensorArray
 from .tracking import rms_right_side
 
-__all__ = ["efficiency_study", "oracle_directions", "oracle_columns", "oracle_summary"]
+__all__ = ["efficiency_study", "oracle_directions", "oracle_columns", "oracle_summary",
+           "chance_exceedance"]
 
 
 #: Modes of the oracles' template: the bounds' truncation (modes above are below 5e-9 Pa in
 #: the stored set, 1e-7 of the smallest noise s.d. here).
 ORACLE_MODES = SENSITIVITY_MODES
 #: Nodes of the oracles' global grid over the rotation (0.70 deg apart). The log-likelihood
-#: is a trigonometric polynomial of degree n floor(2 K / n) <= 2 K (30 for n = 30): the grid
-#: resolves it with 17 nodes per period of its highest harmonic.
+#: is a trigonometric polynomial of degree max(K, n floor(2 K / n)) (30 for n = 30, K = 24):
+#: the grid resolves it with 17 nodes per period of its highest harmonic.
 ORACLE_GRID = 512
 ORACLE_NEWTON = 3
 #: A sharp posterior lobe (sigma = 1 / sqrt(-L''(delta_ML)) below the global step h) is
@@ -60,8 +61,8 @@ def efficiency_study(flow: FlowSet, design: SensorDesign, times, *, realizations
     """(summary, per-geometry frame) over ``times`` (s) for the frozen robot.
 
     With ``oracle`` (default) both frames also carry the oracles' columns on the same
-    readings (:func:`oracle_columns`, :func:`oracle_summary`; about 0.1 s per time for 200
-    geometries x 30 realizations).
+    readings (:func:`oracle_columns`, :func:`oracle_summary`; 0.2 to 0.4 s of CPU per time
+    for 200 geometries x 30 realizations).
     """
     summary, per_geometry = [], []
     samples = flow.split("test")
@@ -143,8 +144,9 @@ def oracle_columns(errors: dict[str, np.ndarray], crb_deg: np.ndarray) -> dict:
     """Per geometry, from :func:`oracle_directions`' errors (rad, (G, R)) and the bound
     (deg, (G,)): each oracle's right-side RMS over the bound (``oracle_ml_direction_ratio``,
     ``oracle_mmse_direction_ratio``; the efficient estimator's metric) and wrong-side
-    fraction, and the posterior mean's RMS over every estimate over the bound
-    (``oracle_mmse_direction_ratio_all``: what its optimality is about)."""
+    fraction, and the posterior mean's RMS over every estimate, wrong-side ones included,
+    over the bound (``oracle_mmse_direction_ratio_all``: its optimality is about all of
+    them, the goal's metric leaves some out)."""
     out = {}
     for name in ("ml", "mmse"):
         err = np.degrees(np.abs(errors[name]))
@@ -170,7 +172,8 @@ def oracle_summary(tight: pd.DataFrame, ratio: float = GOAL_RATIO) -> dict:
     below 3 deg): the fraction within ``ratio`` for the efficient estimator and the two
     oracles; the number of failures of each and how many of the efficient estimator's are
     the oracles' too; the oracles' median ratios; the failures expected by Monte Carlo
-    chance alone for an estimator at the bound (:func:`chance_exceedance`, summed)."""
+    chance alone for an estimator at the bound (:func:`chance_exceedance` summed over the
+    geometries, N their efficient estimator's right-side counts, ``right_side_count``)."""
     fail = {"efficient": tight["direction_ratio"].to_numpy() > ratio,
             "oracle_ml": tight["oracle_ml_direction_ratio"].to_numpy() > ratio,
             "oracle_mmse": tight["oracle_mmse_direction_ratio"].to_numpy() > ratio}
