@@ -79,7 +79,7 @@ def _fit(est, f, window, w, reference):
     b, nw = f.shape[:2]
     m = est.modes
     k = np.arange(1, m + 1)
-    c = _coefficients(f, m)[..., 1:]  # (B, W, 2, M)
+    c = np.ascontiguousarray(_coefficients(f, m)[..., 1:])  # (B, W, 2, M)
     centres = window * (np.arange(nw) + 0.5)
     # 1. omega from the stacked shifts between consecutive windows
     if nw > 1:
@@ -126,19 +126,24 @@ def _refine_omega(c, centres, omega, span, count, window, w, template,
     """Coarse-to-fine maximisation of the profiled likelihood over omega: ``stages`` grids of
     ``count`` (then ``OMEGA_GRID``) nodes, each 5x finer around the best node and closed by a
     parabola; returns (omega, last step). :func:`_refine_omega_reference` with the scores of
-    every grid from the compiled :func:`_profile_rows`."""
-    c_re, c_im = np.ascontiguousarray(c.real), np.ascontiguousarray(c.imag)
-    k = np.arange(1, c.shape[-1] + 1)
+    every grid from the compiled :func:`_profile_rows` (:func:`_profiles`)."""
+    c_re = np.ascontiguousarray(c.real).reshape(*c.shape[:2], -1)  # (B, W, 2M)
+    c_im = np.ascontiguousarray(c.imag).reshape(*c.shape[:2], -1)
+    return _omega_stages(lambda trials: _profiles(c_re, c_im, trials, window, w, template),
+                         omega, span, count, stages)
+
+
+def _profiles(c_re, c_im, trials, window, w, template) -> np.ndarray:
+    """:func:`_profile` (B, T) at trial omegas ``trials`` (B, T), rad/s, of windows back to
+    back (tau_j = (j + 1/2) ``window``), for coefficients with real and imaginary parts
+    ``c_re``, ``c_im`` (B, W, 2M) and a template R (2, M); by :func:`_profile_rows`."""
+    m = template.shape[-1]
+    k = np.arange(1, m + 1)
     nodes = np.pi * (2.0 * np.arange(GRID) / GRID - 1.0)  # as efficient._maximise
-    cos_kt, sin_kt = np.cos(np.outer(k, nodes)), np.sin(np.outer(k, nodes))
-    template = np.ascontiguousarray(template, dtype=float)
-    w = np.ascontiguousarray(w, dtype=float)
-
-    def score(trials):
-        return _profile_rows(c_re, c_im, np.ascontiguousarray(trials), float(window),
-                             float(centres[0]), w, template, cos_kt, sin_kt, NEWTON)
-
-    return _omega_stages(score, omega, span, count, stages)
+    return _profile_rows(c_re, c_im, np.ascontiguousarray(trials, dtype=float),
+                         float(window), np.ascontiguousarray(w, dtype=float),
+                         np.ascontiguousarray(template, dtype=float),
+                         np.cos(np.outer(k, nodes)), np.sin(np.outer(k, nodes)), NEWTON)
 
 
 def _refine_omega_reference(c, centres, omega, span, count, window, w, template,
@@ -170,18 +175,23 @@ def _omega_stages(score_of, omega, span, count, stages):
 
 
 @numba.njit(cache=True, nogil=True)
-def _profile_rows(c_re, c_im, trials, window, centre0, w, template, cos_kt, sin_kt, newton
+def _profile_rows(c_re, c_im, trials, window, w, template, cos_kt, sin_kt, newton
                   ):  # pragma: no cover - compiled
-    """Reading by reading, :func:`_profile` at each trial omega of ``trials`` (B, T), rad/s:
-    the stack by Horner's rule, the attenuated template, the matched filter (the best of the
-    grid of angles whose cos(k theta), sin(k theta) are ``cos_kt``, ``sin_kt`` (M, GRID),
-    then ``newton`` Newton steps, as efficient._maximise) and G^2 / (W sum w T^2)."""
-    rows, nw, _, m = c_re.shape
+    """Reading by reading, :func:`_profile` at each trial omega of ``trials`` (B, T), rad/s,
+    for coefficients ``c_re`` + i ``c_im`` (B, W, 2M) of windows ``window`` s long, back to
+    back: the stack by Horner's rule, the attenuated template, the matched filter (the best
+    of the grid of angles whose cos(k theta), sin(k theta) are ``cos_kt``, ``sin_kt``
+    (M, GRID), then ``newton`` Newton steps, as efficient._maximise) and G^2 / (W sum w T^2).
+    The reference's operations, but exp(i k omega t_w) and exp(i k omega t_w / 2) as powers
+    of k = 1 (and sin(k omega t_w / 2), sinc's numerator, from the latter) and the sums in
+    another order: equal to it to rounding."""
+    rows, nw, m2 = c_re.shape
+    m = m2 // 2
     nt = trials.shape[1]
     grid = cos_kt.shape[1]
     out = np.empty((rows, nt))
-    sr, si = np.empty((2, m)), np.empty((2, m))
-    zr, zi, z0r, z0i = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    sr, si, zr, zi = np.empty(2 * m), np.empty(2 * m), np.empty(2 * m), np.empty(2 * m)
+    z0r, z0i = np.empty(m), np.empty(m)
     tmpl = np.empty((2, m))
     br, bi = np.empty(m), np.empty(m)
     g = np.empty(grid)
@@ -189,36 +199,59 @@ def _profile_rows(c_re, c_im, trials, window, centre0, w, template, cos_kt, sin_
     for r in range(rows):
         for t in range(nt):
             omega = trials[r, t]
+            # z_k = exp(i k omega t_w) and z0_k = exp(i k omega t_w / 2) (the first window's
+            # centre) as powers of k = 1; sin(k omega t_w / 2) = Im z0_k is sinc's numerator
+            arg = omega * window
+            c1, s1 = np.cos(arg), np.sin(arg)
+            h1, hs1 = np.cos(0.5 * arg), np.sin(0.5 * arg)
+            zr[0], zi[0], z0r[0], z0i[0] = c1, s1, h1, hs1
+            for q in range(1, m):
+                zr[q] = zr[q - 1] * c1 - zi[q - 1] * s1
+                zi[q] = zr[q - 1] * s1 + zi[q - 1] * c1
+                z0r[q] = z0r[q - 1] * h1 - z0i[q - 1] * hs1
+                z0i[q] = z0r[q - 1] * hs1 + z0i[q - 1] * h1
+            for q in range(m):  # the same z_k for both components
+                zr[m + q], zi[m + q] = zr[q], zi[q]
             norm = 0.0
             for q in range(m):
-                kw = (q + 1) * omega
-                arg = kw * window
-                zr[q], zi[q] = np.cos(arg), np.sin(arg)
-                arg0 = kw * centre0
-                z0r[q], z0i[q] = np.cos(arg0), np.sin(arg0)
-                x = arg / (2.0 * np.pi)  # np.sinc(x) = sin(pi x) / (pi x)
+                x = (q + 1) * omega * window / (2.0 * np.pi)  # sinc(x) = sin(pi x) / (pi x)
                 y = np.pi * (x if x != 0.0 else 1e-20)
-                atten = np.sin(y) / y
+                atten = z0i[q] / y if x != 0.0 else np.sin(y) / y
                 for s in range(2):
                     tmpl[s, q] = template[s, q] * atten
                     norm += w[s] * tmpl[s, q] ** 2
-            # Horner's rule over the windows, the (component, mode) chains side by side, real
-            # and imaginary parts apart (as numpy's complex product: (a b)_r = a_r b_r -
-            # a_i b_i, (a b)_i = a_r b_i + a_i b_r)
-            for s in range(2):
-                for q in range(m):
-                    sr[s, q] = c_re[r, nw - 1, s, q]
-                    si[s, q] = c_im[r, nw - 1, s, q]
-            for j in range(nw - 2, -1, -1):
-                for s in range(2):
-                    for q in range(m):
-                        a_r, a_i = sr[s, q], si[s, q]
-                        sr[s, q] = (a_r * zr[q] - a_i * zi[q]) + c_re[r, j, s, q]
-                        si[s, q] = (a_r * zi[q] + a_i * zr[q]) + c_im[r, j, s, q]
+            # Horner's rule over the windows, real and imaginary parts apart (as numpy's
+            # complex product: (a z)_r = a_r z_r - a_i z_i, (a z)_i = a_r z_i + a_i z_r), four
+            # of the (component, mode) chains at a time in registers, then any left over
+            last = nw - 1
+            for i in range(0, 2 * m - 3, 4):
+                xr0, xr1, xr2, xr3 = zr[i], zr[i + 1], zr[i + 2], zr[i + 3]
+                xi0, xi1, xi2, xi3 = zi[i], zi[i + 1], zi[i + 2], zi[i + 3]
+                a0, a1, a2, a3 = (c_re[r, last, i], c_re[r, last, i + 1],
+                                  c_re[r, last, i + 2], c_re[r, last, i + 3])
+                b0, b1, b2, b3 = (c_im[r, last, i], c_im[r, last, i + 1],
+                                  c_im[r, last, i + 2], c_im[r, last, i + 3])
+                for j in range(nw - 2, -1, -1):
+                    a0, b0 = ((a0 * xr0 - b0 * xi0) + c_re[r, j, i],
+                              (a0 * xi0 + b0 * xr0) + c_im[r, j, i])
+                    a1, b1 = ((a1 * xr1 - b1 * xi1) + c_re[r, j, i + 1],
+                              (a1 * xi1 + b1 * xr1) + c_im[r, j, i + 1])
+                    a2, b2 = ((a2 * xr2 - b2 * xi2) + c_re[r, j, i + 2],
+                              (a2 * xi2 + b2 * xr2) + c_im[r, j, i + 2])
+                    a3, b3 = ((a3 * xr3 - b3 * xi3) + c_re[r, j, i + 3],
+                              (a3 * xi3 + b3 * xr3) + c_im[r, j, i + 3])
+                sr[i], sr[i + 1], sr[i + 2], sr[i + 3] = a0, a1, a2, a3
+                si[i], si[i + 1], si[i + 2], si[i + 3] = b0, b1, b2, b3
+            for i in range(2 * m - (2 * m) % 4, 2 * m):
+                a0, b0 = c_re[r, last, i], c_im[r, last, i]
+                for j in range(nw - 2, -1, -1):
+                    a0, b0 = ((a0 * zr[i] - b0 * zi[i]) + c_re[r, j, i],
+                              (a0 * zi[i] + b0 * zr[i]) + c_im[r, j, i])
+                sr[i], si[i] = a0, b0
             for q in range(m):
                 z0 = complex(z0r[q], z0i[q])
-                sn = complex(sr[0, q], si[0, q]) * z0
-                st = complex(sr[1, q], si[1, q]) * z0
+                sn = complex(sr[q], si[q]) * z0
+                st = complex(sr[m + q], si[m + q]) * z0
                 # b_k = sum_s w_s conj(j_s) T_s S_s with j = (i, 1)
                 wn, wt = w[0] * tmpl[0, q], w[1] * tmpl[1, q]
                 br[q] = wn * sn.imag + wt * st.real
@@ -296,7 +329,9 @@ def _normal_equations_rows(c, r, r_rp, r_d, theta, omega, centres, window, w
     amplitude, Kaufman's Jacobian of (theta_0, omega, rp, d) and its products h (B, 4, 4),
     g (B, 4) with the residual, weighted by ``w`` over every window, mode and component.
     Two passes over the windows: the model, its derivatives and their projections on it;
-    then the Jacobian and every product at once."""
+    then the Jacobian and every product at once (h is symmetric: its upper triangle). The
+    operations of :func:`_normal_equations`, but exp(i k (theta_0 - omega tau_j)) as
+    powers of k = 1 and the sums in another order: equal to it to rounding."""
     rows, nw, _, m = c.shape
     h_out = np.empty((rows, 4, 4))
     g_out = np.empty((rows, 4))
@@ -317,9 +352,12 @@ def _normal_equations_rows(c, r, r_rp, r_d, theta, omega, centres, window, w
         norm = num = p0 = p1 = p2 = p3 = 0.0
         for j in range(nw):
             tau = centres[j]
+            arg = theta[row] - om * tau
+            ph1 = complex(np.cos(arg), np.sin(arg))
+            ph = ph1
             for q in range(m):
-                arg = (q + 1) * (theta[row] - om * tau)
-                ph = complex(np.cos(arg), np.sin(arg))
+                if q > 0:
+                    ph = ph * ph1  # exp(i k (theta_0 - omega tau)) as a power of k = 1
                 kta = (q + 1) * tau * atten[q]
                 for s in range(2):
                     # j_s exp(i k (theta_0 - omega tau)): j_n = i, j_t = 1
@@ -393,36 +431,47 @@ def _joint_fit_reference(est, c, centres, window, w, theta, omega, rp, d, iterat
     (theta_0, omega). rp and d move only within the feasible region. In numpy, the
     reference of :func:`_joint_fit`."""
     k = np.arange(1, c.shape[-1] + 1)
+    rp, d, theta, omega = rp.copy(), d.copy(), theta.copy(), omega.copy()
+    for _ in range(iterations):
+        r, r_rp, r_d = est.surrogate.derivatives(rp, d)
+        h, g = _normal_equations(c, r, r_rp, r_d, theta, omega, centres, window, w)
+        theta, omega, rp, d = _joint_step(est, h, g, theta, omega, rp, d, k[-1] * window
+                                          * c.shape[1])
+    return theta, omega
+
+
+def _normal_equations(c, r, r_rp, r_d, theta, omega, centres, window, w):
+    """The normal equations (h (B, 4, 4), g (B, 4)) of one Gauss-Newton step of
+    :func:`_joint_fit_reference` at (theta_0, omega), with the surrogate R, dR/drp, dR/dd
+    (B, 2, M) at the current (rp, d); in numpy, the reference of
+    :func:`_normal_equations_rows`."""
+    k = np.arange(1, c.shape[-1] + 1)
     jw = np.array([1j, 1.0])[None, None, :, None]  # j_s
     wb = w[None, None, :, None]
 
     def inner(x, y):
         return np.real(np.sum(wb * np.conj(x) * y, axis=(-3, -2, -1)))
 
-    rp, d, theta, omega = rp.copy(), d.copy(), theta.copy(), omega.copy()
     tau = centres[None, :, None, None]
-    for _ in range(iterations):
-        r, r_rp, r_d = (x[:, None] for x in est.surrogate.derivatives(rp, d))  # (B,1,2,M)
-        x = k * omega[:, None, None, None] * window / 2.0
-        atten = np.sinc(x / np.pi)
-        # d sinc(x)/dx = (cos x - sinc x) / x, and dx / d omega = k t_w / 2
-        datten = np.where(np.abs(x) > 1e-8, (np.cos(x) - atten) / np.where(
-            np.abs(x) > 1e-8, x, 1.0), -x / 3.0) * k * window / 2.0
-        phase = np.exp(1j * k * (theta[:, None, None, None] - omega[:, None, None, None] * tau))
-        base = jw * atten * r * phase  # (B, W, 2, M)
-        norm = inner(base, base)
-        amp = inner(base, c) / norm
-        resid = c - amp[:, None, None, None] * base
-        cols = [1j * k * base,
-                jw * r * phase * (datten - 1j * k * tau * atten),
-                jw * atten * r_rp * phase, jw * atten * r_d * phase]
-        jac = [-amp[:, None, None, None]
-               * (v - base * (inner(base, v) / norm)[:, None, None, None]) for v in cols]
-        h = np.stack([np.stack([inner(a, b) for b in jac], -1) for a in jac], -2)
-        g = np.stack([inner(a, resid) for a in jac], -1)
-        theta, omega, rp, d = _joint_step(est, h, g, theta, omega, rp, d, k[-1] * window
-                                          * c.shape[1])
-    return theta, omega
+    r, r_rp, r_d = r[:, None], r_rp[:, None], r_d[:, None]  # (B, 1, 2, M)
+    x = k * omega[:, None, None, None] * window / 2.0
+    atten = np.sinc(x / np.pi)
+    # d sinc(x)/dx = (cos x - sinc x) / x, and dx / d omega = k t_w / 2
+    datten = np.where(np.abs(x) > 1e-8, (np.cos(x) - atten) / np.where(
+        np.abs(x) > 1e-8, x, 1.0), -x / 3.0) * k * window / 2.0
+    phase = np.exp(1j * k * (theta[:, None, None, None] - omega[:, None, None, None] * tau))
+    base = jw * atten * r * phase  # (B, W, 2, M)
+    norm = inner(base, base)
+    amp = inner(base, c) / norm
+    resid = c - amp[:, None, None, None] * base
+    cols = [1j * k * base,
+            jw * r * phase * (datten - 1j * k * tau * atten),
+            jw * atten * r_rp * phase, jw * atten * r_d * phase]
+    jac = [-amp[:, None, None, None]
+           * (v - base * (inner(base, v) / norm)[:, None, None, None]) for v in cols]
+    h = np.stack([np.stack([inner(a, b) for b in jac], -1) for a in jac], -2)
+    g = np.stack([inner(a, resid) for a in jac], -1)
+    return h, g
 
 
 def _stack(c, centres, omega, window, k):

@@ -70,6 +70,7 @@ def tracking_study(flow: FlowSet, design: SensorDesign, *, window: float = 5e-3,
     est = efficient_on_array(flow, short)
     sd = short.noise_sd()
     n = design.count
+    frozen_deriv = frozen_derivatives(low, psi, n, d_rp, d_d, u)  # the same for every W
     rows, per_geometry = [], []
     for nw in windows:
         span = nw * window
@@ -77,8 +78,10 @@ def tracking_study(flow: FlowSet, design: SensorDesign, *, window: float = 5e-3,
         kw = dict(windows=nw, interval=window, time=window, susceptibility=chi)
         mean = turning_readings(modes, psi, omega, n, **kw)  # (G, W, 2, n)
         rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(n, nw)))
-        z = rng.standard_normal((len(samples), realizations, nw, 2, n)) * sd[:, None]
-        e = sequence_estimate(est, mean[:, None] + z, window, sd, reference)
+        noisy = rng.standard_normal((len(samples), realizations, nw, 2, n))
+        noisy *= sd[:, None]  # in place: the readings mean + sd z without more copies
+        noisy += mean[:, None]
+        e = sequence_estimate(est, noisy, window, sd, reference)
         t = truth(samples.assign(psi=psi + omega * t_ref))
         wall = np.abs(np.degrees(angle_error(e["theta_wall"],
                                              t["theta_wall_true"].to_numpy()[:, None])))
@@ -87,8 +90,7 @@ def tracking_study(flow: FlowSet, design: SensorDesign, *, window: float = 5e-3,
         crb = cramer_rao(fisher_information(deriv, sd, window_correlation=0.0))
         crb_deg = np.degrees(crb[:, 0])
         frozen_sd = SensorArray(design, span, rotation=False).noise_sd()
-        frozen = np.degrees(cramer_rao(fisher_information(
-            frozen_derivatives(low, psi, n, d_rp, d_d, u), frozen_sd))[:, 0])
+        frozen = np.degrees(cramer_rao(fisher_information(frozen_deriv, frozen_sd))[:, 0])
         kept = np.where(wrong, np.nan, wall)
         rms_g = rms_right_side(wall, wrong)
         omega_err = np.abs(e["omega"] - omega[:, None])

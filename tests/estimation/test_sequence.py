@@ -83,3 +83,72 @@ def test_malformed_sequences_are_refused(setup):
         sequence_estimate(est, np.ones((3, 2, 30)) + np.arange(30), WINDOW, [0.1, 0.1], "now")
     with pytest.raises(ValueError, match="window must lie in"):
         sequence_estimate(est, np.ones((3, 2, 30)) + np.arange(30), -1.0, [0.1, 0.1])
+
+
+def test_compiled_profile_equals_the_numpy_reference():
+    """The compiled profiled likelihood (sequence._profiles) against the numpy reference
+    (sequence._profile, one trial omega at a time) on random coefficients and templates, for
+    M = 5 and 6 modes (the kernel's Horner chains go four at a time, with a remainder for odd
+    M) and W = 1, 3 and 8 windows. Both compute the same expression; the kernel takes the
+    exponentials as powers and sums in another order, so they agree to rounding (a few ulp,
+    times the matched filter's Newton iteration): rtol 1e-11."""
+    from noisekit.estimation.sequence import _profile, _profiles
+
+    rng = np.random.default_rng(11)
+    window = 5e-3
+    w = np.array([2.0e3, 0.5e3])
+    for m, nw in ((6, 1), (5, 3), (6, 8)):
+        c = rng.standard_normal((9, nw, 2, m)) + 1j * rng.standard_normal((9, nw, 2, m))
+        template = rng.standard_normal((2, m))
+        trials = rng.normal(0.0, 150.0, (9, 7))
+        centres = window * (np.arange(nw) + 0.5)
+        ref = np.stack([_profile(c, centres, trials[:, i], window, w, template)
+                        for i in range(trials.shape[1])], axis=1)
+        new = _profiles(np.ascontiguousarray(c.real).reshape(9, nw, -1),
+                        np.ascontiguousarray(c.imag).reshape(9, nw, -1), trials, window, w,
+                        template)
+        np.testing.assert_allclose(new, ref, rtol=1e-11, err_msg=f"M = {m}, W = {nw}")
+
+
+def test_compiled_joint_fit_equals_the_numpy_reference(setup):
+    """The compiled normal equations of the joint fit (sequence._normal_equations_rows)
+    against the numpy reference (sequence._normal_equations) at perturbed starts, and the
+    whole estimator with both kernels against the estimator with both numpy references, on
+    noisy windows at the study's noise (5 ms windows, reference design). h and g agree to
+    rounding relative to their scale (sqrt(h_pp h_qq), sqrt(h_pp) |resid|); the estimates to
+    1e-8 relative: Gauss-Newton readings that have not settled after its six steps amplify
+    rounding (3e-10 measured on the tracking study's 10,000 noisy sequences)."""
+    from unittest import mock
+
+    from noisekit.estimation import sequence
+    from noisekit.estimation.fourier import _coefficients
+
+    est, s, _, _ = setup
+    nw = 4
+    mean, _ = _windows(setup, nw)
+    sd = SensorArray(DESIGN, WINDOW, rotation=False).noise_sd()
+    rng = np.random.default_rng(7)
+    noisy = mean[:, None] + sd[:, None] * rng.standard_normal((len(s), 15, nw, 2, 30))
+    noisy = noisy.reshape(-1, nw, 2, 30)
+    c = np.ascontiguousarray(_coefficients(noisy, est.modes)[..., 1:])
+    b = len(c)
+    w = est._weights(sd) * 30
+    centres = WINDOW * (np.arange(nw) + 0.5)
+    theta = rng.uniform(0.0, 2.0 * np.pi, b)
+    omega = np.repeat(s["omega"].to_numpy(), 15) + rng.normal(0.0, 20.0, b)
+    rp, d = rng.uniform(0.1, 0.6, b), rng.uniform(5.5, 9.5, b)
+    r = est.surrogate.derivatives(rp, d)
+    h_ref, g_ref = sequence._normal_equations(c, *r, theta, omega, centres, WINDOW, w)
+    h, g = sequence._normal_equations_rows(c, *(np.ascontiguousarray(x) for x in r), theta,
+                                           omega, centres, WINDOW, w)
+    scale = np.sqrt(np.einsum("bpp->bp", h_ref))
+    assert np.all(np.abs(h - h_ref) <= 1e-11 * scale[:, :, None] * scale[:, None, :])
+    cost = np.sqrt(np.sum(w[:, None] * np.abs(c) ** 2, axis=(1, 2, 3)))  # >= |resid|
+    assert np.all(np.abs(g - g_ref) <= 1e-11 * scale * cost[:, None])
+
+    new = sequence.sequence_estimate(est, noisy, WINDOW, sd)
+    with mock.patch.object(sequence, "_refine_omega", sequence._refine_omega_reference), \
+            mock.patch.object(sequence, "_joint_fit", sequence._joint_fit_reference):
+        ref = sequence.sequence_estimate(est, noisy, WINDOW, sd)
+    for key in ref:
+        np.testing.assert_allclose(new[key], ref[key], rtol=1e-8, atol=1e-12, err_msg=key)
