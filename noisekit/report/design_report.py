@@ -12,6 +12,7 @@ import pandas as pd
 
 from ..storage import write_text_atomic
 from ..study.sweep import REFERENCE
+from . import figures
 from .markdown import markdown_table
 from .tables import write_table
 
@@ -67,22 +68,12 @@ def reference_rows(table: pd.DataFrame) -> pd.DataFrame:
                    shape=REFERENCE["shape"], speed_scale=REFERENCE["speed_scale"])
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _fig_snr(table, path) -> bool:
     t = _select(table[table["size"].isna()], coverage=0.5, shape=8.0, speed_scale=1.0,
                 rotation=False, variant="snapshot")
     if t["n"].nunique() < 2 or t["time"].nunique() < 2:
         return False
-    plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fig, axes = figures.subplots(1, 2, figsize=(10, 4))
     for ax, col, label in ((axes[0], "snr_analytic_db", "analytic SNR_n at 1 Pa (dB)"),
                            (axes[1], "wall_direction_mean_error_deg",
                             "direction to wall, mean error (deg)")):
@@ -95,7 +86,9 @@ def _fig_snr(table, path) -> bool:
             norm = LogNorm(vmin=max(np.nanmin(data), 1e-2), vmax=np.nanmax(data))
         im = ax.pcolormesh(np.arange(piv.shape[1] + 1), np.arange(piv.shape[0] + 1), data,
                            cmap="viridis" if norm is None else "magma_r", norm=norm)
-        fig.colorbar(im, ax=ax, label=label)
+        bar = fig.colorbar(im, ax=ax, label=label)
+        if norm is not None:
+            figures.plain_log_labels(bar.ax.yaxis)
         ax.set_xticks(np.arange(piv.shape[1]) + 0.5,
                       [f"{x:g}" for x in piv.columns], rotation=90, fontsize=7)
         ax.set_yticks(np.arange(piv.shape[0]) + 0.5, [str(x) for x in piv.index])
@@ -107,32 +100,29 @@ def _fig_snr(table, path) -> bool:
                         color="w")
     axes[0].set_title("SNR_n (coverage 0.5, g = 8)", fontsize=9)
     axes[1].set_title("end-to-end: wall-direction error (no turn)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    figures.finish(fig, path, dpi=120, left=0.6, right=0.1, bottom=0.85, top=0.3,
+                   wspace=0.75)
     return True
 
 
 def _metric_panels(draw, title: str, path) -> None:
     """The six METRICS against averaging time on a 2 x 3 grid; ``draw(ax, col)`` plots."""
-    plt = _plt()
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5))
+    fig, axes = figures.subplots(2, 3, figsize=(12, 6.5))
     for ax, (col, label, logy) in zip(axes.ravel(), METRICS, strict=True):
         draw(ax, col)
-        ax.set_xscale("log")
-        if logy:
-            ax.set_yscale("log")
+        figures.log_scale(ax, "both" if logy else "x")
         ax.set_xlabel("averaging time t (s)")
         ax.set_title(label, fontsize=9)
     axes[0, 0].legend(fontsize=7)
-    _finish(fig, title, path)
+    _finish(fig, title, path, left=0.6, right=0.1, bottom=0.5, top=0.6, wspace=0.6,
+            hspace=0.75)
 
 
-def _finish(fig, title: str, path) -> None:
+def _finish(fig, title: str, path, **margins) -> None:
+    """Suptitle, fixed ``margins`` (inches, :func:`noisekit.report.figures.finish`), save at
+    110 dpi."""
     fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    _plt().close(fig)
+    figures.finish(fig, path, dpi=110, **margins)
 
 
 def _fig_errors_vs_time(table, path, rotation: bool, variant: str) -> bool:
@@ -141,7 +131,7 @@ def _fig_errors_vs_time(table, path, rotation: bool, variant: str) -> bool:
     if t["time"].nunique() < 2:
         return False
     counts = sorted(t["n"].unique())
-    colors = _plt().cm.viridis(np.linspace(0, 0.9, len(counts)))
+    colors = figures.pyplot().cm.viridis(np.linspace(0, 0.9, len(counts)))
     targets = {"wall_direction_mean_error_deg": 1.0, "wall_direction_median_error_deg": 1.0,
                "rp_rms": 0.05}
 
@@ -186,8 +176,7 @@ def _fig_shortest(shortest, path) -> bool:
                  & np.isclose(shortest["speed_scale"], 1.0) & ~shortest["rotation"]]
     if s["n"].nunique() < 2:
         return False
-    plt = _plt()
-    fig, axes = plt.subplots(1, len(FIGURE_TARGETS), figsize=(4.0 * len(FIGURE_TARGETS), 3.8))
+    fig, axes = figures.subplots(1, len(FIGURE_TARGETS), figsize=(4.0 * len(FIGURE_TARGETS), 3.8))
     for ax, (target, value) in zip(np.atleast_1d(axes), FIGURE_TARGETS, strict=True):
         for variant, lab in FAMILIES.items():
             alt = {"rp_rms": "rp_rms_van_trees", "diameter_rms": "diameter_rms_van_trees"}
@@ -196,13 +185,14 @@ def _fig_shortest(shortest, path) -> bool:
                   & (s["variant"] == variant)].sort_values("n")
             if len(g):
                 ax.plot(g["n"], g["time"], "o-", label=lab)
-        ax.set_yscale("log")
+        figures.log_scale(ax, "y")
         ax.set_xlabel("sensor count n")
         ax.set_ylabel("shortest averaging time (s)")
         ax.set_title(f"{target} <= {value:g}", fontsize=8)
     np.atleast_1d(axes)[0].legend(fontsize=7)
     _finish(fig, "shortest averaging time reaching the target, robot frozen (missing: not "
-                 "reached); bound: Van Trees for rp and d", path)
+                 "reached); bound: Van Trees for rp and d", path, left=0.7, right=0.1,
+            bottom=0.5, top=0.6, wspace=0.8)
     return True
 
 
@@ -216,17 +206,17 @@ def _fig_efficiency(table, path) -> bool:
                      suffixes=("_eff", "_bnd"))
     if len(both) < 3:
         return False
-    plt = _plt()
     pairs = (("wall_direction_median_error_deg", "wall_direction_median_error_deg",
               "direction, median error (deg)"),
              ("wrong_side_fraction", "wrong_side_fraction", "wrong-side fraction"),
              ("rp_rms", "rp_rms_van_trees", "rp RMS vs Van Trees"),
              ("diameter_rms", "diameter_rms_van_trees", "diameter RMS vs Van Trees (um)"))
-    fig, axes = plt.subplots(1, 4, figsize=(15, 3.8))
+    fig, axes = figures.subplots(1, 4, figsize=(15, 3.8))
     for ax, (e_col, b_col, label) in zip(axes, pairs, strict=True):
         x = both[f"{b_col}_bnd"] if f"{b_col}_bnd" in both else both[b_col]
         y = both[f"{e_col}_eff"]
-        ax.loglog(x, y, ".", alpha=0.6)
+        ax.plot(x, y, ".", alpha=0.6)
+        figures.log_scale(ax, "both")
         lim = [max(min(np.nanmin(x), np.nanmin(y)), 1e-4), max(np.nanmax(x), np.nanmax(y))]
         ax.plot(lim, lim, "k-", lw=0.8, label="= bound")
         ax.plot(lim, [1.3 * v for v in lim], "k--", lw=0.8, label="1.3 x bound")
@@ -235,7 +225,8 @@ def _fig_efficiency(table, path) -> bool:
         ax.set_title(label, fontsize=9)
     axes[0].legend(fontsize=7)
     _finish(fig, "efficient estimators against the information bound, robot frozen, every "
-                 "design and averaging time of the sweep", path)
+                 "design and averaging time of the sweep", path, left=0.7, right=0.1,
+            bottom=0.5, top=0.6, wspace=0.8)
     return True
 
 
@@ -265,9 +256,8 @@ def _fig_feasibility(shortest, path) -> bool:
                             "diameter_rms_van_trees", "speed_mean_rel_error"])]
     if f.empty:
         return False
-    plt = _plt()
     labels = sorted({(r.target.replace("_van_trees", ""), r.value) for r in f.itertuples()})
-    fig, ax = plt.subplots(figsize=(11, 4.5))
+    fig, ax = figures.subplots(figsize=(11, 4.5))
     width = 0.27
     for i, (variant, lab) in enumerate(FAMILIES.items()):
         vals = []
@@ -287,10 +277,10 @@ def _fig_feasibility(shortest, path) -> bool:
                 color="grey")
         combined *= factor if "x 5" not in name else 1.0
     ax.axhline(combined, lw=1.0, ls="--", color="k")
-    ax.text(len(labels) - 0.5, combined * 1.05, "all knobs together (flow x 2)", fontsize=7,
-            va="bottom", ha="right")
+    ax.text(len(labels) - 0.5, combined / 1.05, "all knobs together (flow x 2)", fontsize=7,
+            va="top", ha="right")  # below its line: "flow speed x 5" is just above
     ax.axhline(1.0, color="k", lw=0.8)
-    ax.set_yscale("log")
+    figures.log_scale(ax, "y")
     short = {"wall_direction_median_error_deg": "direction\nmedian (deg)",
              "wrong_side_fraction": "wrong side", "rp_rms": "rp RMS",
              "diameter_rms": "diameter\nRMS (um)", "speed_mean_rel_error": "speed\n(relative)"}
@@ -299,8 +289,9 @@ def _fig_feasibility(shortest, path) -> bool:
     ax.set_ylabel("SNR factor needed at the 1-diameter horizon")
     ax.legend(fontsize=7)
     _finish(fig, "feasibility: the SNR beyond the reference design (n = 30, coverage 0.5, "
-                 "g = 8) that each target needs within the time the robot moves one diameter; "
-                 "bars missing: not reached on the grid", path)
+                 "g = 8) that each target needs within the time the robot moves one diameter;"
+                 "\nbars missing: not reached on the grid", path, left=0.75, right=0.1,
+            bottom=0.75, top=0.6)
     return True
 
 
@@ -308,18 +299,20 @@ def _fig_plausibility(table, path) -> bool:
     t = table[(table["variant"] == "snapshot") & ~table["rotation"]]
     if len(t) < 3:
         return False
-    plt = _plt()
     t = t.sort_values("snr_analytic")
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.8))
-    a1.semilogx(t["snr_analytic"], t["flagged_fraction"], ".", alpha=0.6)
+    fig, (a1, a2) = figures.subplots(1, 2, figsize=(9, 3.8))
+    a1.plot(t["snr_analytic"], t["flagged_fraction"], ".", alpha=0.6)
+    figures.log_scale(a1, "x")
     a1.set_xlabel("analytic SNR_n")
     a1.set_ylabel("fraction flagged implausible")
-    a2.loglog(t["snr_analytic"], t["rp_rms"], ".", alpha=0.6, label="all estimates")
-    a2.loglog(t["snr_analytic"], t["rp_rms_unflagged"], ".", alpha=0.6, label="unflagged")
+    a2.plot(t["snr_analytic"], t["rp_rms"], ".", alpha=0.6, label="all estimates")
+    a2.plot(t["snr_analytic"], t["rp_rms_unflagged"], ".", alpha=0.6, label="unflagged")
+    figures.log_scale(a2, "both")
     a2.set_xlabel("analytic SNR_n")
     a2.set_ylabel("relative position RMS")
     a2.legend(fontsize=7)
-    _finish(fig, "plausibility flag: p1, p2 beyond the training range (+25 %), no turn", path)
+    _finish(fig, "plausibility flag: p1, p2 beyond the training range (+25 %), no turn", path,
+            left=0.7, right=0.1, bottom=0.5, top=0.4, wspace=0.8)
     return True
 
 

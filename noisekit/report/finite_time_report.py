@@ -14,6 +14,7 @@ from ..sensor.design import SensorDesign
 from ..sensor.finite_time import finite_time_table
 from ..sensor.theory import finite_time_correction
 from ..storage import write_text_atomic
+from . import figures
 from .markdown import markdown_table
 
 __all__ = ["plot_finite_time", "write_finite_time_report"]
@@ -21,29 +22,22 @@ __all__ = ["plot_finite_time", "write_finite_time_report"]
 
 def plot_finite_time(table: pd.DataFrame, path) -> None:
     """Figure: exact / equilibrium variance against t / tau, one colour per regime."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = figures.subplots(figsize=(7, 4.5))
     for (name, grp), colour in zip(table.groupby("regime", sort=False), ["C0", "C1", "C2"],
                                    strict=False):
-        ax.semilogx(grp.t_over_tau, grp.ratio_equilibrium, "-", color=colour,
-                    label=f"{name}, from equilibrium")
-        ax.semilogx(grp.t_over_tau, grp.ratio_rest, "--", color=colour,
-                    label=f"{name}, from rest")
+        ax.plot(grp.t_over_tau, grp.ratio_equilibrium, "-", color=colour,
+                label=f"{name}, from equilibrium")
+        ax.plot(grp.t_over_tau, grp.ratio_rest, "--", color=colour, label=f"{name}, from rest")
         ok = grp.ratio_asymptotic > 0
-        ax.semilogx(grp.t_over_tau[ok], grp.ratio_asymptotic[ok], ":", color=colour, lw=1)
+        ax.plot(grp.t_over_tau[ok], grp.ratio_asymptotic[ok], ":", color=colour, lw=1)
+    figures.log_scale(ax, "x")
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_ylim(0, 1.5)
     ax.set_xlabel("averaging time t / relaxation time")
     ax.set_ylabel("exact Var / equilibrium formula")
     ax.set_title("Finite-time reading variance (dotted: 1 - (gamma/omega^2 - 1/gamma)/t)")
     ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    figures.finish(fig, path, dpi=120, left=0.7, right=0.15, bottom=0.55, top=0.35)
 
 
 def write_finite_time_report(design: SensorDesign, out, command: str, version: str) -> dict:

@@ -35,6 +35,7 @@ from ..study.scenarios import (
     fit_scenario_estimators,
     run_scenarios,
 )
+from . import figures
 from .markdown import markdown_table
 from .paper_values import PAPER_GENERALIZATIONS as PAPER
 from .tables import write_table
@@ -299,15 +300,6 @@ def _plausibility_summary(p: pd.DataFrame) -> pd.DataFrame:
 
 
 # -- figures --------------------------------------------------------------------------------
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _outline(r, axes, cell) -> np.ndarray:
     c = np.array([r.x_c, r.y_c])
     t = np.linspace(0.0, 2.0 * np.pi, 241)
@@ -404,7 +396,7 @@ def _vessel(ax, rows, meta, xlim):
 
 
 def _arrows_figure(name: str, res: ScenarioResult, figdir: Path) -> str:
-    plt = _plt()
+    plt = figures.pyplot()
     axes = body_axes(res.meta)[:2]
     cell = _cell_shape(res.meta) if name == "cells" else None
     data = res.data
@@ -434,8 +426,8 @@ def _arrows_figure(name: str, res: ScenarioResult, figdir: Path) -> str:
             panels = [(name, _final(e), e.iloc[:0])]
     cols = min(len(panels), 3)
     rows_n = -(-len(panels) // cols)
-    fig, axs = plt.subplots(rows_n, cols, figsize=(max(4.2 * cols, 7.0) + 0.8, 4.4 * rows_n),
-                            squeeze=False)
+    fig, axs = figures.subplots(rows_n, cols, squeeze=False,
+                                figsize=(max(4.2 * cols, 7.0) + 0.8, 4.4 * rows_n))
     for ax, (title, solid, dashed) in zip(axs.ravel(), panels, strict=True):
         both = pd.concat([solid, dashed])
         if both.empty:
@@ -484,11 +476,11 @@ def _arrows_figure(name: str, res: ScenarioResult, figdir: Path) -> str:
 
 
 def _curved_figures(res: ScenarioResult, figdir: Path) -> dict[str, str]:
-    plt = _plt()
+    plt = figures.pyplot()
     s = res.series
     out = {}
     # path through the vessel with time ticks
-    fig, ax = plt.subplots(figsize=(9.0, 3.6))
+    fig, ax = figures.subplots(figsize=(9.0, 3.6))
     lines = _wall_lines(res.meta)
     for w in lines:
         ax.plot(w[:, 0], w[:, 1], "k-", lw=1)
@@ -514,7 +506,7 @@ def _curved_figures(res: ScenarioResult, figdir: Path) -> dict[str, str]:
     plt.close(fig)
     out["curved path"] = "generalizations_curved_path.png"
     # angular velocity and correlation
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10.0, 3.8))
+    fig, (a1, a2) = figures.subplots(1, 2, figsize=(10.0, 3.8))
     a1.plot(s["time_ms"], s["omega_true"], "k-", label="actual omega")
     a1.plot(s["time_ms"], s["omega"], "C3-", label="estimate (5 ms correlation)")
     a1.plot(s["time_ms"], s["wall_rate_5ms_true"], "C0--",
@@ -538,7 +530,7 @@ def _curved_figures(res: ScenarioResult, figdir: Path) -> dict[str, str]:
     plt.close(fig)
     out["curved omega"] = "generalizations_curved_omega.png"
     # time series of the relation to the vessel
-    fig, ax = plt.subplots(2, 2, figsize=(10.0, 6.4))
+    fig, ax = figures.subplots(2, 2, figsize=(10.0, 6.4))
     t = s["time_ms"]
     ax[0, 0].plot(t, s["diameter_true"], "k-", label="actual")
     ax[0, 0].plot(t, s["diameter"], "C3-", label="paper's estimate")

@@ -15,28 +15,21 @@ import pandas as pd
 from ..estimation.efficient import operation_counts
 from ..storage import write_text_atomic
 from ..study.tracking import slope
+from . import figures
 from .markdown import markdown_table
 from .tables import write_table
 
 __all__ = ["write_information_report"]
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _fig_efficiency(per_geometry: pd.DataFrame, path) -> None:
-    plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fig, axes = figures.subplots(1, 2, figsize=(10, 4))
     for t, g in per_geometry.groupby("time"):
-        axes[0].loglog(g["crb_direction_deg"], g["direction_ratio"], ".", ms=3,
-                       label=f"t = {t:g} s")
-        axes[1].semilogx(g["ideal_wrong_side"] + 1e-4, g["wrong_side"] + 1e-4, ".", ms=3)
+        axes[0].plot(g["crb_direction_deg"], g["direction_ratio"], ".", ms=3,
+                     label=f"t = {t:g} s")
+        axes[1].plot(g["ideal_wrong_side"] + 1e-4, g["wrong_side"] + 1e-4, ".", ms=3)
+    figures.log_scale(axes[0], "both")
+    figures.log_scale(axes[1], "both")
     axes[0].axhline(1.0, color="k", lw=0.8)
     axes[0].axhline(1.3, color="k", lw=0.8, ls="--")
     axes[0].axvline(3.0, color="r", lw=0.8, ls=":")
@@ -45,49 +38,45 @@ def _fig_efficiency(per_geometry: pd.DataFrame, path) -> None:
     axes[0].legend(fontsize=7)
     lim = [1e-4, 1.0]
     axes[1].plot(lim, lim, "k-", lw=0.8)
-    axes[1].set_yscale("log")
     axes[1].set_xlabel("ideal detector's wrong-side probability (+1e-4)")
     axes[1].set_ylabel("efficient estimator's wrong-side fraction (+1e-4)")
     fig.suptitle("efficient estimators, robot frozen, reference design: each dot a geometry",
                  fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    figures.finish(fig, path, dpi=110, left=0.7, right=0.1, bottom=0.5, top=0.35, wspace=0.8)
 
 
 def _fig_tracking(tracking: pd.DataFrame, design_rows: pd.DataFrame, path) -> None:
-    plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fig, axes = figures.subplots(1, 2, figsize=(10, 4))
     t = tracking["time"]
-    axes[0].loglog(t, tracking["wall_direction_median_error_deg"], "o-",
-                   label="sequence estimator (median)")
-    axes[0].loglog(t, tracking["bound_direction_median_deg"], "k--",
-                   label="turning bound (median)")
-    axes[0].loglog(t, tracking["frozen_bound_direction_median_deg"], "k:",
-                   label="frozen robot's bound, same time")
+    axes[0].plot(t, tracking["wall_direction_median_error_deg"], "o-",
+                 label="sequence estimator (median)")
+    axes[0].plot(t, tracking["bound_direction_median_deg"], "k--",
+                 label="turning bound (median)")
+    axes[0].plot(t, tracking["frozen_bound_direction_median_deg"], "k:",
+                 label="frozen robot's bound, same time")
     for variant, lab in (("snapshot", "one average, paper's"),
                          ("efficient", "one average, efficient")):
         g = design_rows[design_rows["variant"] == variant].sort_values("time")
         g = g[(g["time"] >= t.min()) & (g["time"] <= t.max())]
-        axes[0].loglog(g["time"], g["wall_direction_median_error_deg"], "s-", ms=3,
-                       alpha=0.7, label=lab)
+        axes[0].plot(g["time"], g["wall_direction_median_error_deg"], "s-", ms=3,
+                     alpha=0.7, label=lab)
+    figures.log_scale(axes[0], "both")
     axes[0].set_xlabel("observation time T (s)")
     axes[0].set_ylabel("wall direction, median error (deg)")
     axes[0].legend(fontsize=7)
-    axes[1].loglog(t, tracking["omega_mean_abs_error"], "o-", label="sequence estimator, mean")
-    axes[1].loglog(t, tracking["omega_median_abs_error"], "s-",
-                   label="sequence estimator, median")
-    axes[1].loglog(t, tracking["bound_omega_rms"], "k--", label="turning bound (RMS)")
-    axes[1].loglog(t, 0.674 * tracking["bound_omega_rms"], "k:",
-                   label="0.674 x bound (a Gaussian's median |error|)")
+    axes[1].plot(t, tracking["omega_mean_abs_error"], "o-", label="sequence estimator, mean")
+    axes[1].plot(t, tracking["omega_median_abs_error"], "s-",
+                 label="sequence estimator, median")
+    axes[1].plot(t, tracking["bound_omega_rms"], "k--", label="turning bound (RMS)")
+    axes[1].plot(t, 0.674 * tracking["bound_omega_rms"], "k:",
+                 label="0.674 x bound (a Gaussian's median |error|)")
+    figures.log_scale(axes[1], "both")
     axes[1].set_xlabel("observation time T (s)")
     axes[1].set_ylabel("angular velocity error (rad/s)")
     axes[1].legend(fontsize=7)
     fig.suptitle("robot turning: 5 ms windows fused by a batch fit, direction at the end of "
                  "the observation", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    figures.finish(fig, path, dpi=110, left=0.7, right=0.1, bottom=0.5, top=0.35, wspace=0.8)
 
 
 def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFrame,

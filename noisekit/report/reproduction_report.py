@@ -20,6 +20,7 @@ from ..sensor.snr import snr_multiple, to_db
 from ..storage import write_text_atomic
 from ..study.patterns import sensor_angles
 from ..study.reproduce import Reproduction
+from . import figures
 from .markdown import markdown_table
 from .paper_values import PAPER
 
@@ -201,10 +202,7 @@ def _scatter_by_group(ax, e: pd.DataFrame, true_col: str, est_col: str, unit: st
 
 
 def _figures(rep: Reproduction, example: dict, figdir: Path) -> dict[str, str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
 
     figdir.mkdir(parents=True, exist_ok=True)
     out = {}
@@ -218,16 +216,15 @@ def _figures(rep: Reproduction, example: dict, figdir: Path) -> dict[str, str]:
         ("speed", t, "speed_true", "speed", "speed (um/s)"),
     ]
     for key, e, tc, ec, label in panels:
-        fig, ax = plt.subplots(figsize=(4.2, 4.0))
+        fig, ax = figures.subplots(figsize=(4.2, 4.0))
         _scatter_by_group(ax, e, tc, ec, label)
         ax.set_title(f"{label}: {'motion pairs' if e is mo else 'test split'}", fontsize=9)
-        fig.tight_layout()
         name = f"reproduction_{key}.png"
-        fig.savefig(figdir / name, dpi=120)
-        plt.close(fig)
+        figures.finish(fig, figdir / name, dpi=120, left=0.85, right=0.1, bottom=0.5,
+                       top=0.3)
         out[key] = name
     # principal components of the test set: disk size = diameter, colour = rp
-    fig, ax = plt.subplots(figsize=(5.0, 4.0))
+    fig, ax = figures.subplots(figsize=(5.0, 4.0))
     sc = ax.scatter(t["p1"], t["p2"], s=(t["diameter_true"] - 4.0) ** 2 * 4,
                     c=t["relative_position_true"], cmap="viridis", alpha=0.7,
                     edgecolors="k", linewidths=0.3)
@@ -235,17 +232,16 @@ def _figures(rep: Reproduction, example: dict, figdir: Path) -> dict[str, str]:
     ax.set_xlabel("p1")
     ax.set_ylabel("p2")
     ax.set_title("first two principal components (test; disk size = diameter)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(figdir / "reproduction_pca.png", dpi=120)
-    plt.close(fig)
+    figures.finish(fig, figdir / "reproduction_pca.png", dpi=120, left=0.85, right=0.1,
+                   bottom=0.5, top=0.3)
     out["pca"] = "reproduction_pca.png"
     # the example: stress vectors on the surface and Fourier mode magnitudes
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.0, 4.0))
+    fig, (a1, a2) = figures.subplots(1, 2, figsize=(9.0, 4.0))
     th = sensor_angles(example["sensor_stress"].shape[-1])
     fn, ft = example["sensor_stress"]
     nx, ny = np.cos(th), np.sin(th)
     fx, fy = fn * nx - ft * ny, fn * ny + ft * nx
-    a1.add_patch(plt.Circle((0, 0), 1.0, color="0.8"))
+    a1.add_patch(Circle((0, 0), 1.0, color="0.8"))
     a1.quiver(nx, ny, fx, fy, np.hypot(fx, fy), angles="xy", scale_units="xy", scale=6.0)
     a1.axhline(-3.0 + 1.7, color="k")  # nearest wall y = -d/2, seen from the centre y_c
     a1.set_aspect("equal")
@@ -259,9 +255,8 @@ def _figures(rep: Reproduction, example: dict, figdir: Path) -> dict[str, str]:
     a2.set_ylabel("|c_k| (Pa)")
     a2.legend()
     a2.set_title("Fourier mode magnitudes", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(figdir / "reproduction_example.png", dpi=120)
-    plt.close(fig)
+    figures.finish(fig, figdir / "reproduction_example.png", dpi=120, left=0.6, right=0.1,
+                   bottom=0.5, top=0.3, wspace=0.7)
     out["example"] = "reproduction_example.png"
     return out
 
