@@ -491,21 +491,24 @@ def _turning_kernel(modes, d_rp, d_d, u, omega, phase, phase_back, starts, om2, 
     ranks = whitener.shape[1]
     j_out = np.zeros((n_designs, n_geo, 5, 5))
     d2_out = np.zeros((n_designs, n_geo, 2))
-    c = np.zeros((2, 7, ranks, size), dtype=np.complex128)  # (axis, row, rank, k)
-    row = np.empty(7, dtype=np.complex128)
+    # the whitened coefficients, real and imaginary parts (axis, rank, k, row): rows 0-4
+    # the derivatives (theta, omega, rp, d, u), 5-6 the wrong-side differences
+    cr = np.zeros((2, ranks, size, 7))
+    ci = np.zeros((2, ranks, size, 7))
+    row = np.empty((windows, 7), dtype=np.complex128)
     gram = np.zeros((2, 7, 7))
     for di in range(n_designs):
         t = time[di]
         for g in range(n_geo):
-            c[:] = 0.0
+            speed = u[g]
             for k in range(size):
                 nu = k * omega[g]
                 wk = 1.0 if k == 0 else 2.0
                 half = 0.5 * nu * t
                 # A = exp(i x / 2) sinc(x / 2), the sinc rounded as numpy.sinc rounds it:
-                # sin(y) / y, y = pi (half / pi)
-                y = math.pi * (half / math.pi)
-                avg = cmath.exp(1j * half) * (math.sin(y) / y if y != 0.0 else 1.0)
+                # sin(z) / z, z = pi (half / pi)
+                z = math.pi * (half / math.pi)
+                avg = cmath.exp(1j * half) * (math.sin(z) / z if z != 0.0 else 1.0)
                 b = _window_b_value(nu * t, limit, terms)
                 odd = k % 2 == 1
                 for s in range(2):
@@ -519,30 +522,32 @@ def _turning_kernel(modes, d_rp, d_d, u, omega, phase, phase_back, starts, om2, 
                         ph = phase[g, w, k]
                         common = wk * ca * ph
                         base = dm * common
-                        row[0] = -1j * k * base
-                        row[1] = dm * wk * k * ph * (1j * ca * (starts[w] - t) + drift)
-                        row[2] = d_rp[g, s, k] * common
-                        row[3] = d_d[g, s, k] * common
-                        row[4] = base / u[g]
-                        row[5] = -2.0 * base if odd else 0.0j
+                        row[w, 0] = -1j * k * base
+                        row[w, 1] = dm * wk * k * ph * (1j * ca * (starts[w] - t) + drift)
+                        row[w, 2] = d_rp[g, s, k] * common
+                        row[w, 3] = d_d[g, s, k] * common
+                        row[w, 4] = complex(base.real / speed, base.imag / speed)
+                        row[w, 5] = -2.0 * base if odd else 0.0j
                         mirror = dm * (wk * ca.conjugate()) * phase_back[g, w, k]
-                        row[6] = (mirror if odd else -mirror) - base
-                        for r in range(ranks):
-                            mw = whitener[di, r, w]
-                            for a in range(7):
-                                c[s, a, r, k] += mw * row[a]
+                        row[w, 6] = (mirror if odd else -mirror) - base
+                    for r in range(ranks):
+                        for a in range(7):
+                            acc = 0.0j
+                            for w in range(windows):
+                                acc += whitener[di, r, w] * row[w, a]
+                            cr[s, r, k, a] = acc.real
+                            ci[s, r, k, a] = acc.imag
             gram[:] = 0.0
             for p in range(pair_k.shape[0]):
                 kp, lp, wre, wim = pair_k[p], pair_l[p], pair_re[p], pair_im[p]
                 for s in range(2):
                     for r in range(ranks):
                         for a in range(7):
-                            xr = wre * c[s, a, r, kp].real
-                            xi = wim * c[s, a, r, kp].imag
-                            top = 5 if a < 5 else a + 1
+                            xr = wre * cr[s, r, kp, a]
+                            xi = wim * ci[s, r, kp, a]
+                            top = 5 if a < 5 else a + 1  # J's upper triangle, d2's diagonal
                             for bb in range(a, top):
-                                y = c[s, bb, r, lp]
-                                gram[s, a, bb] += xr * y.real + xi * y.imag
+                                gram[s, a, bb] += xr * cr[s, r, lp, bb] + xi * ci[s, r, lp, bb]
             iv0, iv1 = inv_var[di, 0], inv_var[di, 1]
             for a in range(5):
                 for bb in range(a, 5):

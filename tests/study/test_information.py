@@ -6,6 +6,9 @@ frozen it does not depend on the robot's orientation (up to the aliasing of mode
 below 1e-6 Pa for n = 30); the direction's bound does not change when rp, d and u become
 known (the symmetric pattern's shape derivatives are orthogonal to the rotation's); the
 wrong-side probability lies between its lower (largest single hypothesis) and union bounds.
+The batched rows: the compiled turning kernel's J equals the public per-design path's to
+rounding, its mode-space sensor sums equal direct sums over the sensors (aliasing included),
+the Newton mixture medians equal the bisection.
 """
 
 import numpy as np
