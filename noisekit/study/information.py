@@ -294,9 +294,12 @@ def bound_rows(flow: FlowSet, designs, samples: pd.DataFrame) -> list[dict]:
     so a row does not depend on the other designs of the batch (test).
 
     The rows agree with the per-design path and with the previous batched arithmetic
-    (:func:`_bound_rows_reference`) to 1e-10 relative where J is well conditioned; where the
-    shortest turning windows leave J near-singular (condition number up to ~1e10), rounding
-    in another order moves a bound by up to ~1e-6 relative (tests).
+    (:func:`_bound_rows_reference`) to 1e-10 relative where J is well conditioned (J itself to
+    1e-13 of its diagonal, test). A turning robot's unit-diagonal J has condition numbers
+    kappa up to ~1e11 (long windows, where the turn averages the pattern away), and there
+    rounding in another order moves a bound by about eps kappa: on the default sweep at most
+    2e-5 relative (distance_rms; 1e-6 on the other columns), the size by which a one-ulp
+    change of the orientations psi moves the previous arithmetic's rows (benchmark).
     """
     return _bound_rows(flow, designs, samples, reference=False)
 
