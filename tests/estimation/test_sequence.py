@@ -101,6 +101,7 @@ def test_compiled_profile_equals_the_numpy_reference():
         c = rng.standard_normal((9, nw, 2, m)) + 1j * rng.standard_normal((9, nw, 2, m))
         template = rng.standard_normal((2, m))
         trials = rng.normal(0.0, 150.0, (9, 7))
+        trials[:, 0] = 0.0  # a robot that does not turn: sinc(0) = 1
         centres = window * (np.arange(nw) + 0.5)
         ref = np.stack([_profile(c, centres, trials[:, i], window, w, template)
                         for i in range(trials.shape[1])], axis=1)
