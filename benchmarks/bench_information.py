@@ -9,7 +9,8 @@ Measures, in one process (best of ``--repeat``):
   arithmetic (``information._bound_rows_reference``: NumPy turning chunks at the sensors,
   bisection medians; the baseline) and batched as the sweep runs it (bound_rows: the
   mode-space kernel), wall and CPU seconds, with the ratio to the baseline and the largest
-  relative difference of every column from it;
+  relative difference of every column from it, beside the baseline's own change when every
+  orientation moves by one ulp (its rounding noise where J is near-singular);
 * the estimators' throughput on batched noisy readings (reference design, 5 ms): the
   paper's direction to the wall (the baseline, peak of |f_t|), the efficient direction
   estimator (matched filter), the efficient estimator with posterior rp and d, and the
@@ -117,8 +118,14 @@ def main(argv=None) -> None:
                  f"the per-design path {max(largest(old, ref).values()):.1e}, of bound_rows "
                  f"{max(largest(new, ref).values()):.1e}")
     diff = largest(new, old)
+    # the previous arithmetic's own rounding noise: its rows with every orientation psi moved
+    # by one ulp (the bounds do not change physically; the near-singular J amplify rounding)
+    nudged = test.assign(psi=np.nextafter(test["psi"].to_numpy(), np.inf))
+    noise = largest(_bound_rows_reference(flow, designs, nudged), old)
     notes.append("bound_rows against the previous arithmetic, largest relative difference per "
-                 "column: " + ", ".join(f"{k} {v:.1e}" for k, v in diff.items()))
+                 "column (in brackets: the previous arithmetic's own change when psi moves by "
+                 "one ulp): " + ", ".join(f"{k} {v:.1e} ({noise[k]:.1e})"
+                                          for k, v in diff.items()))
 
     rng = np.random.default_rng(0)
     ids = rng.choice(test.index.to_numpy(), args.readings)
