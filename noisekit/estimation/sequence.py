@@ -26,7 +26,9 @@ two inner loops, the profiled likelihood over the omega grids and the normal equ
 the joint fit (sums over every window), run in compiled kernels reading by reading
 (:func:`_profile_rows`, :func:`_normal_equations_rows`); the numpy versions
 (:func:`_refine_omega_reference`, :func:`_joint_fit_reference`) are the reference that the
-tests compare them with (equal to rounding: the kernels sum in another order).
+tests compare them with (equal to rounding: the kernels take the exponentials of the modes as
+powers of k = 1 and sum in another order; 3e-10 relative on the tracking study, where a
+Gauss-Newton fit that has not settled after its six steps amplifies rounding).
 """
 
 from __future__ import annotations
@@ -126,7 +128,8 @@ def _refine_omega(c, centres, omega, span, count, window, w, template,
     """Coarse-to-fine maximisation of the profiled likelihood over omega: ``stages`` grids of
     ``count`` (then ``OMEGA_GRID``) nodes, each 5x finer around the best node and closed by a
     parabola; returns (omega, last step). :func:`_refine_omega_reference` with the scores of
-    every grid from the compiled :func:`_profile_rows` (:func:`_profiles`)."""
+    every grid from the compiled :func:`_profile_rows` (:func:`_profiles`), for windows back
+    to back (``centres`` = (j + 1/2) ``window``, as :func:`_fit` has them)."""
     c_re = np.ascontiguousarray(c.real).reshape(*c.shape[:2], -1)  # (B, W, 2M)
     c_im = np.ascontiguousarray(c.imag).reshape(*c.shape[:2], -1)
     return _omega_stages(lambda trials: _profiles(c_re, c_im, trials, window, w, template),
