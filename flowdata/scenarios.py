@@ -59,6 +59,7 @@ from .sampling import MOTION_DT, N_PHI
 from .scenario_store import SCENARIO_COLUMNS, SCENARIO_DIR, scenario_path, write_scenario
 from .scene import StraightVessel, pattern, solve_scene
 from .shapes import cell_shape, contact_distance, ellipse_body
+from .solver import balance_residuals
 from .store import check_output_files
 from .taskcache import (
     CacheEntryError,
@@ -180,21 +181,12 @@ def _solved(specs, bodies, d, u, sols, weights):
                for i in range(len(bodies)))
     ft = tuple(sum(w * s.ft[i] for s, w in zip(sols, weights, strict=True))
                for i in range(len(bodies)))
-    fres, tres = [], []
-    for i, B in enumerate(bodies):
-        f = fn[i][:, None] * B.normal + ft[i][:, None] * B.tangent
-        w = B.weights
-        rel = B.x - np.asarray(B.center)
-        scale = float(np.sum(np.hypot(f[:, 0], f[:, 1]) * w))
-        F = (f * w[:, None]).sum(axis=0)
-        Tq = float(np.sum((rel[:, 0] * f[:, 1] - rel[:, 1] * f[:, 0]) * w))
-        Rb = float(np.max(np.hypot(rel[:, 0], rel[:, 1])))
-        fres.append(float(np.hypot(*F) / scale) if scale > 0 else 0.0)
-        tres.append(float(abs(Tq) / (Rb * scale)) if scale > 0 else 0.0)
+    res = [balance_residuals(B, fn[i][:, None] * B.normal + ft[i][:, None] * B.tangent)
+           for i, B in enumerate(bodies)]
     tails = tuple(spectral_tail(np.column_stack([a, b])) for a, b in zip(fn, ft, strict=True))
     return Solved(specs=tuple(specs), bodies=tuple(bodies), d=float(d), u=float(u),
-                  motion=motion, fn=fn, ft=ft, force_residual=tuple(fres),
-                  torque_residual=tuple(tres), spectral_tail=tails,
+                  motion=motion, fn=fn, ft=ft, force_residual=tuple(r[0] for r in res),
+                  torque_residual=tuple(r[1] for r in res), spectral_tail=tails,
                   seconds=float(sum(s.seconds for s in sols)))
 
 

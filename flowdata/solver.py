@@ -47,8 +47,8 @@ from .quadrature import (
 )
 from .stokes import stokeslet, stokeslet_pressure
 
-__all__ = ["BoundarySolution", "solve_boundaries", "slip_traction", "near_body_factor",
-           "NEAR_PANEL_RATIO"]
+__all__ = ["BoundarySolution", "solve_boundaries", "balance_residuals", "slip_traction",
+           "near_body_factor", "NEAR_PANEL_RATIO"]
 
 NEAR_PANEL_RATIO = 2.0  # targets closer than this many panel half-lengths get graded rules
 near_body_factor = 6.0  # targets closer than this many node spacings get upsampled rules
@@ -290,6 +290,26 @@ def _closed(B) -> bool:
     return isinstance(B, Body) or bool(getattr(B, "closed", False))
 
 
+def balance_residuals(body, f: np.ndarray) -> tuple[float, float]:
+    """Force and torque balance of traction ``f`` ((N, 2), Pa) on ``body`` (accuracy proxies
+    of a free body, whose exact net force and torque vanish): with the body's quadrature
+    weights w (um) and r = x - x_b,
+
+        force residual  = |sum_j f_j w_j| / S,
+        torque residual = |sum_j (r_j x f_j) w_j| / (R_b S),
+
+    S = sum_j |f_j| w_j (Pa um), R_b = max_j |r_j| (um); both 0 where S = 0."""
+    w = body.weights
+    rel = body.x - np.asarray(body.center)
+    scale = np.sum(np.hypot(f[:, 0], f[:, 1]) * w)
+    F = (f * w[:, None]).sum(axis=0)
+    Tq = np.sum((rel[:, 0] * f[:, 1] - rel[:, 1] * f[:, 0]) * w)
+    Rb = np.max(np.hypot(rel[:, 0], rel[:, 1]))
+    if not scale > 0:
+        return 0.0, 0.0
+    return float(np.hypot(*F) / scale), float(abs(Tq) / (Rb * scale))
+
+
 def solve_boundaries(bodies, walls, background, wall_velocity=None, mu: float = 1e-3,
                      R0: float | None = None) -> BoundarySolution:
     """Solve the single-layer system for rigid ``bodies`` among ``walls`` in flow ``background``.
@@ -374,13 +394,9 @@ def solve_boundaries(bodies, walls, background, wall_velocity=None, mu: float = 
         fn_mean = np.sum(np.einsum("nc,nc->n", f, nrm) * w) / w.sum()
         f = f - fn_mean * nrm
         traction.append(f)
-        rel = B.x - np.array(B.center)
-        scale = np.sum(np.hypot(f[:, 0], f[:, 1]) * w)
-        F = (f * w[:, None]).sum(axis=0)
-        Tq = np.sum((rel[:, 0] * f[:, 1] - rel[:, 1] * f[:, 0]) * w)
-        Rb = np.max(np.hypot(rel[:, 0], rel[:, 1]))
-        fres.append(float(np.hypot(*F) / scale) if scale > 0 else 0.0)
-        tres.append(float(abs(Tq) / (Rb * scale)) if scale > 0 else 0.0)
+        fr, tr = balance_residuals(B, f)
+        fres.append(fr)
+        tres.append(tr)
     return BoundarySolution(bodies=bodies, walls=walls, mu=mu, R0=R0, sigma=sig,
                             motion=tuple(motion), traction=tuple(traction),
                             force_residual=tuple(fres), torque_residual=tuple(tres),
