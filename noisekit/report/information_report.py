@@ -79,6 +79,57 @@ def _fig_tracking(tracking: pd.DataFrame, design_rows: pd.DataFrame, path) -> No
     figures.finish(fig, path, dpi=110, left=0.7, right=0.1, bottom=0.5, top=0.35, wspace=0.8)
 
 
+ORACLE_COLUMNS = ["time", "geometries_direction_bound_below_3deg",
+                  "direction_ratio_fraction_within_1.3", "oracle_ml_fraction_within_1.3",
+                  "oracle_mmse_fraction_within_1.3", "efficient_failures",
+                  "oracle_ml_failures", "oracle_mmse_failures",
+                  "efficient_failures_also_either_oracle", "failures_expected_by_chance",
+                  "direction_ratio_median", "oracle_ml_direction_ratio_median",
+                  "oracle_mmse_direction_ratio_median"]
+
+
+def _oracle_section(efficiency: pd.DataFrame) -> list[str]:
+    """Whether the per-geometry 1.3x goal is attainable: the oracles (everything but the
+    direction known) on the same readings (:func:`noisekit.study.efficiency.oracle_directions`);
+    empty when the study ran without them."""
+    if not set(ORACLE_COLUMNS) <= set(efficiency.columns):
+        return []
+    short = efficiency[efficiency["time"] <= 0.02 + 1e-12]
+    within = ", ".join(f"{r['oracle_mmse_fraction_within_1.3']:.0%} at {r['time'] * 1e3:g} ms"
+                       for _, r in short.iterrows())
+    eff = ", ".join(f"{r['efficient_failures']} of {r['geometries_direction_bound_below_3deg']}"
+                    f" at {r['time'] * 1e3:g} ms" for _, r in short.iterrows())
+    both = int(short["efficient_failures_also_either_oracle"].sum())
+    chance = ", ".join(f"{r['failures_expected_by_chance']:.1f}" for _, r in short.iterrows())
+    long = efficiency[efficiency["time"] > 0.02 + 1e-12]
+    late = ""
+    if len(long) and bool((long["efficient_failures"] <= np.maximum(
+            long["oracle_ml_failures"], long["oracle_mmse_failures"])).all()):
+        late = (f" From {long['time'].min():g} s on the efficient estimator fails no more "
+                "geometries than the oracles do.")
+    return [
+        "**Is the 1.3x goal attainable? Oracles on the same readings.** Two estimators that "
+        "know everything but the direction (the exact noise-free readings of the geometry, "
+        "rotated) run on the same noise draws: the maximum likelihood with the exact "
+        "template, and the posterior mean under a uniform prior on the direction (with the "
+        "rest known, no estimator has a lower mean-square error averaged over the direction). "
+        "In J the direction is orthogonal to rp, d and u, so their bound is the same "
+        f"Cramer-Rao bound. Where it is below 3 deg, the posterior mean is within 1.3x on "
+        f"{within}; its misses are as many as Monte Carlo chance gives an estimator exactly "
+        f"at the bound with the study's draws (expected {chance}). With the direction as the "
+        "only "
+        "unknown there is no threshold effect at these SNRs. The efficient estimator's "
+        f"failures ({eff}) are, all but {both}, geometries the oracles pass: each comes from "
+        "one or two estimates near a quarter turn off (just inside the 90 deg wrong-side cut) "
+        "among the 30 draws. The gap is the price of not knowing the pattern's shape (rp, d), a "
+        "shape-direction ambiguity of the joint likelihood, not a limit of the direction "
+        f"alone.{late}",
+        "",
+        markdown_table(efficiency[ORACLE_COLUMNS]),
+        "",
+    ]
+
+
 def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFrame,
                              tracking: pd.DataFrame, design_table: pd.DataFrame, out_dir, *,
                              command: str, seed: int, version: str) -> dict:
@@ -133,6 +184,7 @@ def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFram
         "",
         markdown_table(efficiency[eff_cols]),
         "",
+        *_oracle_section(efficiency),
         "rp and diameter: where their local bounds are below 0.05 and 0.5 um, the per-geometry "
         "RMS over its bound (goal: at most 1.5); over the set, the RMS error beside the "
         "posterior's own RMS spread, the Van Trees bound (cosine-squared smoothing of the "
