@@ -56,8 +56,7 @@ from .vessel import (
 )
 
 __all__ = ["CurvedVessel", "CurvedSolution", "EmptyResolution", "EMPTY_PRODUCTION",
-           "empty_solution", "solve_curved", "section_flux", "PAPER_VESSEL", "curved_scenario",
-           "generate_curved"]
+           "empty_solution", "solve_curved", "section_flux", "PAPER_VESSEL"]
 
 def _bump_profile(xi):
     """exp(1 - 1/(1 - xi^2)) for |xi| < 1, else 0, and its derivative in xi."""
@@ -598,17 +597,3 @@ def describe(vessel: CurvedVessel) -> dict:
     """The vessel's parameters as a plain dict."""
     return asdict(vessel)
 
-
-def curved_scenario(*args, **kwargs):
-    """Scenario (a), the robot carried through the vessel: (DataFrame, meta); see
-    ``flowdata.curved.curved_scenario``."""
-    from .curved import curved_scenario as run
-
-    return run(*args, **kwargs)
-
-
-def generate_curved(out_dir=None, workers: int = 2, progress: bool = True) -> dict:
-    """Compute and store scenario (a) (``flowdata.curved.generate_curved``)."""
-    from .curved import generate_curved as run
-
-    return run(out_dir, workers=workers, progress=progress)

@@ -1,127 +1,227 @@
-"""Scenario (a), "curved", as a plan of ``flowdata.scenarios`` (``flowdata scenario curved``).
+"""Scenario (a) of the paper's section "Curved Vessels": a free robot carried through the
+curved vessel of ``flowdata.channel``, as the ``flowdata.scenarios`` plan that
+``flowdata scenario curved`` runs (``python -m flowdata.curved`` is an alias of that command),
+stored as ``flowdata/data/scenarios/curved.parquet``.
 
-The robot's path is sequential (each RK45 stage needs the solve at the previous stages), so
+Motion. The robot (circle, r = 1 um) starts at (``X0``, ``Y0``) with its front along +x and is
+moved quasi-statically: d(x_c, y_c, angle)/dt = (v_x, v_y, omega)(x_c, y_c), the free robot's
+motion from ``channel.solve_curved`` (the circle's solve does not depend on its angle).
+Integrated with scipy's adaptive RK45 (``RTOL``, ``ATOL``, at most ``MAX_STEP`` per step) from
+t = 0 to ``T_END``; the states are stored every ``DT_STORE`` from the integrator's dense
+output. The path is sequential (each RK45 stage needs the solve at the previous stages), so
 the plan is made in two parts:
 
-* ``curved_path``: the quasi-static RK45 integration of ``flowdata.curved`` (same settings,
-  same right-hand-side cache ``<scenario dir>/.curved-<key16>/rhs_*.json`` keyed by
-  ``curved.cache_key``), its solves in one spawned single-threaded worker; it returns the
-  states at the stored times, bit-identical to those of ``curved.curved_scenario``. A
-  finished path replays from the cache in about a second (once per process).
-* ``plan_curved``: one task per stored state (``curved_state_task``: solve, patterns at 720
-  polar angles, truth columns), independent, run by the scenarios pipeline in parallel; a
-  state already in the ``curved`` cache (``state_<k>.json``) is read from it.
-
-So ``flowdata scenario curved`` and ``curved.generate_curved`` produce the same rows.
+* ``curved_path``: the integration, its right-hand sides solved in one spawned
+  single-threaded worker. Every right-hand side is a checksummed cache entry keyed on the
+  exact state (``flowdata.taskcache``), ``<cache dir>/.curved-<key16>/rhs_<hash>.json``
+  (cache dir: ``flowdata/data/scenarios/`` by default, whatever ``--out`` says), so a killed
+  run resumes: the integrator replays the same states and reads them from the cache. A
+  finished path replays in about a second (once per process). Key (``cache_key``): SHA-256
+  of every setting and of the solver's sources (the descriptive texts live in
+  ``curved_choices.py``, outside the key).
+* ``plan_curved``: one task per stored state (``curved_state_task``: motion, f_n and f_t at
+  720 polar angles by ``scene.pattern``, truth columns by ``CurvedVessel.truth``),
+  independent, run, cached and assembled by the scenarios pipeline (spawned single-threaded
+  workers, so the table does not depend on the worker count).
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import multiprocessing as mp
-import os
+import warnings
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from . import curved as cv
-from .channel import EMPTY_PRODUCTION, PAPER_VESSEL
+from . import __version__
+from .channel import EMPTY_PRODUCTION, PAPER_VESSEL, CurvedVessel, EmptyResolution, solve_curved
+from .curved_choices import CHOICES, DESCRIPTION
 from .scenario_store import SCENARIO_DIR
-from .vessel import PRODUCTION
+from .taskcache import (
+    CacheEntryError,
+    encode_entry,
+    read_entry_payload,
+    remove_stale_partials,
+    single_threaded_workers,
+    write_atomic,
+)
+from .vessel import MU, PRODUCTION, RADIUS, Resolution
 
-__all__ = ["curved_path", "plan_curved", "curved_state_task"]
+__all__ = ["plan_curved", "curved_path", "curved_state_task", "cache_key", "X0", "Y0",
+           "ANGLE0", "T_END", "DT_STORE", "RTOL", "ATOL", "MAX_STEP", "N_PHI"]
+
+X0, Y0, ANGLE0 = 0.0, -1.5, 0.0  # um, um, rad
+T_END = 0.1  # s
+DT_STORE = 5e-4  # s
+RTOL = 1e-6
+ATOL = 1e-6  # um (positions) and rad (angle)
+MAX_STEP = 5e-3  # s
+N_PHI = 720
+CACHE_FORMAT = "flowdata-curved-v1"
+COMPUTE_SOURCES = ("channel.py", "curved_plan.py", "scene.py", "solver.py", "geometry.py",
+                   "quadrature.py", "stokes.py", "vessel.py", "taskcache.py")
+_PACKAGE_DIR = Path(__file__).resolve().parent
+_PHI = 2.0 * np.pi * np.arange(N_PHI) / N_PHI
 
 
-def _cache() -> tuple[Path, str]:
-    key = cv.cache_key()
-    return SCENARIO_DIR / f".curved-{key[:16]}", key
+def code_digest() -> str:
+    h = hashlib.sha256()
+    for name in sorted(COMPUTE_SOURCES):
+        h.update(name.encode() + b"\0" + (_PACKAGE_DIR / name).read_bytes() + b"\0")
+    return h.hexdigest()
 
 
-@lru_cache(maxsize=1)
-def curved_path() -> tuple:
-    """((k, t, x, y, angle), ...) at the stored times, and the integrator's statistics."""
+def _settings(vessel, resolution, empty_resolution, t_end, dt_store) -> dict:
+    return {"vessel": asdict(vessel), "resolution": asdict(resolution),
+            "empty_resolution": asdict(empty_resolution), "x0": X0, "y0": Y0,
+            "angle0": ANGLE0, "t_end": float(t_end), "dt_store": float(dt_store),
+            "rtol": RTOL, "atol": ATOL, "max_step": MAX_STEP, "method": "RK45",
+            "n_phi": N_PHI, "radius": RADIUS, "mu": MU}
+
+
+def cache_key(vessel=PAPER_VESSEL, resolution=PRODUCTION, empty_resolution=EMPTY_PRODUCTION,
+              t_end=T_END, dt_store=DT_STORE) -> str:
+    """SHA-256 of every setting that changes the output, the solver's sources and the
+    numpy/scipy versions."""
+    import scipy
+
+    s = _settings(vessel, resolution, empty_resolution, t_end, dt_store)
+    s.update(format=CACHE_FORMAT, package_version=__version__, code_sha256=code_digest(),
+             numpy=np.__version__, scipy=scipy.__version__)
+    return hashlib.sha256(json.dumps(s, sort_keys=True).encode()).hexdigest()
+
+
+def _state_id(x: float, y: float) -> int:
+    return int(hashlib.sha256(f"{x!r},{y!r}".encode()).hexdigest()[:12], 16)
+
+
+def _rhs_task(args):
+    """The motion at one state, written to the path's cache (runs in a spawned worker)."""
+    x, y, vessel, resolution, empty_resolution, cache, key = args
+    s = solve_curved(x, y, vessel, resolution=resolution, empty_resolution=empty_resolution)
+    rec = {"x": x, "y": y, "vx": s.vx, "vy": s.vy, "omega": s.omega}
+    payload = json.dumps(rec, allow_nan=False, separators=(",", ":")).encode()
+    sid = _state_id(x, y)
+    write_atomic(Path(cache) / f"rhs_{sid:012x}.json",
+                 encode_entry(CACHE_FORMAT, key, ("state", sid), payload))
+    return rec
+
+
+def _read_rhs(path: Path, key: str, ident: int, x: float, y: float):
+    """A verified right-hand-side record, or None (missing; damaged ones are reported and
+    ignored)."""
+    if not path.is_file():
+        return None
+    try:
+        rec = read_entry_payload(path, CACHE_FORMAT, key, ("state", ident))
+        if not isinstance(rec, dict) or rec.get("x") != x or rec.get("y") != y:
+            raise CacheEntryError("belongs to another state")
+        return rec
+    except CacheEntryError as exc:
+        warnings.warn(f"cache entry {path} {exc}; recomputing it", stacklevel=3)
+        return None
+
+
+@lru_cache(maxsize=4)
+def curved_path(vessel: CurvedVessel = PAPER_VESSEL, resolution: Resolution = PRODUCTION,
+                empty_resolution: EmptyResolution = EMPTY_PRODUCTION, t_end: float = T_END,
+                dt_store: float = DT_STORE, cache_dir: str | None = None) -> tuple:
+    """((k, t, x, y, angle), ...) at the stored times t_k = k ``dt_store`` (s, um, um, rad),
+    and the integrator's statistics; right-hand sides cached in ``cache_dir`` (default
+    ``flowdata/data/scenarios``)."""
     from scipy.integrate import RK45
 
-    cache, key = _cache()
+    key = cache_key(vessel, resolution, empty_resolution, t_end, dt_store)
+    cache = Path(SCENARIO_DIR if cache_dir is None else cache_dir) / f".curved-{key[:16]}"
     cache.mkdir(parents=True, exist_ok=True)
-    times = np.round(np.arange(0.0, cv.T_END + 0.5 * cv.DT_STORE, cv.DT_STORE), 12)
+    remove_stale_partials(cache, "rhs_*.json")
+    times = np.round(np.arange(0.0, t_end + 0.5 * dt_store, dt_store), 12)
     pool = None
-    saved = {v: os.environ.get(v) for v in cv._THREAD_VARS}
     stats = {"steps": 0}
 
     def fun(t, state):
         nonlocal pool
         x, y = float(state[0]), float(state[1])
-        sid = cv._state_id(x, y)
-        rec = cv._read(cache / f"rhs_{sid:012x}.json", key, sid, x, y)
+        sid = _state_id(x, y)
+        rec = _read_rhs(cache / f"rhs_{sid:012x}.json", key, sid, x, y)
         if rec is None:
             if pool is None:
-                for v in cv._THREAD_VARS:
-                    os.environ[v] = "1"
                 pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
-            rec = pool.submit(cv._rhs_task, (x, y, PAPER_VESSEL, PRODUCTION, EMPTY_PRODUCTION,
-                                             str(cache), key)).result()
+            rec = pool.submit(_rhs_task, (x, y, vessel, resolution, empty_resolution,
+                                          str(cache), key)).result()
         return np.array([rec["vx"], rec["vy"], rec["omega"]])
 
-    states = [(0, float(times[0]), cv.X0, cv.Y0, cv.ANGLE0)]
-    try:
-        ode = RK45(fun, 0.0, np.array([cv.X0, cv.Y0, cv.ANGLE0]), t_bound=cv.T_END,
-                   rtol=cv.RTOL, atol=cv.ATOL, max_step=cv.MAX_STEP)
-        nxt = 1
-        while ode.status == "running":
-            ode.step()
-            if ode.status == "failed":
-                raise RuntimeError(f"RK45 failed at t = {ode.t} s")
-            stats["steps"] += 1
-            dense = ode.dense_output()
-            while nxt < len(times) and times[nxt] <= ode.t + 1e-15:
-                x, y, a = (float(v) for v in dense(times[nxt]))
-                states.append((nxt, float(times[nxt]), x, y, a))
-                nxt += 1
-        stats["t_final"] = float(ode.t)
-    finally:
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
-        for v, val in saved.items():
-            if val is None:
-                os.environ.pop(v, None)
-            else:
-                os.environ[v] = val
+    states = [(0, float(times[0]), X0, Y0, ANGLE0)]
+    with single_threaded_workers():
+        try:
+            ode = RK45(fun, 0.0, np.array([X0, Y0, ANGLE0]), t_bound=t_end, rtol=RTOL,
+                       atol=ATOL, max_step=MAX_STEP)
+            nxt = 1
+            while ode.status == "running":
+                ode.step()
+                if ode.status == "failed":
+                    raise RuntimeError(f"RK45 failed at t = {ode.t} s")
+                stats["steps"] += 1
+                dense = ode.dense_output()
+                while nxt < len(times) and times[nxt] <= ode.t + 1e-15:
+                    x, y, a = (float(v) for v in dense(times[nxt]))
+                    states.append((nxt, float(times[nxt]), x, y, a))
+                    nxt += 1
+            stats["t_final"] = float(ode.t)
+        finally:
+            if pool is not None:
+                pool.shutdown(wait=True, cancel_futures=True)
     return tuple(states), stats
 
 
-def curved_state_task(k: int, t: float, x: float, y: float, angle: float):
-    """TaskResult with the row of stored state k (from the ``curved`` cache if present)."""
+def curved_state_task(k: int, t: float, x: float, y: float, angle: float, setup: dict):
+    """TaskResult with the row of stored state k at time t (s): the robot at (x, y) (um) with
+    front ``angle`` (rad), solved afresh (motion, f_n and f_t at ``N_PHI`` polar angles, truth
+    columns); ``setup``: the vessel and the resolutions as dicts (``asdict``)."""
     from .scenarios import TaskResult
 
-    cache, key = _cache()
-    rec = cv._read(cache / f"state_{k:04d}.json", key, k, x, y)
-    if rec is None:
-        cache.mkdir(parents=True, exist_ok=True)
-        rec = cv._state_task((k, t, x, y, angle, PAPER_VESSEL, PRODUCTION, EMPTY_PRODUCTION,
-                              str(cache), key))
-    row = cv._table({k: rec}, PAPER_VESSEL).iloc[0].to_dict()
-    row["fn"] = np.asarray(rec["fn"], dtype=float)
-    row["ft"] = np.asarray(rec["ft"], dtype=float)
-    row.pop("gap", None)
+    vessel = CurvedVessel(**setup["vessel"])
+    resolution = Resolution(**setup["resolution"])
+    empty_resolution = EmptyResolution(**setup["empty_resolution"])
+    s = solve_curved(x, y, vessel, resolution=resolution, empty_resolution=empty_resolution)
+    fn, ft = s.pattern(_PHI)
+    truth = vessel.truth((x, y), RADIUS)
+    row = {"scenario": "curved", "case": "robot", "state": int(k), "time": t, "body": 0,
+           "role": "robot", "shape": "circle", "free": True, "x_c": x, "y_c": y,
+           "angle": angle, "vx": s.vx, "vy": s.vy, "omega": s.omega, "actuation": 0.0,
+           "u": float(vessel.u), "d": float(vessel.d),
+           "wall_direction": truth["wall_direction"], "wall_distance": truth["wall_distance"],
+           "local_diameter": truth["local_diameter"],
+           "contact_radius": truth["contact_radius"], "force_residual": s.force_residual,
+           "torque_residual": s.torque_residual, "spectral_tail": s.spectral_tail,
+           "fn": fn, "ft": ft}
     return TaskResult(rows=[row], info={})
 
 
-def plan_curved():
-    """The ``flowdata.scenarios`` plan of scenario (a)."""
+def plan_curved(vessel: CurvedVessel = PAPER_VESSEL, resolution: Resolution = PRODUCTION,
+                empty_resolution: EmptyResolution = EMPTY_PRODUCTION, t_end: float = T_END,
+                dt_store: float = DT_STORE, cache_dir: str | None = None):
+    """The ``flowdata.scenarios`` plan of scenario (a) (the registry's ``curved``: the
+    paper's vessel and settings); integrates (or replays) the path first (``curved_path``,
+    its cache in ``cache_dir``)."""
     from .scenarios import ScenarioPlan, Task
 
-    states, stats = curved_path()
-    tasks = tuple(Task("robot", curved_state_task, s) for s in states)
-    vessel = PAPER_VESSEL
+    states, stats = curved_path(vessel, resolution, empty_resolution, t_end, dt_store,
+                                None if cache_dir is None else str(cache_dir))
+    setup = {"vessel": asdict(vessel), "resolution": asdict(resolution),
+             "empty_resolution": asdict(empty_resolution)}
+    tasks = tuple(Task("robot", curved_state_task, s + (setup,)) for s in states)
     walls = vessel.polylines(1500)
-    meta = {"description": cv.DESCRIPTION,
-            "choices": cv.CHOICES,
-            "settings": cv._settings(vessel, PRODUCTION, EMPTY_PRODUCTION, cv.T_END,
-                                     cv.DT_STORE),
-            "integrator": {"method": "RK45", "rtol": cv.RTOL, "atol": cv.ATOL,
-                           "max_step": cv.MAX_STEP, "steps": stats["steps"],
+    meta = {"description": DESCRIPTION,
+            "choices": CHOICES,
+            "settings": _settings(vessel, resolution, empty_resolution, t_end, dt_store),
+            "integrator": {"method": "RK45", "rtol": RTOL, "atol": ATOL,
+                           "max_step": MAX_STEP, "steps": stats["steps"],
                            "t_final": stats["t_final"]},
             "walls": {k: np.round(v, 10).tolist() for k, v in walls.items()},
             "caps": {"inlet": [[vessel.x_in, -0.5 * vessel.d], [vessel.x_in, 0.5 * vessel.d]],
@@ -129,6 +229,8 @@ def plan_curved():
                                  * vessel.outlet_normal).tolist(),
                                 (vessel.outlet_center + 0.5 * vessel.d
                                  * vessel.outlet_normal).tolist()]}}
-    # the rows depend on flowdata.channel and flowdata.curved too: their settings and sources
-    # are in curved.cache_key
-    return ScenarioPlan("curved", tasks, meta, key_extra=cv.cache_key())
+    # the rows depend on flowdata.channel and this module too: their settings and sources
+    # are in cache_key
+    return ScenarioPlan("curved", tasks, meta,
+                        key_extra=cache_key(vessel, resolution, empty_resolution, t_end,
+                                            dt_store))

@@ -7,7 +7,7 @@ its tasks (each a picklable module-level function with JSON-able arguments, retu
 ``info`` dict that goes into the sidecar under ``cases``) and its sidecar ``meta``
 (``description``, ``choices``: every geometry choice with its reason). Scenarios here:
 "ellipse" (b), "cells" (c), "group" (d), "locomotion" (e); "curved" (a) is added from
-``flowdata.channel``.
+``flowdata.curved_plan``.
 
 Pipeline (``generate_scenario``). Each task writes its own checksummed cache entry
 (``flowdata.taskcache``) in ``<out>/.scenario-<name>-<key16>/task_<k>.json``, keyed on the

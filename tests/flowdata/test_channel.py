@@ -1,4 +1,5 @@
-"""Known answers for the curved vessel (flowdata.channel) and its scenario (flowdata.curved).
+"""Known answers for the curved vessel (flowdata.channel) and its scenario
+(flowdata.curved_plan).
 
 Default tests use a compact vessel (a few seconds per solve); the paper's vessel and the
 pipeline runs are marked slow.
@@ -219,20 +220,24 @@ def test_outlet_condition_far_from_robot():
 def test_pipeline_resumes_and_ignores_worker_count(tmp_path):
     """A short path (1 ms) in the compact vessel: 1 and 2 workers give identical tables; a
     rerun reads every solve from the cache (same table); a damaged entry is recomputed."""
-    from flowdata.curved import curved_scenario
+    from flowdata.curved_plan import curved_path, plan_curved
+    from flowdata.scenarios import compute_plan
 
-    kw = dict(progress=False, vessel=SMALL, t_end=1e-3, dt_store=5e-4)
-    a, _ = curved_scenario(tmp_path / "one", workers=1, **kw)
-    b, _ = curved_scenario(tmp_path / "two", workers=2, **kw)
+    def curved_scenario(out, workers):
+        curved_path.cache_clear()  # replay the path from the cache on disk, not from memory
+        plan = plan_curved(SMALL, t_end=1e-3, dt_store=5e-4, cache_dir=out)
+        return compute_plan(plan, workers, out / "tasks", progress=False)
+
+    a, _ = curved_scenario(tmp_path / "one", workers=1)
+    b, _ = curved_scenario(tmp_path / "two", workers=2)
     assert len(a) == 3
     for col in a.columns:
         assert all(np.array_equal(np.asarray(x), np.asarray(y))
                    for x, y in zip(a[col], b[col], strict=True)), col
-    cache = next((tmp_path / "two").glob(".curved-*"))
-    entry = sorted(cache.glob("state_*.json"))[1]
+    entry = sorted((tmp_path / "two" / "tasks").glob("task_*.json"))[1]
     entry.write_bytes(entry.read_bytes()[:-5])
     with pytest.warns(UserWarning, match="recomputing"):
-        c, _ = curved_scenario(tmp_path / "two", workers=2, **kw)
+        c, _ = curved_scenario(tmp_path / "two", workers=2)
     for col in a.columns:
         assert all(np.array_equal(np.asarray(x), np.asarray(y))
                    for x, y in zip(a[col], c[col], strict=True)), col
