@@ -660,6 +660,16 @@ def test_api_sensor_array(kw):
           f"readings {'refused' if noisy is None else 'finite'}")
 
 
+@pytest.mark.parametrize("rotation", [False, True])
+def test_mean_readings_refuses_modes_and_motion_of_other_lengths(rotation):
+    """Found by the fuzz run above (three geometries' modes, two orientations): numpy's
+    broadcast error named no parameter; now the shapes are refused by name."""
+    array = noisekit.SensorArray(noisekit.SensorDesign.from_coverage(15, 0.5, 1e-6), 5e-3,
+                                 rotation=rotation)
+    with pytest.raises(ValueError, match="modes .* psi and omega must have broadcastable"):
+        array.mean_readings(np.zeros((3, 2, 1), complex), [0.0, 1.0], [0.0, 20.0])
+
+
 def grids():
     return st.one_of(st.sampled_from([(15,), (15, 30), [30]]),
                      st.sampled_from(JUNK + [30, (2,), (), "15", (math.nan,), (15.5,)]))

@@ -118,7 +118,14 @@ class SensorArray:
         modes = _finite_modes(modes)
         if modes.ndim < 2 or modes.shape[-2] != 2:
             raise ValueError(f"modes must have shape (..., 2, K + 1); got {modes.shape}")
-        return self._mean_readings(modes, *_finite_motion(psi, omega), speed_scale)
+        psi, omega = _finite_motion(psi, omega)
+        try:
+            np.broadcast_shapes(modes.shape[:-2], psi.shape, omega.shape)
+        except ValueError:
+            raise ValueError(f"modes (..., 2, K + 1), psi and omega must have broadcastable "
+                             f"leading shapes; got modes {modes.shape}, psi {psi.shape}, "
+                             f"omega {omega.shape}") from None
+        return self._mean_readings(modes, psi, omega, speed_scale)
 
     def _mean_readings(self, modes: np.ndarray, psi: np.ndarray, omega: np.ndarray,
                        speed_scale: float) -> np.ndarray:
