@@ -92,6 +92,7 @@ def reference(tmp_path_factory):
     return out, _sha(out), seconds
 
 
+@pytest.mark.slow  # a long validation: python3 -m pytest -m slow
 def test_killed_runs_resume_to_the_identical_file(reference, tmp_path):
     """SIGKILL the generator and its workers N_KILLS times on the same output, at points
     drawn from numpy.random.default_rng(KILL_SEED): during start-up or the first task (a

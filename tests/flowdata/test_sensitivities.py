@@ -221,6 +221,7 @@ def _pool_workers(pid: int) -> list[int]:
     return out
 
 
+@pytest.mark.slow  # a long validation: python3 -m pytest -m slow
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
 def test_killed_worker_ends_the_run_with_an_error_and_a_rerun_resumes(tmp_path):
     """SIGKILL of one worker mid-run: the run stops with ChildProcessError (it does not hang

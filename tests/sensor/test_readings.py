@@ -110,6 +110,7 @@ def test_em_and_exact_agree_in_distribution():
     assert scipy.stats.ks_2samp(em, ex).pvalue > ALPHA
 
 
+@pytest.mark.slow  # a long validation: python3 -m pytest -m slow
 def test_em_variance_bias_is_first_order():
     # Derived (module euler_maruyama): Var_dt[V] / (kT/m) - 1 = dt (gamma/2 + omega^2/gamma)
     # + O(dt^2). Measure it at three coarse steps; the fitted log-log slope must be 1 within

@@ -72,6 +72,7 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+@pytest.mark.slow  # a long validation: python3 -m pytest -m slow
 def test_killed_sweeps_resume_to_the_identical_table(tmp_path):
     ref = tmp_path / "ref"
     t0 = time.perf_counter()
