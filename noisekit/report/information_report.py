@@ -97,8 +97,9 @@ def _oracle_section(efficiency: pd.DataFrame) -> list[str]:
     short = efficiency[efficiency["time"] <= 0.02 + 1e-12]
     within = ", ".join(f"{r['oracle_mmse_fraction_within_1.3']:.0%} at {r['time'] * 1e3:g} ms"
                        for _, r in short.iterrows())
-    eff = ", ".join(f"{r['efficient_failures']} of {r['geometries_direction_bound_below_3deg']}"
-                    f" at {r['time'] * 1e3:g} ms" for _, r in short.iterrows())
+    eff = ", ".join(f"{int(r['efficient_failures'])} of "
+                    f"{int(r['geometries_direction_bound_below_3deg'])} at {r['time'] * 1e3:g} ms"
+                    for _, r in short.iterrows())
     both = int(short["efficient_failures_also_either_oracle"].sum())
     chance = ", ".join(f"{r['failures_expected_by_chance']:.1f}" for _, r in short.iterrows())
     long = efficiency[efficiency["time"] > 0.02 + 1e-12]
@@ -119,7 +120,8 @@ def _oracle_section(efficiency: pd.DataFrame) -> list[str]:
         f"at the bound with the study's draws (expected {chance}). With the direction as the "
         "only "
         "unknown there is no threshold effect at these SNRs. The efficient estimator's "
-        f"failures ({eff}) are, all but {both}, geometries the oracles pass: each comes from "
+        f"failures ({eff}) are, all but {both} (over both times), geometries the oracles "
+        "pass: each comes from "
         "one or two estimates near a quarter turn off (just inside the 90 deg wrong-side cut) "
         "among the 30 draws. The gap is the price of not knowing the pattern's shape (rp, d), a "
         "shape-direction ambiguity of the joint likelihood, not a limit of the direction "
