@@ -351,6 +351,15 @@ class _Geometry:
         return (self.modes * s, self.omega * s, self.u * s, self.d_rp * s, self.d_d * s)
 
 
+def _by_interval(arrays) -> tuple[dict, list[int]]:
+    """The arrays' indices grouped by window interval ({interval: [i, ...]}, in order of first
+    appearance) and the order of the indices group by group (the turning batch's rows)."""
+    by_interval: dict = {}
+    for i, a in enumerate(arrays):
+        by_interval.setdefault(a.window_interval, []).append(i)
+    return by_interval, [i for idx in by_interval.values() for i in idx]
+
+
 def _noise_sds(arrays, cache: dict) -> np.ndarray:
     """sigma_s (D, 2), Pa, of every array (``SensorArray.noise_sd``), each (design, time)
     computed once (the exact finite-time variance costs a matrix exponential per axis)."""
@@ -399,10 +408,7 @@ def _turning_batch(geo: _Geometry, arrays, n: int, s: float, sd: np.ndarray,
     k = np.arange(modes.shape[-1])
     pair_k, pair_l, pair_re, pair_im = _sensor_sum_pairs(n, modes.shape[-1])
     js, d2s = [], []
-    by_interval: dict = {}
-    for i, a in enumerate(arrays):
-        by_interval.setdefault(a.window_interval, []).append(i)
-    order = [i for idx in by_interval.values() for i in idx]
+    by_interval, order = _by_interval(arrays)
     for interval, idx in by_interval.items():
         starts = interval * np.arange(_WINDOWS)
         # exp(i k (psi_0 +- omega t_w)): (G, W, K + 1), the true and the mirrored turn
@@ -717,10 +723,7 @@ def _turning_batch_reference(geo: _Geometry, arrays, n: int, s: float,
     k = np.arange(modes.shape[-1])
     phases = np.exp(1j * np.outer(k, 2.0 * np.pi * np.arange(n) / n))
     js, d2s = [], []
-    by_interval: dict = {}
-    for i, a in enumerate(arrays):
-        by_interval.setdefault(a.window_interval, []).append(i)
-    order = [i for idx in by_interval.values() for i in idx]
+    by_interval, order = _by_interval(arrays)
     for interval, idx in by_interval.items():
         shared = _TurningShared(geo, modes, omega, interval, k)
         for lo in range(0, len(idx), _TURNING_CHUNK):
