@@ -36,7 +36,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..validation import require_count, require_physical, require_stress_array
+from ..validation import require_physical, require_stress_array
 from .efficient import (
     GRID,
     NEWTON,
@@ -67,7 +67,11 @@ def sequence_estimate(est: EfficientEstimator, f, window: float, noise_sd,
     f = require_stress_array("f", f, n_min=2 * est.modes + 1)
     if f.ndim < 3 or f.shape[-1] != est.n_sensors:
         raise ValueError(f"f must have shape (..., W, 2, {est.n_sensors}); got {f.shape}")
-    require_count("windows", f.shape[-3], 1)
+    # one window leaves omega unidentified: its attenuation cancels in the matched filter, so
+    # the likelihood is flat in omega and rounding would pick its sign
+    if f.shape[-3] < 2:
+        raise ValueError(f"f must hold W >= 2 windows (axis -3) to tell omega; got W = "
+                         f"{f.shape[-3]}")
     window = require_physical("window", window, "time")
     if reference not in REFERENCES:
         raise ValueError(f"reference must be one of {REFERENCES}; got {reference!r}")

@@ -83,6 +83,8 @@ def test_malformed_sequences_are_refused(setup):
         sequence_estimate(est, np.ones((3, 2, 30)) + np.arange(30), WINDOW, [0.1, 0.1], "now")
     with pytest.raises(ValueError, match="window must lie in"):
         sequence_estimate(est, np.ones((3, 2, 30)) + np.arange(30), -1.0, [0.1, 0.1])
+    with pytest.raises(ValueError, match="W >= 2 windows"):  # omega unidentified
+        sequence_estimate(est, np.ones((1, 2, 30)) + np.arange(30), WINDOW, [0.1, 0.1])
 
 
 def test_compiled_profile_equals_the_numpy_reference():
