@@ -27,6 +27,7 @@ MODEL_LABELS = {
     (True, "rotation-aware"): "robot turns; rotation-aware estimators",
     (True, "efficient"): "robot turns; efficient estimators",
     (True, "bound"): "robot turns; information bound (2 windows)",
+    (True, "sequence"): "robot turns; sequence of 5 ms windows (batch fit)",
 }
 #: The three columns of the design answer: variant name -> heading.
 FAMILIES = {"snapshot": "paper's estimators", "efficient": "efficient estimators",
@@ -428,7 +429,9 @@ def findings(table: pd.DataFrame, shortest: pd.DataFrame) -> list[str]:
             f"t = {format_time(when)}: median wall-direction error {med['snapshot']:.3g} "
             f"(paper's), {med.get('rotation-aware', float('nan')):.3g} (rotation-aware), "
             f"{med['efficient']:.3g} (efficient), {med['bound']:.3g} deg (two-window bound): "
-            "a single average of the turning pattern loses the direction as t grows.")
+            "a single average of the turning pattern loses the direction as t grows"
+            + (f"; the same time as a sequence of 5 ms windows fused by the batch fit: "
+               f"{med['sequence']:.3g} deg." if "sequence" in med.index else "."))
     snap = table[(table["variant"] == "snapshot") & ~table["rotation"].astype(bool)]
     for lo, hi in ((0, 100), (100, 1e3), (1e3, 1e4), (1e4, np.inf)):
         sel = snap[(snap["snr_analytic"] >= lo) & (snap["snr_analytic"] < hi)]

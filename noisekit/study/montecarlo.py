@@ -1,7 +1,7 @@
 """Monte Carlo of the navigation estimators on noisy readings: geometries x noise
 realizations for one sensor array.
 
-Three estimator variants are run on the same readings:
+Four estimator variants are run on the same readings (the fourth on readings of its own):
 
 * ``snapshot``: the paper's estimators, fitted on noise-free snapshot patterns (the
   reproduction); directions are read off the averaged pattern as they are;
@@ -12,6 +12,14 @@ Three estimator variants are run on the same readings:
   both components with the symmetry-fixed phases, weighted by the design's noise; rp and d
   as posterior means under the stored set's prior), fitted on the noise-free readings of the
   same array; with the turn, its directions are advanced like the rotation-aware ones.
+* ``sequence`` (only when the array models the turn and its averaging time is 2 to
+  ``SEQUENCE_MAX_WINDOWS`` back-to-back windows of ``SEQUENCE_WINDOW`` = 5 ms): the same
+  observation time split into short windows and fused by the batch fit of
+  :func:`~noisekit.estimation.sequence.sequence_estimate` (direction, omega, rp, d, u), with
+  the efficient estimator of a 5 ms frozen window; directions at the end of the observation.
+  Its readings are W windows of the array's sensors (exact mean reading with the
+  oscillators' susceptibility, independent noise per window) from their own stream,
+  ``SeedSequence(seed, spawn_key=(n, W, 1))``.
 
 Truth. Directions are scored at the end of the first window, when the estimate becomes
 available (orientation psi_0 + omega t when the robot turns during the average, psi_0 in the
@@ -31,10 +39,13 @@ from functools import lru_cache
 import numpy as np
 import pandas as pd
 
-from ..estimation.efficient import EfficientEstimator
+from ..estimation.efficient import NOISE_FREE_SD, EfficientEstimator
 from ..estimation.evaluation import errors, summary, truth
 from ..estimation.fitting import fit_efficient_on_readings, fit_on_readings
 from ..estimation.navigation import NavigationEstimator
+from ..estimation.reading_derivatives import oscillator_susceptibility, turning_readings
+from ..estimation.sequence import sequence_estimate
+from ..sensor.design import AXES
 from ..sensor.snr import SNREstimate, snr_from_residuals, snr_single
 from ..validation import require_count, require_physical, require_seed
 from .flow import FlowSet
@@ -42,10 +53,13 @@ from .reproduce import fit_on_train
 from .sensor_array import SensorArray
 
 __all__ = ["MonteCarloResult", "monte_carlo", "monte_carlo_cost", "fit_on_array",
-           "efficient_on_array", "VARIANTS",
+           "efficient_on_array", "VARIANTS", "sequence_windows",
            "analytic_snr"]
 
-VARIANTS = ("snapshot", "rotation-aware", "efficient")
+VARIANTS = ("snapshot", "rotation-aware", "efficient", "sequence")
+#: The sequence variant's window (s) and the most windows it fuses (its cost grows with W).
+SEQUENCE_WINDOW = 5e-3
+SEQUENCE_MAX_WINDOWS = 10
 FLAG_MARGIN = 0.25  # plausibility: p beyond the training range widened by 25 % of its width
 
 
@@ -334,6 +348,19 @@ def _simulate(flow: FlowSet, array: SensorArray, *, realizations: int, seed: int
     for variant in variants:
         if variant == "rotation-aware" and not array.rotation:
             continue
+        if variant == "sequence":
+            windows = sequence_windows(array)
+            if windows is None or array.integrator != "exact":
+                continue
+            est = efficient_on_array(flow, SensorArray(array.design, SEQUENCE_WINDOW,
+                                                       rotation=False), modes, speed_scale)
+            e = _complete(_sequence_estimates(est, array, modes_vessel, psi0, omega, windows,
+                                              realizations, seed, speed_scale), est.radius)
+            columns = {"variant": np.full(len(t), variant, dtype=object), **truth_columns,
+                       **{k: np.asarray(v) for k, v in e.items()},
+                       "flagged": np.zeros(len(t), dtype=bool)}
+            frames.append((variant, errors(columns)))
+            continue
         readings = f0.reshape(-1, 2, array.n), f1.reshape(-1, 2, array.n)
         if variant == "efficient":
             est = efficient_on_array(flow, array, modes, speed_scale)
@@ -368,6 +395,51 @@ def _summary_records(flow: FlowSet, array: SensorArray, *, realizations: int, se
                              variants=VARIANTS, max_samples=max_samples)
     per_sample = {k: v[::realizations] for k, v in columns[0][1].items()}
     return _records(_summary_rows(columns)), snr, per_sample
+
+
+def sequence_windows(array: SensorArray) -> int | None:
+    """The number W of back-to-back ``SEQUENCE_WINDOW`` windows that make up ``array``'s
+    averaging time when the sequence variant applies (the turn modelled, 2 <= W <=
+    ``SEQUENCE_MAX_WINDOWS``, the time a whole number of windows), else None."""
+    if not array.rotation:
+        return None
+    count = array.time / SEQUENCE_WINDOW
+    windows = round(count)
+    if abs(count - windows) > 1e-9 * count or not 2 <= windows <= SEQUENCE_MAX_WINDOWS:
+        return None
+    return windows
+
+
+def _sequence_estimates(est: EfficientEstimator, array: SensorArray, modes, psi, omega,
+                        windows: int, realizations: int, seed: int, speed_scale: float
+                        ) -> dict:
+    """The sequence variant's estimates, flattened sample by sample (as the truth rows):
+    ``windows`` readings of ``SEQUENCE_WINDOW`` each, back to back from orientation ``psi``
+    (the flow at ``speed_scale``: modes and omega scale with it), noisy unless the array is
+    noise-free, fused by :func:`~noisekit.estimation.sequence.sequence_estimate` at the end
+    of the observation. The robot's speed from the fitted (rp, d) and flow speed, as the
+    efficient estimator's."""
+    design = array.design
+    chi = oscillator_susceptibility(*(design.oscillator(a) for a in AXES))
+    mean = turning_readings(modes * speed_scale, psi, omega * speed_scale, array.n,
+                            windows=windows, interval=SEQUENCE_WINDOW, time=SEQUENCE_WINDOW,
+                            susceptibility=chi)  # (G, W, 2, n)
+    shape = (len(psi), realizations, windows, 2, array.n)
+    if array.noise:
+        sd = SensorArray(design, SEQUENCE_WINDOW, rotation=False).noise_sd()
+        rng = np.random.default_rng(np.random.SeedSequence(int(seed),
+                                                           spawn_key=(array.n, windows, 1)))
+        f = rng.standard_normal(shape)
+        f *= sd[:, None]
+        f += mean[:, None]
+    else:  # the floor: noise-free readings, weighted as the efficient estimator's default
+        sd = np.full(2, NOISE_FREE_SD)
+        f = np.broadcast_to(mean[:, None], shape)
+    e = {k: v.reshape(-1) for k, v in sequence_estimate(est, f, SEQUENCE_WINDOW, sd,
+                                                        "end").items()}
+    ratio = est.speed.evaluate(e["relative_position"], e["diameter"])[..., 0]
+    e["speed"] = e["flow_speed"] * ratio
+    return e
 
 
 def _complete(e: dict, radius: float) -> dict:

@@ -233,3 +233,33 @@ def test_the_sweeps_frame_free_summary_equals_the_monte_carlo_results(flow):
         first = res.estimates.drop_duplicates("sample_id")
         for col in ("speed_true", "omega_true", "sample_id"):
             assert np.array_equal(per_sample[col], first[col].to_numpy())
+
+
+def test_sequence_variant_applies_to_whole_numbers_of_short_windows():
+    """The sequence variant runs where the turning robot's averaging time is 2 to
+    SEQUENCE_MAX_WINDOWS back-to-back 5 ms windows, and nowhere else."""
+    from noisekit.study.montecarlo import SEQUENCE_MAX_WINDOWS, sequence_windows
+
+    def windows(t, rotation=True):
+        return sequence_windows(SensorArray(PAPER_DESIGN, t, rotation=rotation))
+
+    assert windows(0.02) == 4 and windows(0.01) == 2
+    assert windows(5e-3 * SEQUENCE_MAX_WINDOWS) == SEQUENCE_MAX_WINDOWS
+    assert windows(5e-3 * (SEQUENCE_MAX_WINDOWS + 1)) is None  # beyond the cost cap
+    assert windows(5e-3) is None  # one window: omega unidentified
+    assert windows(0.012) is None  # not a whole number of windows
+    assert windows(0.02, rotation=False) is None  # a frozen robot has nothing to track
+
+
+def test_sequence_variant_recovers_the_noise_free_turn_at_the_end_of_the_observation(flow):
+    """Noise-free readings of 4 windows (20 ms): the batch fit gives the true direction at
+    the end of the observation and the true omega. Scored at another time the direction
+    would be off by omega x 10 ms or more (1.2 to 68 deg over these geometries; measured
+    here: 7e-4 deg and 1e-4 rad/s)."""
+    res = monte_carlo(flow, SensorArray(PAPER_DESIGN, 0.02, noise=False), realizations=1,
+                      seed=0, variants=("sequence",), max_samples=20)
+    e = res.estimates
+    assert set(e["variant"]) == {"sequence"} and len(e) == 20
+    assert e["wall_direction_error_deg"].max() < 0.05
+    omega_true = e["omega_true"].to_numpy()
+    assert np.max(np.abs(e["omega"].to_numpy() - omega_true)) < 1e-2 * np.max(np.abs(omega_true))
