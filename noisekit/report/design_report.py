@@ -163,7 +163,7 @@ def _fig_rotation_cost(table, path) -> bool:
                 if f"{col}_floor" in g and g[f"{col}_floor"].notna().any():
                     ax.plot(g["time"], g[f"{col}_floor"], ":", color=line.get_color(), lw=1)
 
-    _metric_panels(draw, "the three families with and without the turn during the average "
+    _metric_panels(draw, "every family with and without the turn during the average "
                          "(n = 30, coverage 0.5, g = 8); dotted: noise-free floor", path)
     return True
 
