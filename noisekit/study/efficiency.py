@@ -17,6 +17,11 @@ rotation derivative imaginary), so that is the Cramer-Rao bound above (to 1e-14 
 stored set). Where the oracles' ratio to the bound exceeds the goal's 1.3 too, the local
 bound is not attained at that SNR by estimators that know more than any real one (the
 threshold effect: competing lobes of the likelihood in the direction).
+
+Ambiguity (:func:`ambiguity_diagnosis`): where the efficient estimator fails the goal and
+the oracles do not, whether its outlying draws are the data's (the joint likelihood with the
+shape unknown is higher in the wrong mode: no maximum-likelihood search can avoid them) or
+its search's (a better fit near the truth exists), and what a global joint ML would score.
 """
 
 from __future__ import annotations
@@ -26,18 +31,21 @@ import pandas as pd
 from scipy.stats import chi2
 
 from ..estimation.bounds import recipe_prior_information
+from ..estimation.efficient import _gauss_newton
+from ..estimation.evaluation import truth
+from ..estimation.fourier import _coefficients
 from ..estimation.orientation import angle_error
 from ..sensor.design import SensorDesign
 from ..validation import require_count, require_seed
 from .flow import FlowSet
 from .information import SENSITIVITY_MODES, bound_summary, bounds_per_geometry
-from .montecarlo import monte_carlo
+from .montecarlo import efficient_on_array, monte_carlo
 from .patterns import _evaluate_modes
 from .sensor_array import SensorArray
 from .tracking import rms_right_side
 
 __all__ = ["efficiency_study", "oracle_directions", "oracle_columns", "oracle_summary",
-           "chance_exceedance"]
+           "chance_exceedance", "ambiguity_diagnosis"]
 
 
 #: Modes of the oracles' template: the bounds' truncation (modes above are below 5e-9 Pa in
@@ -54,6 +62,10 @@ ORACLE_NEWTON = 3
 ORACLE_LOBE_HALF_WIDTH = 6
 #: The issue's goal: right-side RMS direction error at most this times the bound.
 GOAL_RATIO = 1.3
+#: :func:`ambiguity_diagnosis`: a right-side draw (error <= 90 deg) is an outlier when its
+#: direction error exceeds this, deg (the failures' outliers are 75-89 deg off; the right-side
+#: errors of the geometries within the goal are below 3 x 1.3 x 3 = 12 deg at 3 sigma).
+OUTLIER_DEG = 30.0
 
 
 def efficiency_study(flow: FlowSet, design: SensorDesign, times, *, realizations: int = 30,
@@ -347,3 +359,129 @@ def _oracles(gamma: np.ndarray):
     sharp_mask = np.zeros(len(grid), dtype=bool)
     sharp_mask[sharp] = True
     return np.mod(ml, 2.0 * np.pi), np.mod(np.angle(mean), 2.0 * np.pi), sharp_mask
+
+
+def ambiguity_diagnosis(flow: FlowSet, design: SensorDesign, times, *, realizations: int = 30,
+                        seed: int = 0, threshold_deg: float = OUTLIER_DEG,
+                        geometries=None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Why the efficient estimator misses the goal where it does: (summary, per-draw frame).
+
+    On the efficiency study's own draws (the Monte Carlo's first-window readings, as
+    :func:`oracle_directions`; the efficient estimator's direction depends on them alone),
+    for every geometry whose bound is below 3 deg and whose ratio (:func:`efficiency_study`'s
+    ``direction_ratio``) exceeds ``GOAL_RATIO``, every draw with a right-side error above
+    ``threshold_deg`` (deg; right side: at most 90 deg) is an outlier. On each outlier the
+    joint model (ML) of :mod:`noisekit.estimation.efficient` is fitted by the estimator's own
+    Gauss-Newton (surrogate, weights w_s = n / sigma_s^2, bounds on rp and d) from two groups
+    of starts (:func:`_mode_fits`): near the truth (theta_true, theta_true + pi; the true
+    (rp, d) and the estimator's coarse-grid start) and near the estimate (theta_hat,
+    theta_hat + pi; the estimate's (rp, d) and the grid start). Each group's fit is its
+    lowest cost
+
+        C = sum_{k=1..M, s} w_s |c_{k,s} - a exp(i k theta) j_s R_{k,s}(rp, d)|^2
+          = -log L + const                                                       (AC)
+
+    (the readings' log-likelihood restricted to the modeled modes 1..M: c_k has complex
+    Gaussian noise of variance sigma_s^2 / n). The draw is ``data_favoured`` (the data
+    favour the wrong mode: every maximum-likelihood estimator, however global its search,
+    errs there) where the fit near the estimate has the lower cost, else a search failure
+    (a better fit near the truth exists and the estimator missed it).
+
+    A group's best may be its half-turn (at 20 ms one draw's fit near the truth ends 174 deg
+    off: the right-side fit there is worse still). The global-ML variant takes, on every
+    outlier, the direction of the better of the two fits (every other draw keeps the
+    efficient estimator's); its per-geometry ratio is recomputed with the same metric
+    (right-side RMS over the bound).
+
+    ``geometries``: positions in the test split to examine (default all); their readings are
+    the split's. Frozen robot. Returns, per time, the summary (``tight`` geometries with
+    bound < 3 deg, ``failing`` of them above the goal, ``outliers``, ``data_favoured``,
+    ``search_failures``, ``global_ml_failing``) and one row per outlier (sample, realization,
+    the estimate's error, both fits' direction errors (deg), d (um) and costs, ``cost_gap`` =
+    C_truth - C_estimate = the log-likelihood ratio in favour of the wrong mode).
+    """
+    realizations = require_count("realizations", realizations, 1)
+    seed = require_seed("seed", seed)
+    samples = flow.split("test")
+    modes = flow.modes[flow.rows(samples.index)]
+    psi, omega = samples["psi"].to_numpy(), samples["omega"].to_numpy()
+    pick = np.arange(len(samples)) if geometries is None else np.asarray(geometries, int)
+    sub = samples.iloc[pick]
+    true = truth(sub)
+    theta_true = np.repeat(true["theta_wall_true"].to_numpy(), realizations)
+    rp_true = np.repeat(sub["relative_position"].to_numpy(), realizations)
+    d_true = np.repeat(sub["d"].to_numpy(), realizations)
+    summary, draws = [], []
+    for t in times:
+        array = SensorArray(design, float(t), rotation=False)
+        est = efficient_on_array(flow, array)
+        rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(array.n,)))
+        f0, _ = array._readings(modes, psi, omega, realizations, rng, 1.0)  # (G, R, 2, n)
+        f = f0[pick].reshape(-1, 2, array.n)
+        w = array.n / array.noise_sd() ** 2
+        e = est._estimate(f, None, None, w)
+        err = np.degrees(np.abs(angle_error(e["theta_wall"], theta_true)))
+        crb = bounds_per_geometry(flow, array, sub)["crb_direction_deg"].to_numpy()
+        shape = (len(sub), realizations)
+        ratio = rms_right_side(err.reshape(shape), err.reshape(shape) > 90.0) / crb
+        tight = crb < 3.0
+        failing = tight & (ratio > GOAL_RATIO)
+        out = np.flatnonzero(np.repeat(failing, realizations) & (err > threshold_deg)
+                             & (err <= 90.0))
+        c = _coefficients(f[out], est.modes)[..., 1:]
+        near_truth, near_estimate = _mode_fits(
+            est, c, w, (theta_true[out], rp_true[out], d_true[out]),
+            (e["theta_wall"][out], e["relative_position"][out], e["diameter"][out]))
+        favoured = near_estimate["cost"] < near_truth["cost"]
+        best = np.where(favoured, near_estimate["theta"], near_truth["theta"])
+        glob = err.copy()
+        glob[out] = np.degrees(np.abs(angle_error(best, theta_true[out])))
+        g = glob.reshape(shape)
+        global_ratio = rms_right_side(g, g > 90.0) / crb
+        summary.append({
+            "time": float(t), "tight": int(tight.sum()), "failing": int(failing.sum()),
+            "outliers": int(out.size), "data_favoured": int(favoured.sum()),
+            "search_failures": int((~favoured).sum()),
+            "global_ml_failing": int((tight & (global_ratio > GOAL_RATIO)).sum())})
+        fit_error = {name: np.degrees(np.abs(angle_error(fit["theta"], theta_true[out])))
+                     for name, fit in (("truth", near_truth), ("estimate", near_estimate))}
+        draws.append(pd.DataFrame({
+            "time": float(t),
+            "sample_id": np.repeat(sub["sample_id"].to_numpy(), realizations)[out],
+            "realization": out % realizations,
+            "crb_direction_deg": np.repeat(crb, realizations)[out],
+            "efficient_error_deg": err[out],
+            "truth_fit_error_deg": fit_error["truth"],
+            "estimate_fit_error_deg": fit_error["estimate"],
+            "truth_fit_d_um": near_truth["d"], "estimate_fit_d_um": near_estimate["d"],
+            "truth_fit_cost": near_truth["cost"], "estimate_fit_cost": near_estimate["cost"],
+            "cost_gap": near_truth["cost"] - near_estimate["cost"],
+            "data_favoured": favoured}))
+    return pd.DataFrame(summary), pd.concat(draws, ignore_index=True)
+
+
+def _mode_fits(est, c: np.ndarray, w: np.ndarray, near_truth: tuple, near_estimate: tuple
+               ) -> tuple[dict, dict]:
+    """The best joint fits of (AC) near the truth and near the estimate for the readings'
+    coefficients ``c`` (B, 2, M), k = 1..M, weights ``w`` = n / sigma_s^2 (Pa^-2): each of
+    ``near_truth`` and ``near_estimate`` is (theta (rad), rp, d (um)), (B,) each; the group's
+    starts are theta and theta + pi, each from that (rp, d) (rp clipped to [0, rp_max(d)])
+    and from the estimator's coarse-grid (rp, d) at that theta, run through the estimator's
+    Gauss-Newton (:func:`~noisekit.estimation.efficient._gauss_newton`). Returns the lowest-
+    cost fit of each group (keys theta, amplitude, rp, d, cost, settled)."""
+    fits = []
+    for theta, rp, d in (near_truth, near_estimate):
+        best = None
+        for side in (0.0, np.pi):
+            start = theta + side
+            grid = est._grid_start(c, start, w) if len(c) else (rp, d)
+            for rp0, d0 in ((np.clip(rp, 0.0, est._rp_limit(d)), d), grid):
+                fit = _gauss_newton(c, w, est.surrogate, start, rp0, d0, est.rp_max)
+                if best is None:
+                    best = fit
+                else:
+                    better = fit["cost"] < best["cost"]
+                    best = {k: np.where(better, fit[k], best[k]) for k in best}
+        best["theta"] = np.mod(best["theta"], 2.0 * np.pi)
+        fits.append(best)
+    return fits[0], fits[1]

@@ -7,19 +7,24 @@ and the posterior mean's error against the efficient estimator's."""
 import numpy as np
 import pytest
 
+from noisekit.estimation.evaluation import truth
+from noisekit.estimation.fourier import _coefficients
 from noisekit.estimation.orientation import angle_error
 from noisekit.sensor.design import SensorDesign
 from noisekit.study.efficiency import (
     ORACLE_MODES,
     _likelihood_series,
+    _mode_fits,
     _oracles,
+    ambiguity_diagnosis,
     chance_exceedance,
     efficiency_study,
     oracle_directions,
 )
 from noisekit.study.information import bounds_per_geometry
-from noisekit.study.montecarlo import monte_carlo
+from noisekit.study.montecarlo import efficient_on_array, monte_carlo
 from noisekit.study.sensor_array import SensorArray
+from noisekit.study.tracking import rms_right_side
 
 DESIGN = SensorDesign.from_coverage(30, 0.5, 1e-6)
 
@@ -157,3 +162,85 @@ def test_efficiency_study_oracle_columns(flow):
 def test_oracles_refuse_a_turning_robot(flow):
     with pytest.raises(ValueError, match="rotation=False"):
         oracle_directions(flow, SensorArray(DESIGN, 2e-2), flow.split("test").iloc[:2])
+
+
+def _log_likelihood(f, fit, surrogate, sd):
+    """The Gaussian log-likelihood of readings f (B, 2, n) given the fit's modes 1..M only,
+    sum_{s,j} -(f_sj - mu_sj)^2 / (2 sigma_s^2), mu_sj = 2 Re sum_k m_{k,s} exp(-2 pi i j k / n)
+    with m_{k,s} = a exp(i k theta) j_s R_{k,s}(rp, d) (j = (i, 1)): the model built from the
+    surrogate's public evaluate, not the Gauss-Newton kernel."""
+    n = f.shape[-1]
+    r = surrogate.evaluate(fit["rp"], fit["d"])  # (B, 2, M)
+    k = np.arange(1, r.shape[-1] + 1)
+    m = (fit["amplitude"][:, None, None] * np.exp(1j * k * fit["theta"][:, None, None])
+         * np.array([1j, 1.0])[None, :, None] * r)
+    mu = 2.0 * np.real(m @ np.exp(-2j * np.pi * np.outer(k, np.arange(n)) / n))
+    return -0.5 * np.sum((f - mu) ** 2 / sd[None, :, None] ** 2, axis=(-2, -1))
+
+
+def test_ambiguity_diagnosis_classifies_by_the_likelihood(flow):
+    # Sample 829 (position 29 of the test split) misses the goal at 5 ms through two draws
+    # 84 and 89 deg off. Its outliers and their errors are the Monte Carlo's (a prefix of the
+    # split draws the same first-window readings); the ratio is recomputed from the Monte
+    # Carlo's errors and the bound. The classification is the sign of the log-likelihood
+    # ratio of the two fits, computed from the raw readings with the surrogate's model
+    # (modes 1..M): it equals the reported cost gap C_truth - C_estimate.
+    t, pos, r = 5e-3, 29, 30
+    array = SensorArray(DESIGN, t, rotation=False)
+    summary, draws = ambiguity_diagnosis(flow, DESIGN, (t,), geometries=[pos])
+    mc = monte_carlo(flow, array, realizations=r, seed=0, variants=("efficient",),
+                     max_samples=pos + 1).estimates.iloc[-r:]
+    err = mc["wall_direction_error_deg"].to_numpy()
+    samples = flow.split("test").iloc[[pos]]
+    crb = bounds_per_geometry(flow, array, samples)["crb_direction_deg"].to_numpy()
+    ratio = rms_right_side(err[None], err[None] > 90.0)[0] / crb[0]
+    assert crb[0] < 3.0 and ratio > 1.3
+    expected = np.flatnonzero((err > 30.0) & (err <= 90.0))
+    row = summary.iloc[0]
+    assert (row["tight"], row["failing"], row["outliers"]) == (1, 1, expected.size)
+    assert row["data_favoured"] + row["search_failures"] == row["outliers"]
+    assert np.array_equal(draws["realization"].to_numpy(), expected)
+    assert np.allclose(draws["efficient_error_deg"].to_numpy(), err[expected], atol=1e-9)
+    assert draws["data_favoured"].nunique() == 2  # both kinds occur on this geometry
+    # the same readings, the fits again, and the direct log-likelihoods
+    est = efficient_on_array(flow, array)
+    rng = np.random.default_rng(np.random.SeedSequence(0, spawn_key=(array.n,)))
+    prefix = flow.split("test").iloc[: pos + 1]  # the prefix's first window is the split's
+    modes = flow.modes[flow.rows(prefix.index)]
+    psi, omega = prefix["psi"].to_numpy(), prefix["omega"].to_numpy()
+    f = array._readings(modes, psi, omega, r, rng, 1.0)[0][pos, expected]
+    w = array.n / array.noise_sd() ** 2
+    e = est._estimate(f, None, None, w)
+    theta = np.full(expected.size, truth(samples)["theta_wall_true"].iloc[0])
+    near_truth, near_estimate = _mode_fits(
+        est, _coefficients(f, est.modes)[..., 1:], w,
+        (theta, np.repeat(samples["relative_position"].to_numpy(), expected.size),
+         np.repeat(samples["d"].to_numpy(), expected.size)),
+        (e["theta_wall"], e["relative_position"], e["diameter"]))
+    gap = (_log_likelihood(f, near_estimate, est.surrogate, array.noise_sd())
+           - _log_likelihood(f, near_truth, est.surrogate, array.noise_sd()))
+    assert np.allclose(gap, draws["cost_gap"].to_numpy(), rtol=1e-8, atol=1e-8)
+    assert np.array_equal(gap > 0, draws["data_favoured"].to_numpy())
+    # the fit near the truth is near it, the other near the estimate
+    assert np.all(draws["truth_fit_error_deg"] < 10.0)
+    assert np.all(np.abs(draws["estimate_fit_error_deg"] - draws["efficient_error_deg"]) < 5.0)
+
+
+def test_mode_fits_on_noise_free_readings_find_the_truth(flow):
+    # Noise-free readings weighted as the 5 ms design's: from starts 80 deg off (a wrong mode
+    # like the failures') the fit near the truth returns the true direction and a cost far
+    # below one noise unit per coefficient (the surrogate's error only), below the other's.
+    array = SensorArray(DESIGN, 5e-3, rotation=False)
+    samples = flow.split("test").iloc[[0, 7, 29]]
+    est = efficient_on_array(flow, array)
+    f = array.mean_readings(flow.modes[flow.rows(samples.index)], samples["psi"].to_numpy(),
+                            samples["omega"].to_numpy())
+    w = array.n / array.noise_sd() ** 2
+    theta = truth(samples)["theta_wall_true"].to_numpy()
+    rp, d = samples["relative_position"].to_numpy(), samples["d"].to_numpy()
+    near_truth, near_estimate = _mode_fits(
+        est, _coefficients(f, est.modes)[..., 1:], w, (theta, rp, d),
+        (theta + np.radians(80.0), np.full(3, 0.5), np.full(3, 7.5)))
+    assert np.all(np.degrees(np.abs(angle_error(near_truth["theta"], theta))) < 0.01)
+    assert np.all(near_truth["cost"] < 1e-3)
+    assert np.all(near_truth["cost"] <= near_estimate["cost"])
