@@ -132,10 +132,37 @@ def _oracle_section(efficiency: pd.DataFrame) -> list[str]:
     ]
 
 
+def _ambiguity_section(ambiguity: pd.DataFrame | None) -> list[str]:
+    """The efficient estimator's outliers at the failing geometries, refitted from starts
+    near the truth and near the estimate (:func:`noisekit.study.efficiency.ambiguity_diagnosis`)."""
+    if ambiguity is None or ambiguity.empty:
+        return []
+    per_time = "; ".join(
+        f"at {r['time'] * 1e3:g} ms {int(r['failing'])} of {int(r['tight'])} geometries fail, "
+        f"of their {int(r['outliers'])} outlier draws {int(r['data_favoured'])} fit the wrong "
+        f"mode better and {int(r['search_failures'])} are search failures, and a global ML "
+        f"would still fail {int(r['global_ml_failing'])}" for _, r in ambiguity.iterrows())
+    return [
+        "**Where the efficient estimator misses: the data or the search?** Each outlier draw "
+        "(right-side error above 30 deg) of a failing geometry is refitted by the estimator's "
+        "own Gauss-Newton joint fit of direction, rp, d and amplitude, once from starts near "
+        "the truth and once from starts near the estimate (each with its half-turn). Where "
+        "the fit near the estimate has the higher likelihood, the data favour the wrong mode "
+        "and every maximum-likelihood estimator, however global its search, errs there; "
+        "elsewhere the estimator missed a better fit near the truth. "
+        f"Result: {per_time} (taking the better fit on every outlier). The shortfall is "
+        "mostly the ambiguity between the pattern's unknown shape and its rotation, which "
+        "a better search cannot remove (`noisekit.study.efficiency.ambiguity_diagnosis`).",
+        "",
+    ]
+
+
 def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFrame,
                              tracking: pd.DataFrame, design_table: pd.DataFrame, out_dir, *,
-                             command: str, seed: int, version: str) -> dict:
-    """Write information-limit.md, its tables and figures under ``out_dir``."""
+                             command: str, seed: int, version: str,
+                             ambiguity: pd.DataFrame | None = None) -> dict:
+    """Write information-limit.md, its tables and figures under ``out_dir``; ``ambiguity``:
+    the summary of :func:`noisekit.study.efficiency.ambiguity_diagnosis`, if run."""
     out = Path(out_dir)
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
@@ -187,6 +214,7 @@ def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFram
         markdown_table(efficiency[eff_cols]),
         "",
         *_oracle_section(efficiency),
+        *_ambiguity_section(ambiguity),
         "rp and diameter: where their local bounds are below 0.05 and 0.5 um, the per-geometry "
         "RMS over its bound (goal: at most 1.5); over the set, the RMS error beside the "
         "posterior's own RMS spread, the Van Trees bound (cosine-squared smoothing of the "

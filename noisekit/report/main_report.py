@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..sensor.design import SensorDesign
 from ..storage import check_output_folder, write_text_atomic
-from ..study.efficiency import efficiency_study
+from ..study.efficiency import ambiguity_diagnosis, efficiency_study
 from ..study.flow import load_flow
 from ..study.reproduce import reproduce
 from ..study.sweep import (
@@ -32,6 +32,7 @@ from .reproduction_report import write_reproduction_report
 __all__ = ["run_report", "EFFICIENCY_TIMES", "TRACKING_REALIZATIONS"]
 
 EFFICIENCY_TIMES = (5e-3, 2e-2, 0.1, 1.0)  # s, the frozen robot's efficiency study
+AMBIGUITY_TIMES = (5e-3, 2e-2)  # s, where the efficient estimator misses its goal
 TRACKING_REALIZATIONS = 10  # noise draws per geometry and window count in the tracking study
 
 
@@ -56,8 +57,14 @@ def _generalizations_stage(out: Path, seed: int, version: str) -> dict:
 
 
 def _efficiency_stage(realizations: int, seed: int):
-    return efficiency_study(load_flow(), _reference(), EFFICIENCY_TIMES,
-                            realizations=realizations, seed=seed)
+    """(summary, per-geometry frame, the ambiguity diagnosis' summary at the times where the
+    efficient estimator misses its per-geometry goal)."""
+    flow, design = load_flow(), _reference()
+    summary, per_geometry = efficiency_study(flow, design, EFFICIENCY_TIMES,
+                                             realizations=realizations, seed=seed)
+    ambiguity, _ = ambiguity_diagnosis(flow, design, AMBIGUITY_TIMES,
+                                       realizations=realizations, seed=seed)
+    return summary, per_geometry, ambiguity
 
 
 def _tracking_stage(seed: int):
@@ -125,7 +132,7 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
         table = run_sweep(grid, config, workers=workers, scheduler=scheduler,
                           cache_dir=cache_dir, progress=progress)
     page_rep, scenarios = done["reproduction"], done["generalizations"]
-    efficiency, per_geometry = done["efficiency"]
+    efficiency, per_geometry, ambiguity = done["efficiency"]
     tracking = done["tracking"]
     shortest = shortest_times(table)
     design = write_design_report(table, shortest, out,
@@ -135,7 +142,7 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
                                  seconds=time.perf_counter() - t0)
     limit = write_information_report(efficiency, per_geometry, tracking, table, out,
                                      command=f"noisekit report --out {out}", seed=seed,
-                                     version=version)
+                                     version=version, ambiguity=ambiguity)
 
     ans = answer(shortest)
     lines = [
