@@ -171,12 +171,21 @@ def _flow(path):
     return _FLOW_CACHE[path]
 
 
+#: The noisekit sources a design's records can depend on: the layers up to the studies
+#: (tests/test_layers.py: they never import the presentation layer or the command line, so
+#: an edit to a report page or the CLI keeps the sweep's cache).
+DIGEST_SOURCES = ("validation.py", "storage.py", "sensor", "estimation", "study")
+
+
 @functools.cache
 def code_digest() -> str:
-    """SHA-256 of the noisekit sources: a cached result is reused only by the same code."""
+    """SHA-256 of the noisekit sources of ``DIGEST_SOURCES``: a cached result is reused only
+    by the same code."""
     package = Path(__file__).resolve().parents[1]
     h = hashlib.sha256()
-    for path in sorted(package.rglob("*.py")):
+    for path in sorted(p for name in DIGEST_SOURCES
+                       for p in ([package / name] if name.endswith(".py")
+                                 else (package / name).rglob("*.py"))):
         h.update(path.relative_to(package).as_posix().encode())
         h.update(path.read_bytes())
     return h.hexdigest()

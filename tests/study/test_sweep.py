@@ -140,3 +140,29 @@ print(len(done))
                          cwd=str(root))
     assert run.returncode == 0, run.stderr
     assert int(run.stdout) >= 1
+
+
+def test_code_digest_covers_the_layers_below_the_pages_and_nothing_above():
+    """The sweep's cache key follows every source a design's records can depend on (the
+    layers up to the studies) and no page or command-line module, whose edits keep the
+    cache (the layer rule, tests/test_layers.py, keeps the studies from importing them)."""
+    import hashlib
+    from pathlib import Path
+
+    import noisekit
+    from noisekit.study.sweep import DIGEST_SOURCES, code_digest
+
+    package = Path(noisekit.__file__).parent
+    covered = {p.relative_to(package).as_posix() for name in DIGEST_SOURCES
+               for p in ([package / name] if name.endswith(".py")
+                         else (package / name).rglob("*.py"))}
+    every = {p.relative_to(package).as_posix() for p in package.rglob("*.py")}
+    left_out = every - covered
+    assert all(p.startswith("report/") or p in ("cli.py", "__init__.py") for p in left_out)
+    assert {"study/sweep.py", "study/montecarlo.py", "estimation/efficient.py",
+            "sensor/theory.py", "validation.py"} <= covered
+    h = hashlib.sha256()  # the digest is that of exactly the covered files, in path order
+    for rel in sorted(covered):
+        h.update(rel.encode())
+        h.update((package / rel).read_bytes())
+    assert code_digest() == h.hexdigest()
