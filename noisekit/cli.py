@@ -567,8 +567,11 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run the paper reproduction and the default design sweep (sensor count, "
                     "coverage, shape factor and flow speed over 15 averaging times from 1 ms "
                     "to 50 s, with and without the turn during the average) from the stored "
-                    "flow data, and write reports/README.md as the index of the tables and "
-                    "figures. Finished designs are cached, so an interrupted run resumes.")
+                    "flow data, with the information-limit, generalizations and "
+                    "finite-time pages, and write reports/README.md as the index of the tables "
+                    "and figures. With local workers the stages that do not need the sweep "
+                    "run in its process pool beside the designs (about 1.5 minutes on 2 "
+                    "cores). Finished designs are cached, so an interrupted run resumes.")
     m.add_argument("--out", default="reports", help="output folder (default reports)")
     m.add_argument("--realizations", type=int, default=30,
                    help="noise realizations per geometry and design (default 30)")
