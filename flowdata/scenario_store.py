@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .store import DATA_DIR, sha256_file
+from .store import DATA_DIR, read_table, sha256_file
 from .taskcache import write_atomic
 
 __all__ = ["SCENARIO_SCHEMA_VERSION", "SCENARIO_DIR", "SCENARIO_COLUMNS", "ScenarioError",
@@ -110,15 +110,8 @@ def read_scenario(name: str, folder: Path | None = None,
     if verify and sha256_file(path) != meta.get("sha256"):
         raise ScenarioError(f"{path}: SHA-256 does not match the recorded "
                             f"{meta.get('sha256')} (file truncated or altered)")
-    try:
-        df = pd.read_parquet(path, engine="pyarrow")
-    except Exception as exc:  # noqa: BLE001 - any reader failure means a damaged file
-        raise ScenarioError(f"{path} cannot be read as parquet: {exc}") from exc
-    missing = [c for c in SCENARIO_COLUMNS + ["fn", "ft"] if c not in df.columns]
-    if missing:
-        raise ScenarioError(f"{path}: missing columns {missing}")
-    if len(df) != meta.get("n_rows"):
-        raise ScenarioError(f"{path}: {len(df)} rows, the sidecar says {meta.get('n_rows')}")
+    df = read_table(path, SCENARIO_COLUMNS + ["fn", "ft"], meta.get("n_rows"), ScenarioError,
+                    sidecar="the sidecar")
     lens = np.concatenate([df["fn"].map(len).to_numpy(), df["ft"].map(len).to_numpy()])
     if not np.all(lens == meta.get("n_phi")):
         raise ScenarioError(f"{path}: stress arrays do not all have n_phi = {meta.get('n_phi')}")

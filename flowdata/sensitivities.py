@@ -89,7 +89,15 @@ import scipy
 
 from . import __version__
 from .sampling import N_PHI
-from .store import DATA_DIR, DatasetError, check_parquet_path, sha256_file
+from .store import (
+    DATA_DIR,
+    DatasetError,
+    check_parquet_path,
+    check_sha256,
+    read_sidecar,
+    read_table,
+    sha256_file,
+)
 from .taskcache import (
     CacheEntryError,
     encode_entry,
@@ -565,35 +573,14 @@ def load_sensitivities(path: str | Path | None = None,
             raise SensitivityError(f"{what} {f} not found; run `flowdata sensitivities`")
         if not f.is_file():
             raise SensitivityError(f"{f} is not a regular file")
-    try:
-        meta = json.loads(side.read_bytes().decode("utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise SensitivityError(f"metadata {side} is not valid JSON: {exc}") from exc
-    except OSError as exc:
-        raise SensitivityError(f"metadata {side} cannot be read: {exc}") from exc
-    if not isinstance(meta, dict):
-        raise SensitivityError(f"metadata {side} is not a JSON object")
+    meta = read_sidecar(side, SensitivityError)
     ver = meta.get("schema_version")
     if ver != SCHEMA_VERSION or meta.get("generator") != "flowdata.sensitivities":
         raise SensitivityError(f"{side}: schema_version {ver!r} of generator "
                                f"{meta.get('generator')!r} is not supported (this flowdata "
                                f"reads flowdata.sensitivities version {SCHEMA_VERSION})")
-    try:
-        digest = sha256_file(path)
-    except OSError as exc:
-        raise SensitivityError(f"{path} cannot be read: {exc}") from exc
-    if digest != meta.get("sha256"):
-        raise SensitivityError(f"{path}: SHA-256 {digest} does not match the recorded "
-                               f"{meta.get('sha256')} (file truncated or altered)")
-    try:
-        df = pd.read_parquet(path, engine="pyarrow")
-    except Exception as exc:  # noqa: BLE001 - any reader failure means a damaged file
-        raise SensitivityError(f"{path} cannot be read as parquet: {exc}") from exc
-    missing = [c for c in SCALAR_COLUMNS + ARRAY_COLUMNS if c not in df.columns]
-    if missing:
-        raise SensitivityError(f"{path}: missing columns {missing}")
-    if len(df) != meta.get("n_rows"):
-        raise SensitivityError(f"{path}: {len(df)} rows, metadata says {meta.get('n_rows')}")
+    check_sha256(path, meta.get("sha256"), SensitivityError)
+    df = read_table(path, SCALAR_COLUMNS + ARRAY_COLUMNS, meta.get("n_rows"), SensitivityError)
     n_phi = meta.get("n_phi")
     if n_phi != N_PHI:
         raise SensitivityError(f"{side}: n_phi {n_phi!r}, expected {N_PHI}")

@@ -34,7 +34,8 @@ import pandas as pd
 from .taskcache import write_atomic
 
 __all__ = ["SCHEMA_VERSION", "DatasetError", "DATA_DIR", "write_dataset", "read_dataset",
-           "sha256_file", "check_parquet_path", "check_output_files"]
+           "sha256_file", "check_parquet_path", "check_output_files", "read_sidecar",
+           "check_sha256", "read_table"]
 
 SCHEMA_VERSION = 1
 DATA_DIR = Path(__file__).resolve().parent / "data"
@@ -98,6 +99,49 @@ def write_dataset(df: pd.DataFrame, meta: dict, parquet_path: Path) -> dict:
     return meta
 
 
+def read_sidecar(side: Path, error: type[ValueError]) -> dict:
+    """The metadata of the JSON sidecar ``side`` (a dict); raises ``error`` (a ValueError
+    subclass) if it cannot be read, is not UTF-8 JSON or is not a JSON object."""
+    try:
+        meta = json.loads(side.read_bytes().decode("utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"metadata {side} is not valid JSON: {exc}") from exc
+    except OSError as exc:
+        raise error(f"metadata {side} cannot be read: {exc}") from exc
+    if not isinstance(meta, dict):
+        raise error(f"metadata {side} is not a JSON object")
+    return meta
+
+
+def check_sha256(path: Path, recorded, error: type[ValueError]) -> None:
+    """Raise ``error`` unless the SHA-256 of file ``path`` (hex) is ``recorded``, the checksum
+    its sidecar holds: a mismatch means the file was truncated or altered."""
+    try:
+        digest = sha256_file(path)
+    except OSError as exc:
+        raise error(f"{path} cannot be read: {exc}") from exc
+    if digest != recorded:
+        raise error(f"{path}: SHA-256 {digest} does not match the recorded "
+                    f"{recorded} (file truncated or altered)")
+
+
+def read_table(path: Path, columns, n_rows, error: type[ValueError],
+               sidecar: str = "metadata") -> pd.DataFrame:
+    """The parquet table ``path``, checked to have every name of ``columns`` and ``n_rows``
+    rows (the count its sidecar, called ``sidecar`` in the message, records); raises
+    ``error`` otherwise or if the file cannot be read as parquet."""
+    try:
+        df = pd.read_parquet(path, engine="pyarrow")
+    except Exception as exc:  # noqa: BLE001 - any reader failure means a damaged file
+        raise error(f"{path} cannot be read as parquet: {exc}") from exc
+    missing = [c for c in columns if c not in df.columns]
+    if missing:
+        raise error(f"{path}: missing columns {missing}")
+    if len(df) != n_rows:
+        raise error(f"{path}: {len(df)} rows, {sidecar} says {n_rows}")
+    return df
+
+
 def read_dataset(parquet_path: Path, verify: bool = True) -> tuple[pd.DataFrame, dict]:
     """Read and validate (schema version, checksum, row count, columns, array lengths)."""
     parquet_path = Path(parquet_path)
@@ -109,35 +153,15 @@ def read_dataset(parquet_path: Path, verify: bool = True) -> tuple[pd.DataFrame,
     for f in (parquet_path, side):
         if not f.is_file():
             raise DatasetError(f"{f} is not a regular file")
-    try:
-        meta = json.loads(side.read_bytes().decode("utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DatasetError(f"metadata {side} is not valid JSON: {exc}") from exc
-    except OSError as exc:
-        raise DatasetError(f"metadata {side} cannot be read: {exc}") from exc
-    if not isinstance(meta, dict):
-        raise DatasetError(f"metadata {side} is not a JSON object")
+    meta = read_sidecar(side, DatasetError)
     ver = meta.get("schema_version")
     if ver != SCHEMA_VERSION:
         raise DatasetError(f"{side}: schema_version {ver!r} is not supported "
                            f"(this flowdata reads version {SCHEMA_VERSION})")
     if verify:
-        try:
-            digest = sha256_file(parquet_path)
-        except OSError as exc:
-            raise DatasetError(f"{parquet_path} cannot be read: {exc}") from exc
-        if digest != meta.get("sha256"):
-            raise DatasetError(f"{parquet_path}: SHA-256 {digest} does not match the recorded "
-                               f"{meta.get('sha256')} (file truncated or altered)")
-    try:
-        df = pd.read_parquet(parquet_path, engine="pyarrow")
-    except Exception as exc:  # noqa: BLE001 - any reader failure means a damaged file
-        raise DatasetError(f"{parquet_path} cannot be read as parquet: {exc}") from exc
-    missing = [c for c in SCALAR_COLUMNS + ["fn", "ft"] if c not in df.columns]
-    if missing:
-        raise DatasetError(f"{parquet_path}: missing columns {missing}")
-    if len(df) != meta.get("n_rows"):
-        raise DatasetError(f"{parquet_path}: {len(df)} rows, metadata says {meta.get('n_rows')}")
+        check_sha256(parquet_path, meta.get("sha256"), DatasetError)
+    df = read_table(parquet_path, SCALAR_COLUMNS + ["fn", "ft"], meta.get("n_rows"),
+                    DatasetError)
     n_phi = meta.get("n_phi")
     try:
         lens = df["fn"].map(len).to_numpy()
