@@ -176,14 +176,9 @@ class EfficientEstimator:
         """Estimator (b) from the readings' Fourier coefficients ``c`` (B, 2, M), k = 1..M."""
         theta0, amp0 = _matched_filter(c, self.template, w)
         rp0, d0 = self._grid_start(c, theta0, w)
-        best = None
-        for theta in (theta0, theta0 + np.pi):  # both sides: the half-turn ambiguity
-            fit = _gauss_newton(c, w, self.surrogate, theta, rp0, d0, self.rp_max)
-            if best is None:
-                best = fit
-            else:
-                better = fit["cost"] < best["cost"]
-                best = {k: np.where(better, fit[k], best[k]) for k in best}
+        # both sides: the half-turn ambiguity
+        best = _best_fit(c, w, self.surrogate, [(theta0, rp0, d0), (theta0 + np.pi, rp0, d0)],
+                         self.rp_max)
         theta = np.mod(best["theta"], 2.0 * np.pi)
         rp, d = best["rp"], best["d"]
         return {"theta_wall": theta, "theta_motion": _motion(theta, best["amplitude"]),
@@ -381,6 +376,20 @@ def _refine(c, shape, w, theta):
         theta = theta + np.clip(step, -np.pi / GRID, np.pi / GRID)
     g0 = np.real((b * np.exp(-1j * np.outer(theta, k))).sum(axis=-1))
     return np.mod(theta, 2.0 * np.pi), g0 / np.einsum("s,bsm->b", w, shape**2)
+
+
+def _best_fit(c, w, surrogate, starts, rp_max) -> dict:
+    """Reading by reading, the lowest-cost :func:`_gauss_newton` fit over ``starts``, a
+    sequence of (theta, rp, d) starts (arrays or scalars); the first of equal costs wins."""
+    best = None
+    for theta, rp, d in starts:
+        fit = _gauss_newton(c, w, surrogate, theta, rp, d, rp_max)
+        if best is None:
+            best = fit
+        else:
+            better = fit["cost"] < best["cost"]
+            best = {k: np.where(better, fit[k], best[k]) for k in best}
+    return best
 
 
 def _gauss_newton(c, w, surrogate, theta, rp, d, rp_max):

@@ -31,7 +31,7 @@ import pandas as pd
 from scipy.stats import chi2
 
 from ..estimation.bounds import recipe_prior_information
-from ..estimation.efficient import _gauss_newton
+from ..estimation.efficient import _best_fit
 from ..estimation.evaluation import truth
 from ..estimation.fourier import _coefficients
 from ..estimation.orientation import angle_error
@@ -471,17 +471,13 @@ def _mode_fits(est, c: np.ndarray, w: np.ndarray, near_truth: tuple, near_estima
     cost fit of each group (keys theta, amplitude, rp, d, cost, settled)."""
     fits = []
     for theta, rp, d in (near_truth, near_estimate):
-        best = None
+        starts = []
         for side in (0.0, np.pi):
             start = theta + side
             grid = est._grid_start(c, start, w) if len(c) else (rp, d)
-            for rp0, d0 in ((np.clip(rp, 0.0, est._rp_limit(d)), d), grid):
-                fit = _gauss_newton(c, w, est.surrogate, start, rp0, d0, est.rp_max)
-                if best is None:
-                    best = fit
-                else:
-                    better = fit["cost"] < best["cost"]
-                    best = {k: np.where(better, fit[k], best[k]) for k in best}
+            starts += [(start, rp0, d0)
+                       for rp0, d0 in ((np.clip(rp, 0.0, est._rp_limit(d)), d), grid)]
+        best = _best_fit(c, w, est.surrogate, starts, est.rp_max)
         best["theta"] = np.mod(best["theta"], 2.0 * np.pi)
         fits.append(best)
     return fits[0], fits[1]
