@@ -532,23 +532,18 @@ def _curved_figures(res: ScenarioResult, figdir: Path) -> dict[str, str]:
     # time series of the relation to the vessel
     fig, ax = figures.subplots(2, 2, figsize=(10.0, 6.4))
     t = s["time_ms"]
-    ax[0, 0].plot(t, s["diameter_true"], "k-", label="actual")
-    ax[0, 0].plot(t, s["diameter"], "C3-", label="paper's estimate")
-    ax[0, 0].plot(t, s["diameter_efficient"], "C2-", lw=0.8, label="efficient")
-    ax[0, 0].set_ylabel("diameter at the robot (um)")
+    for a, col, ylabel in ((ax[0, 0], "diameter", "diameter at the robot (um)"),
+                           (ax[1, 0], "distance", "distance centre to nearest wall (um)"),
+                           (ax[1, 1], "speed", "speed (um/s)")):
+        a.plot(t, s[f"{col}_true"], "k-", label="actual")
+        a.plot(t, s[col], "C3-", label="paper's estimate")
+        a.plot(t, s[f"{col}_efficient"], "C2-", lw=0.8, label="efficient")
+        a.set_ylabel(ylabel)
     ax[0, 1].plot(t, s["wall_direction_error_deg"], "C3-", label="direction to wall")
     ax[0, 1].plot(t, s["motion_direction_error_deg"], "C0-", label="direction of motion")
     ax[0, 1].plot(t, s["wall_direction_error_deg_efficient"], "C3:", lw=0.8,
                   label="wall, efficient")
     ax[0, 1].set_ylabel("estimate - actual (deg)")
-    ax[1, 0].plot(t, s["distance_true"], "k-", label="actual")
-    ax[1, 0].plot(t, s["distance"], "C3-", label="paper's estimate")
-    ax[1, 0].plot(t, s["distance_efficient"], "C2-", lw=0.8, label="efficient")
-    ax[1, 0].set_ylabel("distance centre to nearest wall (um)")
-    ax[1, 1].plot(t, s["speed_true"], "k-", label="actual")
-    ax[1, 1].plot(t, s["speed"], "C3-", label="paper's estimate")
-    ax[1, 1].plot(t, s["speed_efficient"], "C2-", lw=0.8, label="efficient")
-    ax[1, 1].set_ylabel("speed (um/s)")
     for a, tag in zip(ax.ravel(), "abcd", strict=True):
         a.set_xlabel("time (ms)")
         a.legend(fontsize=7)
