@@ -420,7 +420,6 @@ def process_pool(workers: int):
         yield pool
 
 
-_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")  # as flowdata's
 #: Thread-count setters of the OpenBLAS builds that numpy and scipy bundle (and a system one).
 _OPENBLAS_SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
                      "openblas_set_num_threads64_", "openblas_set_num_threads")
@@ -440,7 +439,9 @@ def limit_blas_threads(threads: int = 1) -> list[str]:
     import ctypes
 
     threads = require_count("threads", threads)
-    os.environ.update(dict.fromkeys(_BLAS_THREADS, str(threads)))
+    from flowdata.taskcache import THREAD_VARS
+
+    os.environ.update(dict.fromkeys(THREAD_VARS, str(threads)))
     import numpy.linalg  # noqa: F401  (load both bundled BLAS libraries, then set them)
     import scipy.linalg  # noqa: F401
 
