@@ -356,32 +356,38 @@ def _simulate(flow: FlowSet, array: SensorArray, *, realizations: int, seed: int
                                                        rotation=False), modes, speed_scale)
             e = _complete(_sequence_estimates(est, array, modes_vessel, psi0, omega, windows,
                                               realizations, seed, speed_scale), est.radius)
-            columns = {"variant": np.full(len(t), variant, dtype=object), **truth_columns,
-                       **{k: np.asarray(v) for k, v in e.items()},
-                       "flagged": np.zeros(len(t), dtype=bool)}
-            frames.append((variant, errors(columns)))
-            continue
-        readings = f0.reshape(-1, 2, array.n), f1.reshape(-1, 2, array.n)
-        if variant == "efficient":
-            est = efficient_on_array(flow, array, modes, speed_scale)
-            weights = array.n / array.noise_sd() ** 2 if array.noise else None
-            e = est._estimate(*readings, array.window_interval, weights)
-            e = _complete(e, est.radius)
+            flagged = np.zeros(len(t), dtype=bool)  # at the end of the observation already
         else:
-            est = (snapshot_estimator(flow, array.n, modes) if variant == "snapshot"
-                   else fit_on_array(flow, array, modes, speed_scale))
-            e = est._estimate(*readings, array.window_interval)
-        if variant != "snapshot" and array.rotation:
-            lead = -0.5 * e["omega"] * array.time
-            e["theta_wall"] = np.mod(e["theta_wall"] + lead, 2 * np.pi)
-            e["theta_motion"] = np.mod(e["theta_motion"] + lead, 2 * np.pi)
-        flagged = (np.zeros(len(t), dtype=bool) if variant == "efficient"
-                   else est.outside_training_range(np.column_stack([e["p1"], e["p2"]]),
-                                                   FLAG_MARGIN))
+            e, flagged = _two_window_estimates(variant, flow, array, f0, f1, modes,
+                                               speed_scale, len(t))
         columns = {"variant": np.full(len(t), variant, dtype=object), **truth_columns,
                    **{k: np.asarray(v) for k, v in e.items()}, "flagged": flagged}
         frames.append((variant, errors(columns)))
     return frames, snr
+
+
+def _two_window_estimates(variant: str, flow: FlowSet, array: SensorArray, f0, f1,
+                          modes: int, speed_scale: float, rows: int):
+    """(estimates, plausibility flags) of a two-window variant (snapshot, rotation-aware,
+    efficient) on the readings ``f0``, ``f1``; with the turn, every variant but the snapshot
+    has its directions advanced from the middle of the window to its end."""
+    readings = f0.reshape(-1, 2, array.n), f1.reshape(-1, 2, array.n)
+    if variant == "efficient":
+        est = efficient_on_array(flow, array, modes, speed_scale)
+        weights = array.n / array.noise_sd() ** 2 if array.noise else None
+        e = _complete(est._estimate(*readings, array.window_interval, weights), est.radius)
+    else:
+        est = (snapshot_estimator(flow, array.n, modes) if variant == "snapshot"
+               else fit_on_array(flow, array, modes, speed_scale))
+        e = est._estimate(*readings, array.window_interval)
+    if variant != "snapshot" and array.rotation:
+        lead = -0.5 * e["omega"] * array.time
+        e["theta_wall"] = np.mod(e["theta_wall"] + lead, 2 * np.pi)
+        e["theta_motion"] = np.mod(e["theta_motion"] + lead, 2 * np.pi)
+    flagged = (np.zeros(rows, dtype=bool) if variant == "efficient"
+               else est.outside_training_range(np.column_stack([e["p1"], e["p2"]]),
+                                               FLAG_MARGIN))
+    return e, flagged
 
 
 def _summary_records(flow: FlowSet, array: SensorArray, *, realizations: int, seed: int,
