@@ -21,6 +21,11 @@ b. ``estimate``: the joint maximum likelihood (ML) over (theta, a, rp, d) by Gau
    theta + pi, the wrong-side hypotheses of :mod:`noisekit.estimation.side_flip`) and from
    the best point of a coarse (rp, d) grid; the lower residual wins. rp stays in
    [0, rp_max(d)] (the training set's largest rp at that diameter) and d in [5, 10] um.
+   ``estimate``'s default, the posterior: rp and d as posterior means under the stored set's
+   prior, at the direction of whichever of the matched filter's two highest lobes has the
+   larger evidence (the likelihood marginalised over a, rp and d). That is the Bayes
+   decision between a lobe and its look-alike a quarter turn away, whose pattern another
+   (rp, d) explains (``reports/information-limit.md``).
 
 Units: angles rad from the robot's front; rp dimensionless; d, distances um; a, speeds um/s.
 """
@@ -45,6 +50,9 @@ SCHEMA_VERSION = 1
 ROBOT_RADIUS_UM = 1.0
 GRID = 64  # matched-filter grid over theta (refined by Newton)
 NEWTON = 4
+#: Lobes of the matched filter whose evidences the posterior compares
+#: (:meth:`EfficientEstimator._lobe`).
+LOBES = 2
 GAUSS_NEWTON = 10
 #: A Gauss-Newton iteration has settled when its last step changes theta (rad), rp and d
 #: (um) by at most this and no step was clipped; there the compiled kernel equals the numpy
@@ -189,20 +197,12 @@ class EfficientEstimator:
     def _posterior(self, c: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
         """Posterior means of rp and d under the stored set's sampling prior (d uniform on
         [5, 10] um, rp uniform on [0, rp_max(d)]), the amplitude marginalised with a flat
-        prior, at the matched filter's direction; then the direction refined by the matched
-        filter with the posterior-mean shape, on the side where |G| is larger. ``c``: the
-        readings' Fourier coefficients (B, 2, M), k = 1..M."""
-        theta0, _ = _matched_filter(c, self.template, w)
-        rr, dd, prior, shapes = self._prior_grid()
-        q = wall_frame(np.concatenate([np.zeros_like(c[..., :1]), c], axis=-1), theta0)
-        weighted = (shapes * w[:, None]).reshape(len(rr), -1)  # (G, 2M)
-        norm = np.sum(weighted * shapes.reshape(len(rr), -1), axis=-1)
-        # log posterior: (sum w q S)^2 / sum w S^2 (profiled amplitude) - log sqrt(sum w S^2)
-        # (its marginalisation over a flat amplitude prior) + log prior; in place: (B, G)
-        logp = q.reshape(len(q), -1) @ weighted.T
-        logp *= logp
-        logp /= norm
-        logp += np.log(prior) - 0.5 * np.log(norm)
+        prior, at the direction of the matched filter's lobe with the largest evidence
+        (:meth:`_lobe`); then the direction refined by the matched filter with the
+        posterior-mean shape, on the side where |G| is larger. ``c``: the readings' Fourier
+        coefficients (B, 2, M), k = 1..M."""
+        theta0, logp = self._lobe(c, w)
+        rr, dd, _, _ = self._prior_grid()
         logp -= logp.max(axis=-1, keepdims=True)
         post = np.exp(logp, out=logp)
         total = post.sum(axis=-1)
@@ -227,6 +227,60 @@ class EfficientEstimator:
                 "relative_position": rp, "diameter": d,
                 "distance_to_wall": d / 2.0 - rp * (d / 2.0 - self.radius),
                 "flow_speed": np.abs(amp), "relative_position_sd": sd_rp, "diameter_sd": sd_d}
+
+    def _lobe(self, c: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(theta0 (B,), log posterior over the prior grid at theta0 (B, G)): of the
+        matched filter's ``LOBES`` highest lobes of |G| (:func:`_lobes`), the one with the
+        largest evidence Z(theta) = sum_g exp(log p_g(theta)) (:meth:`_log_posterior`: the
+        likelihood marginalised over the amplitude and the prior's (rp, d)).
+
+        Where the pattern's shape is unknown, a lobe of the mean template's filter can fit
+        worse than another lobe a quarter turn away whose shape is better explained by some
+        (rp, d); the evidence weighs both against the prior. A lobe is evaluated only where
+        it can win: log Z(theta) <= ||q(theta)||_w^2 + log sum_g prior_g N_g^(-1/2) (Cauchy-
+        Schwarz on (q . w S_g)^2 <= ||q||_w^2 N_g, q the wall-frame coefficients at theta)."""
+        lobes = _lobes(c, self.template, w, LOBES)  # (B, LOBES), best |G| first
+        theta0 = lobes[:, 0].copy()
+        logp, evidence = self._log_posterior(c, theta0, w)
+        _, _, prior, shapes = self._prior_grid()
+        norm = np.einsum("s,gsm->g", w, shapes**2)
+        ceiling = np.log(np.sum(prior / np.sqrt(norm)))
+        for j in range(1, lobes.shape[1]):
+            q = self._wall_coefficients(c, lobes[:, j])
+            bound = np.einsum("s,bsm->b", w, q**2) + ceiling
+            rows = np.flatnonzero(bound > evidence)
+            if rows.size == 0:
+                continue
+            lp, ev = self._log_posterior(c[rows], lobes[rows, j], w)
+            win = ev > evidence[rows]
+            rows, lp = rows[win], lp[win]
+            theta0[rows], logp[rows], evidence[rows] = lobes[rows, j], lp, ev[win]
+        return theta0, logp
+
+    def _log_posterior(self, c: np.ndarray, theta: np.ndarray, w: np.ndarray):
+        """(log p_g (B, G), log Z (B,)) at the directions ``theta`` (B,): over the prior
+        grid's shapes S_g, log p_g = (q . w S_g)^2 / N_g - log sqrt(N_g) + log prior_g with
+        N_g = sum w S_g^2, the log-likelihood with the amplitude profiled out
+        ((q . w S)^2 / N) and its marginalisation over a flat amplitude prior
+        (-log sqrt N); Z = sum_g p_g, the evidence up to a factor common to all theta."""
+        rr, _, prior, shapes = self._prior_grid()
+        q = self._wall_coefficients(c, theta)
+        weighted = (shapes * w[:, None]).reshape(len(rr), -1)  # (G, 2M)
+        norm = np.sum(weighted * shapes.reshape(len(rr), -1), axis=-1)
+        logp = q.reshape(len(q), -1) @ weighted.T  # in place: (B, G)
+        logp *= logp
+        logp /= norm
+        logp += np.log(prior) - 0.5 * np.log(norm)
+        top = logp.max(axis=-1)
+        evidence = top + np.log(np.exp(logp - top[:, None]).sum(axis=-1))
+        return logp, evidence
+
+    @staticmethod
+    def _wall_coefficients(c: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """The coefficients ``c`` (B, 2, M) rotated to the wall frame at ``theta`` (B,) and
+        projected on the model's phases: (B, 2, M) real (imaginary normal, real
+        tangential parts; :func:`~noisekit.estimation.surrogate.wall_frame`)."""
+        return wall_frame(np.concatenate([np.zeros_like(c[..., :1]), c], axis=-1), theta)
 
     def _prior_grid(self):
         """Grid nodes (rp, d) with the sampling prior's weight (uniform d, rp | d uniform on
@@ -255,8 +309,7 @@ class EfficientEstimator:
         ok = rr <= self._rp_limit(dd)
         dd, rr = dd[ok], rr[ok]
         shapes = self.surrogate.evaluate(rr, dd)  # (G, 2, M)
-        q = wall_frame(np.concatenate([np.zeros_like(c[..., :1]), c], axis=-1), theta)
-        wq = q * w[:, None]
+        wq = self._wall_coefficients(c, theta) * w[:, None]
         score = np.einsum("bsm,gsm->bg", wq, shapes) ** 2 / np.einsum(
             "s,gsm->g", w, shapes**2)
         pick = np.argmax(score, axis=-1)
@@ -328,13 +381,26 @@ def _matched_filter(c: np.ndarray, template: np.ndarray, w: np.ndarray):
 
 def _maximise(b: np.ndarray, absolute: bool, span: float = np.pi):
     """(theta, G(theta)) maximising G (or |G|) for G(theta) = Re sum_k b_k exp(-i k theta),
-    k = 1..M, over |theta| <= span: the best of a grid of ``GRID`` angles, then Newton on
-    G' = 0 (exp(-i k theta) by powers of exp(-i theta))."""
+    k = 1..M, over |theta| <= span: the best of a grid of ``GRID`` angles, then
+    :func:`_newton`."""
+    nodes = span * (2.0 * np.arange(GRID) / GRID - 1.0)
+    g = _on_grid(b, nodes)
+    theta = nodes[np.argmax(np.abs(g) if absolute else g, axis=-1)]
+    return _newton(b, theta, absolute)
+
+
+def _on_grid(b: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """G(theta) = Re sum_k b_k exp(-i k theta) of every row of ``b`` (B, M) at ``nodes``."""
+    k = np.arange(1, b.shape[-1] + 1)
+    return b.real @ np.cos(np.outer(k, nodes)) + b.imag @ np.sin(np.outer(k, nodes))
+
+
+def _newton(b: np.ndarray, theta: np.ndarray, absolute: bool):
+    """``NEWTON`` Newton steps on G'(theta) = 0 towards the extremum of the lobe's sign from
+    ``theta`` (B,), each step at most pi / GRID (exp(-i k theta) by powers of exp(-i theta));
+    returns (theta mod 2 pi, G(theta))."""
     m = b.shape[-1]
     k = np.arange(1, m + 1)
-    nodes = span * (2.0 * np.arange(GRID) / GRID - 1.0)
-    g = (b.real @ np.cos(np.outer(k, nodes)) + b.imag @ np.sin(np.outer(k, nodes)))
-    theta = nodes[np.argmax(np.abs(g) if absolute else g, axis=-1)]
     k1, k2 = -1j * k, -(k**2.0)
     for _ in range(NEWTON + 1):
         e = np.repeat(np.exp(-1j * theta)[:, None], m, axis=1)
@@ -350,6 +416,26 @@ def _maximise(b: np.ndarray, absolute: bool, span: float = np.pi):
         step = np.where(curv < 0, -g1 / np.where(g2 != 0, g2, 1.0), 0.0)
         theta = theta + np.clip(step, -np.pi / GRID, np.pi / GRID)
     return np.mod(theta, 2.0 * np.pi), g0
+
+
+def _lobes(c: np.ndarray, template: np.ndarray, w: np.ndarray, count: int) -> np.ndarray:
+    """The ``count`` highest lobes of the matched filter's |G| (:func:`_matched_filter`) for
+    coefficients ``c`` (B, 2, M): directions (B, count), rad, highest first; each the grid's
+    local maximum of |G| (``GRID`` angles around the circle) refined by :func:`_newton`. A
+    row with fewer local maxima repeats its highest. The first column is
+    :func:`_matched_filter`'s direction."""
+    b = np.sum((w * np.conj(_J))[:, None] * template * c, axis=-2)  # (B, M)
+    nodes = np.pi * (2.0 * np.arange(GRID) / GRID - 1.0)
+    g = np.abs(_on_grid(b, nodes))
+    peak = (g >= np.roll(g, 1, axis=-1)) & (g > np.roll(g, -1, axis=-1))
+    order = np.argsort(np.where(peak, -g, np.inf), axis=-1, kind="stable")[:, :count]
+    found = np.take_along_axis(peak, order, axis=-1)
+    order = np.where(found, order, order[:, :1])
+    # the first lobe from the global argmax, as _maximise (a plateau's first node)
+    order[:, 0] = np.argmax(g, axis=-1)
+    rows = np.repeat(np.arange(len(b)), order.shape[1])
+    theta, _ = _newton(b[rows], nodes[order.ravel()], absolute=True)
+    return theta.reshape(order.shape)
 
 
 def _shift(c0: np.ndarray, c1: np.ndarray, w: np.ndarray) -> np.ndarray:
