@@ -45,7 +45,7 @@ from .sensor_array import SensorArray
 from .tracking import rms_right_side
 
 __all__ = ["efficiency_study", "oracle_directions", "oracle_columns", "oracle_summary",
-           "chance_exceedance", "ambiguity_diagnosis"]
+           "chance_exceedance", "ambiguity_diagnosis", "bayes_directions"]
 
 
 #: Modes of the oracles' template: the bounds' truncation (modes above are below 5e-9 Pa in
@@ -66,6 +66,10 @@ GOAL_RATIO = 1.3
 #: direction error exceeds this, deg (the failures' outliers are 75-89 deg off; the right-side
 #: errors of the geometries within the goal are below 3 x 1.3 x 3 = 12 deg at 3 sigma).
 OUTLIER_DEG = 30.0
+#: Nodes of :func:`bayes_directions`' grid over the direction (1 deg apart: the marginal
+#: posterior's lobes are 1-6 deg wide (sd) where the bound is below 3 deg, so every lobe's
+#: mass is summed on several nodes and its mode is within 0.5 deg of a node).
+BAYES_GRID = 360
 
 
 def efficiency_study(flow: FlowSet, design: SensorDesign, times, *, realizations: int = 30,
@@ -393,12 +397,24 @@ def ambiguity_diagnosis(flow: FlowSet, design: SensorDesign, times, *, realizati
     efficient estimator's); its per-geometry ratio is recomputed with the same metric
     (right-side RMS over the bound).
 
+    The Bayes rule (:func:`bayes_directions`: the mode of the direction's marginal posterior
+    with rp, d and the amplitude unknown) runs on every draw of the tight geometries. It
+    minimises the expected number of outliers over the prior, so its outliers are the ones
+    the readings do not resolve; the estimator's that it shares are not the estimator's to
+    remove, and its posterior's own expected count says how many to expect.
+
     ``geometries``: positions in the test split to examine (default all); their readings are
     the split's. Frozen robot. Returns, per time, the summary (``tight`` geometries with
     bound < 3 deg, ``failing`` of them above the goal, ``outliers``, ``data_favoured``,
-    ``search_failures``, ``global_ml_failing``) and one row per outlier (sample, realization,
-    the estimate's error, both fits' direction errors (deg), d (um) and costs, ``cost_gap`` =
-    C_truth - C_estimate = the log-likelihood ratio in favour of the wrong mode).
+    ``search_failures``, ``global_ml_failing``; over all draws of the tight geometries:
+    ``efficient_outliers`` and ``bayes_outliers`` (right-side errors above ``threshold_deg``)
+    with the geometries holding at least one (``efficient_outlier_geometries``,
+    ``bayes_outlier_geometries``: each fails the goal, since one 30 deg error among 30 draws
+    is an RMS above 1.3 x 3 deg), ``bayes_expected_outliers`` (the posterior's sum of p) and
+    ``shared_outlier_draws``) and one row per outlier of a failing geometry (sample,
+    realization, the estimate's error, both fits' direction errors (deg), d (um) and costs,
+    ``cost_gap`` = C_truth - C_estimate = the log-likelihood ratio in favour of the wrong
+    mode, ``bayes_error_deg``).
     """
     realizations = require_count("realizations", realizations, 1)
     seed = require_seed("seed", seed)
@@ -426,6 +442,14 @@ def ambiguity_diagnosis(flow: FlowSet, design: SensorDesign, times, *, realizati
         ratio = rms_right_side(err.reshape(shape), err.reshape(shape) > 90.0) / crb
         tight = crb < 3.0
         failing = tight & (ratio > GOAL_RATIO)
+        # the Bayes rule on every draw of the tight geometries
+        rows = np.flatnonzero(np.repeat(tight, realizations))
+        mode, p_out, _ = bayes_directions(est, _coefficients(f[rows], est.modes)[..., 1:], w,
+                                       threshold_deg=threshold_deg)
+        bayes_err = np.full(err.shape, np.nan)
+        bayes_err[rows] = np.degrees(np.abs(angle_error(mode, theta_true[rows])))
+        bayes_out = (bayes_err > threshold_deg) & (bayes_err <= 90.0)
+        eff_out = np.repeat(tight, realizations) & (err > threshold_deg) & (err <= 90.0)
         out = np.flatnonzero(np.repeat(failing, realizations) & (err > threshold_deg)
                              & (err <= 90.0))
         c = _coefficients(f[out], est.modes)[..., 1:]
@@ -442,7 +466,13 @@ def ambiguity_diagnosis(flow: FlowSet, design: SensorDesign, times, *, realizati
             "time": float(t), "tight": int(tight.sum()), "failing": int(failing.sum()),
             "outliers": int(out.size), "data_favoured": int(favoured.sum()),
             "search_failures": int((~favoured).sum()),
-            "global_ml_failing": int((tight & (global_ratio > GOAL_RATIO)).sum())})
+            "global_ml_failing": int((tight & (global_ratio > GOAL_RATIO)).sum()),
+            "efficient_outliers": int(eff_out.sum()),
+            "efficient_outlier_geometries": int(eff_out.reshape(shape).any(axis=1).sum()),
+            "bayes_outliers": int(bayes_out.sum()),
+            "bayes_expected_outliers": float(p_out.sum()),
+            "bayes_outlier_geometries": int(bayes_out.reshape(shape).any(axis=1).sum()),
+            "shared_outlier_draws": int((bayes_out & eff_out).sum())})
         fit_error = {name: np.degrees(np.abs(angle_error(fit["theta"], theta_true[out])))
                      for name, fit in (("truth", near_truth), ("estimate", near_estimate))}
         draws.append(pd.DataFrame({
@@ -456,6 +486,7 @@ def ambiguity_diagnosis(flow: FlowSet, design: SensorDesign, times, *, realizati
             "truth_fit_d_um": near_truth["d"], "estimate_fit_d_um": near_estimate["d"],
             "truth_fit_cost": near_truth["cost"], "estimate_fit_cost": near_estimate["cost"],
             "cost_gap": near_truth["cost"] - near_estimate["cost"],
+            "bayes_error_deg": bayes_err[out],
             "data_favoured": favoured}))
     return pd.DataFrame(summary), pd.concat(draws, ignore_index=True)
 
@@ -481,3 +512,33 @@ def _mode_fits(est, c: np.ndarray, w: np.ndarray, near_truth: tuple, near_estima
         best["theta"] = np.mod(best["theta"], 2.0 * np.pi)
         fits.append(best)
     return fits[0], fits[1]
+
+
+def bayes_directions(est, c: np.ndarray, w: np.ndarray, *, nodes: int = BAYES_GRID,
+                     threshold_deg: float = OUTLIER_DEG) -> tuple[np.ndarray, ...]:
+    """The Bayes rule for the direction with the shape unknown: (theta_B, rad; p; p_near),
+    each (B,).
+
+    Under the efficient estimator's model and prior (``est``: an
+    :class:`~noisekit.estimation.efficient.EfficientEstimator`; d uniform on [5, 10] um, rp
+    uniform on [0, rp_max(d)], a flat amplitude prior, a uniform direction), the marginal
+    posterior of the direction is p(theta | c) ~ Z(theta) = sum_g exp(log p_g(theta)), the
+    evidence of :meth:`~noisekit.estimation.efficient.EfficientEstimator._log_posterior`,
+    here on ``nodes`` equally spaced directions. theta_B is its mode; p = P(threshold_deg <
+    |theta - theta_B| <= 90 deg | c), the posterior's own probability that theta_B is an
+    outlier; p_near = P(|theta - theta_B| <= threshold_deg | c). Among rules that see only
+    the readings, the mode of the posterior mass within ``threshold_deg`` minimises the
+    expected number of outliers averaged over the prior; the grid's mode is that rule
+    wherever one lobe holds the mass, and sum p predicts the count. ``c``: the readings'
+    Fourier coefficients (B, 2, M), k = 1..M; ``w`` = n / sigma_s^2 (Pa^-2)."""
+    theta = 2.0 * np.pi * np.arange(nodes) / nodes
+    logz = np.stack([est._log_posterior(c, np.full(len(c), a), w)[1] for a in theta],
+                    axis=-1)  # (B, nodes)
+    logz -= logz.max(axis=-1, keepdims=True)
+    post = np.exp(logz)
+    post /= post.sum(axis=-1, keepdims=True)
+    mode = theta[np.argmax(post, axis=-1)]
+    off = np.degrees(np.abs(angle_error(theta[None, :], mode[:, None])))
+    outlier = (off > threshold_deg) & (off <= 90.0)
+    near = off <= threshold_deg
+    return mode, np.sum(post * outlier, axis=-1), np.sum(post * near, axis=-1)

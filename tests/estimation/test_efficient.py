@@ -19,7 +19,12 @@ import pytest
 import scipy.stats
 
 from noisekit.estimation.bounds import cramer_rao, fisher_information
-from noisekit.estimation.efficient import EfficientEstimator, operation_counts
+from noisekit.estimation.efficient import (
+    EfficientEstimator,
+    _lobes,
+    _matched_filter,
+    operation_counts,
+)
 from noisekit.estimation.evaluation import truth
 from noisekit.estimation.fourier import fourier_coefficients
 from noisekit.estimation.orientation import angle_error
@@ -80,6 +85,31 @@ def test_noise_free_readings_give_the_true_directions(flow, fitted):
             assert np.abs(err).max() < 1e-6
     a = fitted.direction(f)
     assert np.abs(angle_error(a["theta_wall"], t["theta_wall_true"].to_numpy())).max() < 1e-6
+
+
+def test_lobes_start_at_the_matched_filter_and_the_evidence_bound_holds(flow, fitted):
+    # Noisy test readings at the reference design's 5 ms noise (0.378 Pa), where lobes
+    # compete: the first lobe is the matched filter's direction exactly; the second another
+    # local maximum of |G|; and at any direction the evidence is below the bound
+    # that prunes the competing lobes, log Z <= ||q||_w^2 + log sum_g prior_g N_g^(-1/2)
+    # (Cauchy-Schwarz), which would fail for a wrong weight or norm.
+    _, _, f = _data(flow, "test")
+    sd = 0.378
+    rng = np.random.default_rng(5)
+    f = f[:100] + sd * rng.standard_normal((100, 2, N))
+    c = fourier_coefficients(f, fitted.modes)[..., 1:]
+    w = np.full(2, N / sd**2)
+    lobes = _lobes(c, fitted.template, w, 2)
+    assert np.array_equal(lobes[:, 0], _matched_filter(c, fitted.template, w)[0])
+    # every one of these readings has a second lobe (none repeats the first)
+    assert np.all(np.abs(angle_error(lobes[:, 1], lobes[:, 0])) > 0.0)
+    _, _, prior, shapes = fitted._prior_grid()
+    norm = np.einsum("s,gsm->g", w, shapes**2)
+    for theta in rng.uniform(0.0, 2.0 * np.pi, (5, 100)):
+        _, log_z = fitted._log_posterior(c, theta, w)
+        q = fitted._wall_coefficients(c, theta)
+        bound = np.einsum("s,bsm->b", w, q**2) + np.log(np.sum(prior / np.sqrt(norm)))
+        assert np.all(log_z <= bound)
 
 
 def test_turning_the_sensors_by_whole_sensors_turns_the_estimate(flow, fitted):

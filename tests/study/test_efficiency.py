@@ -7,6 +7,7 @@ and the posterior mean's error against the efficient estimator's."""
 import numpy as np
 import pytest
 
+from noisekit.estimation.efficient import NOISE_FREE_SD
 from noisekit.estimation.evaluation import truth
 from noisekit.estimation.fourier import _coefficients
 from noisekit.estimation.orientation import angle_error
@@ -17,6 +18,7 @@ from noisekit.study.efficiency import (
     _mode_fits,
     _oracles,
     ambiguity_diagnosis,
+    bayes_directions,
     chance_exceedance,
     efficiency_study,
     oracle_directions,
@@ -179,8 +181,8 @@ def _log_likelihood(f, fit, surrogate, sd):
 
 
 def test_ambiguity_diagnosis_classifies_by_the_likelihood(flow):
-    # Sample 829 (position 29 of the test split) misses the goal at 5 ms through two draws
-    # 84 and 89 deg off. Its outliers and their errors are the Monte Carlo's (a prefix of the
+    # Sample 829 (position 29 of the test split) misses the goal at 5 ms through one draw
+    # 84 deg off. Its outliers and their errors are the Monte Carlo's (a prefix of the
     # split draws the same first-window readings); the ratio is recomputed from the Monte
     # Carlo's errors and the bound. The classification is the sign of the log-likelihood
     # ratio of the two fits, computed from the raw readings with the surrogate's model
@@ -201,7 +203,9 @@ def test_ambiguity_diagnosis_classifies_by_the_likelihood(flow):
     assert row["data_favoured"] + row["search_failures"] == row["outliers"]
     assert np.array_equal(draws["realization"].to_numpy(), expected)
     assert np.allclose(draws["efficient_error_deg"].to_numpy(), err[expected], atol=1e-9)
-    assert draws["data_favoured"].nunique() == 2  # both kinds occur on this geometry
+    # the Bayes rule errs on the same draw: the readings favour the look-alike
+    assert row["shared_outlier_draws"] == row["bayes_outliers"] == expected.size
+    assert np.all((draws["bayes_error_deg"] > 30.0) & (draws["bayes_error_deg"] <= 90.0))
     # the same readings, the fits again, and the direct log-likelihoods
     est = efficient_on_array(flow, array)
     rng = np.random.default_rng(np.random.SeedSequence(0, spawn_key=(array.n,)))
@@ -224,6 +228,47 @@ def test_ambiguity_diagnosis_classifies_by_the_likelihood(flow):
     # the fit near the truth is near it, the other near the estimate
     assert np.all(draws["truth_fit_error_deg"] < 10.0)
     assert np.all(np.abs(draws["estimate_fit_error_deg"] - draws["efficient_error_deg"]) < 5.0)
+
+
+def test_posterior_picks_the_bayes_rules_lobe_where_the_posterior_is_clear(flow):
+    # A second method: the Bayes rule's marginal posterior of the direction on a 1 deg grid
+    # (rp, d and the amplitude integrated out on the prior grid). Wherever it puts at least
+    # 0.7 of its mass within 30 deg of its mode, the estimator's two-lobe evidence choice
+    # must land there too (on the 20 ms draws of 200 geometries x 10 realizations the
+    # template's first lobe alone, the former estimator, misses 4 such draws).
+    array = SensorArray(DESIGN, 2e-2, rotation=False)
+    est = efficient_on_array(flow, array)
+    s = flow.split("test")
+    rng = np.random.default_rng(np.random.SeedSequence(0, spawn_key=(array.n,)))
+    f = array._readings(flow.modes[flow.rows(s.index)], s["psi"].to_numpy(),
+                        s["omega"].to_numpy(), 10, rng, 1.0)[0].reshape(-1, 2, array.n)
+    w = array.n / array.noise_sd() ** 2
+    theta = est._estimate(f, None, None, w)["theta_wall"]
+    mode, p_out, p_near = bayes_directions(est, _coefficients(f, est.modes)[..., 1:], w)
+    clear = p_near >= 0.7
+    assert clear.sum() >= 1500
+    off = np.degrees(np.abs(angle_error(theta, mode)))
+    assert np.all(off[clear] <= 30.0)
+    assert np.all((p_out >= 0.0) & (p_out + p_near <= 1.0 + 1e-12))
+
+
+def test_bayes_rule_on_noise_free_readings_is_the_truth(flow):
+    # Limit case: noise-free readings. Weighted as the 0.1 s design's or as readings of
+    # 1 mPa noise (the estimator's noise-free default), the rule's mode is the grid node
+    # nearest the true direction: within half a node (0.5 deg) plus 0.1 deg, a tenth of
+    # the narrowest lobe's width here, for the prior grid's shapes being off the true one.
+    # At 1 mPa the posterior is one lobe far narrower than a node: no outlier mass.
+    array = SensorArray(DESIGN, 0.1, rotation=False)
+    est = efficient_on_array(flow, array)
+    s = flow.split("test").iloc[:40]
+    f = array.mean_readings(flow.modes[flow.rows(s.index)], s["psi"].to_numpy(),
+                            s["omega"].to_numpy())
+    c = _coefficients(f, est.modes)[..., 1:]
+    true = truth(s)["theta_wall_true"].to_numpy()
+    for sd in (array.noise_sd(), np.full(2, NOISE_FREE_SD)):
+        mode, p_out, p_near = bayes_directions(est, c, array.n / sd**2)
+        assert np.all(np.degrees(np.abs(angle_error(mode, true))) <= 0.5 + 0.1)
+    assert np.all(p_out < 1e-9) and np.all(p_near > 1.0 - 1e-9)
 
 
 def test_mode_fits_on_noise_free_readings_find_the_truth(flow):
