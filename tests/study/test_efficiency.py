@@ -235,7 +235,7 @@ def test_posterior_picks_the_bayes_rules_lobe_where_the_posterior_is_clear(flow)
     # (rp, d and the amplitude integrated out on the prior grid). Wherever it puts at least
     # 0.7 of its mass within 30 deg of its mode, the estimator's two-lobe evidence choice
     # must land there too (on the 20 ms draws of 200 geometries x 10 realizations the
-    # template's first lobe alone, the former estimator, misses 4 such draws).
+    # template's first lobe alone, the former estimator, fails this).
     array = SensorArray(DESIGN, 2e-2, rotation=False)
     est = efficient_on_array(flow, array)
     s = flow.split("test")
