@@ -154,6 +154,40 @@ def _ambiguity_section(ambiguity: pd.DataFrame | None) -> list[str]:
         "mostly the ambiguity between the pattern's unknown shape and its rotation, which "
         "a better search cannot remove (`noisekit.study.efficiency.ambiguity_diagnosis`).",
         "",
+        *_bayes_paragraph(ambiguity),
+    ]
+
+
+def _bayes_paragraph(ambiguity: pd.DataFrame) -> list[str]:
+    """The Bayes rule's outliers beside the efficient estimator's (ambiguity summary)."""
+    if "bayes_outliers" not in ambiguity:
+        return []
+    per_time = "; ".join(
+        f"at {r['time'] * 1e3:g} ms the efficient estimator has {int(r['efficient_outliers'])}"
+        f" outlier draws on {int(r['efficient_outlier_geometries'])} of {int(r['tight'])} "
+        f"geometries, the Bayes rule {int(r['bayes_outliers'])} on "
+        f"{int(r['bayes_outlier_geometries'])}, {int(r['shared_outlier_draws'])} of them the "
+        f"same draws, and its posterior expects {r['bayes_expected_outliers']:.1f}"
+        for _, r in ambiguity.iterrows())
+    same = bool((ambiguity["shared_outlier_draws"] == ambiguity["efficient_outliers"]).all()
+                and (ambiguity["bayes_outliers"] == ambiguity["efficient_outliers"]).all())
+    verdict = (
+        "The efficient estimator's outliers are the Bayes rule's, draw for draw. Each of "
+        "those geometries misses the 1.3x goal (one 30 deg error among 30 draws is already "
+        "an RMS above 1.3 x 3 deg), and no rule that sees only the readings has fewer "
+        "outliers on average over the prior: these misses are the readings' ambiguity, a "
+        "limit of the sensors with the shape unknown that the local bound does not see, "
+        "not of the estimator.") if same else (
+        "Where the two differ, the efficient estimator is not the Bayes rule.")
+    return [
+        "**The best possible decision: the Bayes rule.** With rp, d and the amplitude "
+        "unknown, the direction's marginal posterior under the stored set's prior (the "
+        "evidence of each direction on a 1 deg grid, `noisekit.study.efficiency."
+        "bayes_directions`) is what the readings say about the direction. Its mode minimises "
+        "the expected number of outliers (right-side errors above 30 deg) over the prior, "
+        f"and its own spread predicts their count. On every draw of the tight geometries: "
+        f"{per_time}. {verdict}",
+        "",
     ]
 
 
