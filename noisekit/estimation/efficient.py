@@ -267,7 +267,7 @@ class EfficientEstimator:
         q = self._wall_coefficients(c, theta)
         weighted = (shapes * w[:, None]).reshape(len(rr), -1)  # (G, 2M)
         norm = np.sum(weighted * shapes.reshape(len(rr), -1), axis=-1)
-        logp = q.reshape(len(q), -1) @ weighted.T  # in place: (B, G)
+        logp = q.reshape(len(q), weighted.shape[1]) @ weighted.T  # in place: (B, G)
         logp *= logp
         logp /= norm
         logp += np.log(prior) - 0.5 * np.log(norm)

@@ -32,7 +32,7 @@ from .reproduction_report import write_reproduction_report
 __all__ = ["run_report", "EFFICIENCY_TIMES", "TRACKING_REALIZATIONS"]
 
 EFFICIENCY_TIMES = (5e-3, 2e-2, 0.1, 1.0)  # s, the frozen robot's efficiency study
-AMBIGUITY_TIMES = (5e-3, 2e-2)  # s, where the efficient estimator misses its goal
+AMBIGUITY_TIMES = (5e-3, 2e-2, 0.1)  # s, where the efficient estimator misses its goal
 TRACKING_REALIZATIONS = 10  # noise draws per geometry and window count in the tracking study
 
 

@@ -289,3 +289,14 @@ def test_mode_fits_on_noise_free_readings_find_the_truth(flow):
     assert np.all(np.degrees(np.abs(angle_error(near_truth["theta"], theta))) < 0.01)
     assert np.all(near_truth["cost"] < 1e-3)
     assert np.all(near_truth["cost"] <= near_estimate["cost"])
+
+
+def test_ambiguity_diagnosis_without_tight_geometries_counts_nothing(flow):
+    # test geometry 0 has a 5 ms direction bound above 3 deg: nothing to diagnose, and the
+    # Bayes rule runs on no draw (an empty batch, not an error)
+    summary, draws = ambiguity_diagnosis(flow, DESIGN, (5e-3,), geometries=[0],
+                                         realizations=3)
+    row = summary.iloc[0]
+    assert row["tight"] == 0 and len(draws) == 0
+    assert row["bayes_outliers"] == row["efficient_outliers"] == 0
+    assert row["bayes_expected_outliers"] == 0.0
