@@ -8,6 +8,9 @@ process, each from empty estimator caches:
 * baseline: the reference paths kept in the code: the numpy Gauss-Newton
   (``efficient._gauss_newton_reference``) and the summaries through the estimates frame
   (``monte_carlo(...).summary().to_dict("records")``, as before the frame-free path);
+* one lobe: the current path with the efficient posterior reading only the matched filter's
+  highest lobe (``efficient.LOBES = 1``, the estimator before the evidence choice between
+  two lobes): the price of that choice is current against one lobe;
 * current: what the sweep runs (compiled Gauss-Newton, ``montecarlo._summary_records``).
 
 Times are CPU seconds of this process (``time.process_time``: on a shared machine the wall
@@ -28,7 +31,7 @@ import argparse
 import math
 import os
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 
 import noisekit.estimation.efficient as efficient
 import noisekit.study.montecarlo as mc
@@ -53,6 +56,16 @@ def _summary_records_by_frame(flow, array, *, realizations, **kw):
     first = res.estimates.drop_duplicates("sample_id")
     return (res.summary().to_dict("records"), res.snr,
             {c: first[c].to_numpy() for c in ("speed_true", "omega_true")})
+
+
+@contextmanager
+def one_lobe():
+    saved = efficient.LOBES
+    efficient.LOBES = 1
+    try:
+        yield
+    finally:
+        efficient.LOBES = saved
 
 
 @contextmanager
@@ -108,11 +121,9 @@ def main(argv=None) -> None:
     load0 = os.getloadavg()[0]
     best = {}
     for _ in range(args.repeat):
-        for name in ("baseline", "current"):
-            if name == "baseline":
-                with baseline():
-                    out = _run(points, bounds, config)
-            else:
+        for name, context in (("baseline", baseline), ("one lobe", one_lobe),
+                              ("current", nullcontext)):
+            with context():
                 out = _run(points, bounds, config)
             if name not in best or out[0] < best[name][0]:
                 best[name] = out

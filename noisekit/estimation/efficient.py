@@ -201,10 +201,8 @@ class EfficientEstimator:
         (:meth:`_lobe`); then the direction refined by the matched filter with the
         posterior-mean shape, on the side where |G| is larger. ``c``: the readings' Fourier
         coefficients (B, 2, M), k = 1..M."""
-        theta0, logp = self._lobe(c, w)
+        theta0, post = self._lobe(c, w)
         rr, dd, _, _ = self._prior_grid()
-        logp -= logp.max(axis=-1, keepdims=True)
-        post = np.exp(logp, out=logp)
         total = post.sum(axis=-1)
         rp, d = (post @ rr) / total, (post @ dd) / total
         # Where the posterior is narrower than the grid, its mean is the grid's: there the
@@ -229,7 +227,8 @@ class EfficientEstimator:
                 "flow_speed": np.abs(amp), "relative_position_sd": sd_rp, "diameter_sd": sd_d}
 
     def _lobe(self, c: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(theta0 (B,), log posterior over the prior grid at theta0 (B, G)): of the
+        """(theta0 (B,), the posterior over the prior grid at theta0 (B, G), relative to its
+        largest node, as :meth:`_log_posterior`): of the
         matched filter's ``LOBES`` highest lobes of |G| (:func:`_lobes`), the one with the
         largest evidence Z(theta) = sum_g exp(log p_g(theta)) (:meth:`_log_posterior`: the
         likelihood marginalised over the amplitude and the prior's (rp, d)).
@@ -241,7 +240,7 @@ class EfficientEstimator:
         Schwarz on (q . w S_g)^2 <= ||q||_w^2 N_g, q the wall-frame coefficients at theta)."""
         lobes = _lobes(c, self.template, w, LOBES)  # (B, LOBES), best |G| first
         theta0 = lobes[:, 0].copy()
-        logp, evidence = self._log_posterior(c, theta0, w)
+        post, evidence = self._log_posterior(c, theta0, w)
         _, _, prior, shapes = self._prior_grid()
         norm = np.einsum("s,gsm->g", w, shapes**2)
         ceiling = np.log(np.sum(prior / np.sqrt(norm)))
@@ -251,16 +250,16 @@ class EfficientEstimator:
             rows = np.flatnonzero(bound > evidence)
             if rows.size == 0:
                 continue
-            lp, ev = self._log_posterior(c[rows], lobes[rows, j], w)
+            p, ev = self._log_posterior(c[rows], lobes[rows, j], w)
             win = ev > evidence[rows]
-            rows, lp = rows[win], lp[win]
-            theta0[rows], logp[rows], evidence[rows] = lobes[rows, j], lp, ev[win]
-        return theta0, logp
+            rows, p = rows[win], p[win]
+            theta0[rows], post[rows], evidence[rows] = lobes[rows, j], p, ev[win]
+        return theta0, post
 
     def _log_posterior(self, c: np.ndarray, theta: np.ndarray, w: np.ndarray):
-        """(log p_g (B, G), log Z (B,)) at the directions ``theta`` (B,): over the prior
-        grid's shapes S_g, log p_g = (q . w S_g)^2 / N_g - log sqrt(N_g) + log prior_g with
-        N_g = sum w S_g^2, the log-likelihood with the amplitude profiled out
+        """(p_g / max_g p_g (B, G), log Z (B,)) at the directions ``theta`` (B,): over the
+        prior grid's shapes S_g, log p_g = (q . w S_g)^2 / N_g - log sqrt(N_g) + log prior_g
+        with N_g = sum w S_g^2, the log-likelihood with the amplitude profiled out
         ((q . w S)^2 / N) and its marginalisation over a flat amplitude prior
         (-log sqrt N); Z = sum_g p_g, the evidence up to a factor common to all theta."""
         rr, _, prior, shapes = self._prior_grid()
@@ -272,8 +271,9 @@ class EfficientEstimator:
         logp /= norm
         logp += np.log(prior) - 0.5 * np.log(norm)
         top = logp.max(axis=-1)
-        evidence = top + np.log(np.exp(logp - top[:, None]).sum(axis=-1))
-        return logp, evidence
+        logp -= top[:, None]
+        post = np.exp(logp, out=logp)
+        return post, top + np.log(post.sum(axis=-1))
 
     @staticmethod
     def _wall_coefficients(c: np.ndarray, theta: np.ndarray) -> np.ndarray:
