@@ -191,6 +191,42 @@ def _bayes_paragraph(ambiguity: pd.DataFrame) -> list[str]:
     ]
 
 
+def _local_paragraph(efficiency: pd.DataFrame) -> list[str]:
+    """What the local table says: the posterior mean against the ML, where the bounds are
+    small, and what the ML pays over the set."""
+    e = efficiency[efficiency["geometries_diameter_bound_below_0.5um"] >= 10]
+    if e.empty:
+        return []
+
+    def span(col: str, fmt: str = "{:.0%}") -> str:
+        lo, hi = e[col].min(), e[col].max()
+        return fmt.format(lo) if np.isclose(lo, hi) else f"{fmt.format(lo)}-{fmt.format(hi)}"
+
+    cost_rp = _span_ratio(e["rp_rms_ml"], e["rp_rms"])
+    cost_d = _span_ratio(e["diameter_rms_ml"], e["diameter_rms"])
+    times = ", ".join(f"{t:g} s" for t in e["time"])
+    return [
+        f"At {times} (the times with at least 10 such geometries for d) the posterior mean "
+        f"is within 1.5x on {span('rp_fraction_within_1.5')} of the rp geometries and "
+        f"{span('diameter_fraction_within_1.5')} of the d geometries; the ML on "
+        f"{span('rp_ml_fraction_within_1.5')} and {span('diameter_ml_fraction_within_1.5')}. "
+        "The posterior mean misses where the likelihood's ridge in (rp, d) is curved: its "
+        "mean lies off the ridge, towards the prior's bulk (biased even on noise-free "
+        "readings), while the ML stays on it. Over the whole set the "
+        f"ML's RMS is {cost_rp}x the posterior mean's for rp and {cost_d}x for d: the local "
+        "half of the goal asks for an (asymptotically) unbiased estimator, the Bayesian half "
+        "for the shrinkage of the posterior mean, and the efficient family reports the "
+        "posterior mean because the design tables' RMS is the Bayes risk.",
+        "",
+    ]
+
+
+def _span_ratio(a: pd.Series, b: pd.Series) -> str:
+    """'lo-hi' of the ratios a / b, two significant digits."""
+    r = (a.to_numpy() / b.to_numpy())
+    return f"{r.min():.2g}-{r.max():.2g}"
+
+
 def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFrame,
                              tracking: pd.DataFrame, design_table: pd.DataFrame, out_dir, *,
                              command: str, seed: int, version: str,
@@ -218,11 +254,14 @@ def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFram
     eff_cols = ["time", "geometries_direction_bound_below_3deg", "direction_ratio_median",
                 "direction_ratio_fraction_within_1.3", "direction_ratio_max",
                 "wrong_side_fraction", "ideal_wrong_side_fraction", "wrong_side_ratio"]
-    bayes_cols = ["time", "geometries_rp_bound_below_0.05", "rp_ratio_median_there",
+    local_cols = ["time", "geometries_rp_bound_below_0.05", "rp_ratio_median_there",
+                  "rp_fraction_within_1.5", "rp_ml_fraction_within_1.5",
                   "geometries_diameter_bound_below_0.5um", "diameter_ratio_median_there",
-                  "rp_rms", "rp_posterior_sd_rms", "rp_van_trees",
-                  "rp_expected_bayesian_crb", "diameter_rms", "diameter_posterior_sd_rms",
-                  "diameter_van_trees", "diameter_expected_bayesian_crb"]
+                  "diameter_fraction_within_1.5", "diameter_ml_fraction_within_1.5"]
+    bayes_cols = ["time", "rp_rms", "rp_rms_ml", "rp_posterior_sd_rms", "rp_van_trees",
+                  "rp_expected_bayesian_crb", "diameter_rms", "diameter_rms_ml",
+                  "diameter_posterior_sd_rms", "diameter_van_trees",
+                  "diameter_expected_bayesian_crb"]
     trk_cols = ["windows", "time", "wall_direction_median_error_deg",
                 "bound_direction_median_deg", "frozen_bound_direction_median_deg",
                 "turning_over_frozen_bound", "wall_direction_mean_error_deg",
@@ -249,11 +288,18 @@ def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFram
         "",
         *_oracle_section(efficiency),
         *_ambiguity_section(ambiguity),
-        "rp and diameter: where their local bounds are below 0.05 and 0.5 um, the per-geometry "
-        "RMS over its bound (goal: at most 1.5); over the set, the RMS error beside the "
-        "posterior's own RMS spread, the Van Trees bound (cosine-squared smoothing of the "
-        "stored prior) and the expected per-geometry Bayesian information inverse "
-        "E[(J + J_P)^-1] (not a bound).",
+        "rp and diameter, where their local bounds are below 0.05 and 0.5 um: the per-geometry "
+        "RMS over its bound (goal: at most 1.5), its median and the fraction of those "
+        "geometries within the goal, for the efficient family's posterior means and for the "
+        "joint maximum likelihood (`method=\"ml\"`, `noisekit.study.efficiency.ml_errors`) on "
+        "the same readings.",
+        "",
+        markdown_table(efficiency[local_cols]),
+        "",
+        *_local_paragraph(efficiency),
+        "Over the set: the RMS error of both beside the posterior's own RMS spread, the Van "
+        "Trees bound (cosine-squared smoothing of the stored prior) and the expected "
+        "per-geometry Bayesian information inverse E[(J + J_P)^-1] (not a bound).",
         "",
         markdown_table(efficiency[bayes_cols]),
         "",

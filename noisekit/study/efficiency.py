@@ -4,9 +4,10 @@ For one design and averaging time, robot frozen: the Monte Carlo of the efficien
 (:mod:`noisekit.study.montecarlo`) beside the bounds of the same readings
 (:mod:`noisekit.study.information`). Per geometry: the RMS direction error over the noise
 realizations, leaving out wrong-side estimates (> 90 deg off), divided by the Cramer-Rao
-bound; the rp and diameter RMS divided by their local bounds. Over the set: the wrong-side
-fraction against the ideal detector's, and the rp and diameter RMS against the Van Trees
-bound. The issue's goals are stated where the ratios are used (report page).
+bound; the rp and diameter RMS divided by their local bounds, for the efficient family's
+posterior means and for the joint maximum likelihood (:func:`ml_errors`). Over the set: the
+wrong-side fraction against the ideal detector's, and the rp and diameter RMS against the
+Van Trees bound. The issue's goals are stated where the ratios are used (report page).
 
 Oracles (:func:`oracle_directions`): on the same readings (same seeds and draws, so every
 comparison is paired), two estimators that know everything but the direction: the maximum
@@ -45,7 +46,7 @@ from .sensor_array import SensorArray
 from .tracking import rms_right_side
 
 __all__ = ["efficiency_study", "oracle_directions", "oracle_columns", "oracle_summary",
-           "chance_exceedance", "ambiguity_diagnosis", "bayes_directions"]
+           "chance_exceedance", "ambiguity_diagnosis", "bayes_directions", "ml_errors"]
 
 
 #: Modes of the oracles' template: the bounds' truncation (modes above are below 5e-9 Pa in
@@ -62,6 +63,9 @@ ORACLE_NEWTON = 3
 ORACLE_LOBE_HALF_WIDTH = 6
 #: The issue's goal: right-side RMS direction error at most this times the bound.
 GOAL_RATIO = 1.3
+#: The issue's goal for rp and the diameter where their local bounds are below 0.05 and
+#: 0.5 um: RMS at most this times the bound.
+LOCAL_GOAL_RATIO = 1.5
 #: :func:`ambiguity_diagnosis`: a right-side draw (error <= 90 deg) is an outlier when its
 #: direction error exceeds this, deg (the failures' outliers are 75-89 deg off; the right-side
 #: errors of the geometries within the goal are below 3 x 1.3 x 3 = 12 deg at 3 sigma).
@@ -106,6 +110,10 @@ def efficiency_study(flow: FlowSet, design: SensorDesign, times, *, realizations
             "diameter_ratio": np.sqrt(np.mean(d_err**2, axis=1))
             / bounds["crb_diameter_um"].to_numpy(),
         })
+        ml = ml_errors(flow, array, samples, realizations=realizations, seed=seed)
+        g["rp_ratio_ml"] = np.sqrt(np.mean(ml["rp"] ** 2, axis=1)) / g["crb_rp"]
+        g["diameter_ratio_ml"] = (np.sqrt(np.mean(ml["diameter"] ** 2, axis=1))
+                                  / g["crb_diameter_um"])
         if oracle:
             o = oracle_directions(flow, array, samples, realizations=realizations, seed=seed)
             for key, v in oracle_columns(o, g["crb_direction_deg"].to_numpy()).items():
@@ -137,7 +145,10 @@ def efficiency_study(flow: FlowSet, design: SensorDesign, times, *, realizations
             "geometries_diameter_bound_below_0.5um": len(d_tight),
             "diameter_ratio_median_there": float(d_tight["diameter_ratio"].median())
             if len(d_tight) else float("nan"),
+            **_local_fractions(rp_tight, "rp"), **_local_fractions(d_tight, "diameter"),
             "rp_rms": float(np.sqrt(np.mean(rp_err**2))),
+            "rp_rms_ml": float(np.sqrt(np.mean(ml["rp"] ** 2))),
+            "diameter_rms_ml": float(np.sqrt(np.mean(ml["diameter"] ** 2))),
             "rp_van_trees": b["rp_rms_van_trees"],
             "rp_ratio_to_van_trees": float(np.sqrt(np.mean(rp_err**2)) / b["rp_rms_van_trees"]),
             "rp_expected_bayesian_crb": float(expected[0]),
@@ -154,6 +165,19 @@ def efficiency_study(flow: FlowSet, design: SensorDesign, times, *, realizations
         if oracle:
             summary[-1].update(oracle_summary(tight))
     return pd.DataFrame(summary), pd.concat(per_geometry, ignore_index=True)
+
+
+def _local_fractions(tight: pd.DataFrame, name: str) -> dict:
+    """Over the geometries ``tight`` (whose local bound of ``name``, rp or diameter, is below
+    the goal's threshold): the fraction whose RMS is within ``LOCAL_GOAL_RATIO`` times the
+    bound, and the largest ratio, for the posterior mean and the ML."""
+    out = {}
+    for suffix in ("", "_ml"):
+        r = tight[f"{name}_ratio{suffix}"]
+        out[f"{name}{suffix}_fraction_within_{LOCAL_GOAL_RATIO:g}"] = (
+            float((r <= LOCAL_GOAL_RATIO).mean()) if len(r) else float("nan"))
+        out[f"{name}{suffix}_ratio_max_there"] = float(r.max()) if len(r) else float("nan")
+    return out
 
 
 def oracle_columns(errors: dict[str, np.ndarray], crb_deg: np.ndarray) -> dict:
@@ -261,9 +285,8 @@ def oracle_directions(flow: FlowSet, array: SensorArray, samples: pd.DataFrame, 
     realizations = require_count("realizations", realizations, 1)
     seed = require_seed("seed", seed)
     modes = flow.modes[flow.rows(samples.index)]
-    psi, omega = samples["psi"].to_numpy(), samples["omega"].to_numpy()
-    rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(array.n,)))
-    f0, _ = array._readings(modes, psi, omega, realizations, rng, 1.0)  # (G, R, 2, n)
+    psi = samples["psi"].to_numpy()
+    f0 = _first_window_readings(flow, array, samples, realizations, seed)  # (G, R, 2, n)
     gamma = _likelihood_series(modes[..., : ORACLE_MODES + 1], psi, f0,
                                1.0 / array.noise_sd() ** 2)
     gamma = gamma.reshape(-1, gamma.shape[-1])
@@ -273,6 +296,37 @@ def oracle_directions(flow: FlowSet, array: SensorArray, samples: pd.DataFrame, 
     return {"ml": angle_error(-delta_ml, 0.0).reshape(shape),
             "mmse": angle_error(-delta_mmse, 0.0).reshape(shape),
             "sharp": sharp.reshape(shape)}
+
+
+def _first_window_readings(flow: FlowSet, array: SensorArray, samples: pd.DataFrame,
+                           realizations: int, seed: int) -> np.ndarray:
+    """The Monte Carlo's first-window readings (G, R, 2, n), Pa, of ``samples`` (the test
+    split or a prefix of it): the same generator and draws as
+    :func:`~noisekit.study.montecarlo.monte_carlo`."""
+    modes = flow.modes[flow.rows(samples.index)]
+    psi, omega = samples["psi"].to_numpy(), samples["omega"].to_numpy()
+    rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(array.n,)))
+    return array._readings(modes, psi, omega, realizations, rng, 1.0)[0]
+
+
+def ml_errors(flow: FlowSet, array: SensorArray, samples: pd.DataFrame, *,
+              realizations: int = 30, seed: int = 0) -> dict[str, np.ndarray]:
+    """The joint maximum likelihood's (estimator b, ``method="ml"``) rp and diameter errors
+    (estimate - truth; dimensionless and um, (G, R) each, keys ``rp``, ``diameter``) on the
+    Monte Carlo's first-window readings (:func:`_first_window_readings`; frozen robot).
+
+    Beside the efficient family's posterior means: the ML is asymptotically unbiased and
+    efficient, so it is the estimator to hold to the local bounds where they are small; the
+    posterior mean minimises the mean-square error over the prior instead, and shrinks
+    towards the prior's bulk where the likelihood's ridge in (rp, d) is curved."""
+    est = efficient_on_array(flow, array)
+    f = _first_window_readings(flow, array, samples, realizations, seed)
+    shape = f.shape[:2]
+    e = est._estimate(f.reshape(-1, 2, array.n), None, None,
+                      array.n / array.noise_sd() ** 2, "ml")
+    return {"rp": (e["relative_position"].reshape(shape)
+                   - samples["relative_position"].to_numpy()[:, None]),
+            "diameter": e["diameter"].reshape(shape) - samples["d"].to_numpy()[:, None]}
 
 
 def _likelihood_series(modes: np.ndarray, psi: np.ndarray, f: np.ndarray,
@@ -419,8 +473,6 @@ def ambiguity_diagnosis(flow: FlowSet, design: SensorDesign, times, *, realizati
     realizations = require_count("realizations", realizations, 1)
     seed = require_seed("seed", seed)
     samples = flow.split("test")
-    modes = flow.modes[flow.rows(samples.index)]
-    psi, omega = samples["psi"].to_numpy(), samples["omega"].to_numpy()
     pick = np.arange(len(samples)) if geometries is None else np.asarray(geometries, int)
     sub = samples.iloc[pick]
     true = truth(sub)
@@ -431,8 +483,7 @@ def ambiguity_diagnosis(flow: FlowSet, design: SensorDesign, times, *, realizati
     for t in times:
         array = SensorArray(design, float(t), rotation=False)
         est = efficient_on_array(flow, array)
-        rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(array.n,)))
-        f0, _ = array._readings(modes, psi, omega, realizations, rng, 1.0)  # (G, R, 2, n)
+        f0 = _first_window_readings(flow, array, samples, realizations, seed)
         f = f0[pick].reshape(-1, 2, array.n)
         w = array.n / array.noise_sd() ** 2
         e = est._estimate(f, None, None, w)

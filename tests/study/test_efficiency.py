@@ -6,6 +6,7 @@ and the posterior mean's error against the efficient estimator's."""
 
 import numpy as np
 import pytest
+import scipy.stats
 
 from noisekit.estimation.efficient import NOISE_FREE_SD
 from noisekit.estimation.evaluation import truth
@@ -300,3 +301,20 @@ def test_ambiguity_diagnosis_without_tight_geometries_counts_nothing(flow):
     assert row["tight"] == 0 and len(draws) == 0
     assert row["bayes_outliers"] == row["efficient_outliers"] == 0
     assert row["bayes_expected_outliers"] == 0.0
+
+
+def test_ml_reaches_the_local_bounds_of_rp_and_d_where_they_are_small(flow):
+    # At 1 s the joint ML's rp and d errors on the geometries whose local bounds are below
+    # 0.05 and 0.5 um (137 and 101 of them) have, for an unbiased efficient estimator, per
+    # geometry RMS / bound = sqrt(chi2_30 / 30): s.d. 1 / sqrt(60) = 0.129 each, median
+    # 0.989, and the median over N geometries has s.d. 1.2533 x 0.129 / sqrt(N). The median
+    # ratio is within 4 of those s.d. of 0.989 (two-sided false alarm 6e-5 each): a bias
+    # of a third of the bound on every geometry would move it by 0.05, about 3 s.d.
+    _, g = efficiency_study(flow, DESIGN, (1.0,), oracle=False)
+    for bound, threshold, ratio in (("crb_rp", 0.05, "rp_ratio_ml"),
+                                    ("crb_diameter_um", 0.5, "diameter_ratio_ml")):
+        r = g.loc[g[bound] < threshold, ratio].to_numpy()
+        assert len(r) >= 50
+        sd = 1.2533 * (1.0 / np.sqrt(60.0)) / np.sqrt(len(r))
+        centre = np.sqrt(scipy.stats.chi2.ppf(0.5, 30) / 30.0)
+        assert abs(np.median(r) - centre) <= 4.0 * sd, (ratio, np.median(r), centre, sd)
