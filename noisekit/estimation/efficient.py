@@ -241,13 +241,8 @@ class EfficientEstimator:
         lobes = _lobes(c, self.template, w, LOBES)  # (B, LOBES), best |G| first
         theta0 = lobes[:, 0].copy()
         post, evidence = self._log_posterior(c, theta0, w)
-        _, _, prior, shapes = self._prior_grid()
-        norm = np.einsum("s,gsm->g", w, shapes**2)
-        ceiling = np.log(np.sum(prior / np.sqrt(norm)))
         for j in range(1, lobes.shape[1]):
-            q = self._wall_coefficients(c, lobes[:, j])
-            bound = np.einsum("s,bsm->b", w, q**2) + ceiling
-            rows = np.flatnonzero(bound > evidence)
+            rows = np.flatnonzero(self._evidence_bound(c, lobes[:, j], w) > evidence)
             if rows.size == 0:
                 continue
             p, ev = self._log_posterior(c[rows], lobes[rows, j], w)
@@ -274,6 +269,15 @@ class EfficientEstimator:
         logp -= top[:, None]
         post = np.exp(logp, out=logp)
         return post, top + np.log(post.sum(axis=-1))
+
+    def _evidence_bound(self, c: np.ndarray, theta: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """An upper bound on :meth:`_log_posterior`'s log Z at ``theta`` (B,), from Cauchy-
+        Schwarz, (q . w S_g)^2 <= ||q||_w^2 N_g: log Z <= ||q||_w^2 + log sum_g prior_g
+        N_g^(-1/2), with q the wall-frame coefficients at theta (no sum over the grid)."""
+        _, _, prior, shapes = self._prior_grid()
+        norm = np.einsum("s,gsm->g", w, shapes**2)
+        q = self._wall_coefficients(c, theta)
+        return np.einsum("s,bsm->b", w, q**2) + np.log(np.sum(prior / np.sqrt(norm)))
 
     @staticmethod
     def _wall_coefficients(c: np.ndarray, theta: np.ndarray) -> np.ndarray:

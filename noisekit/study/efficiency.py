@@ -74,6 +74,9 @@ OUTLIER_DEG = 30.0
 #: posterior's lobes are 1-6 deg wide (sd) where the bound is below 3 deg, so every lobe's
 #: mass is summed on several nodes and its mode is within 0.5 deg of a node).
 BAYES_GRID = 360
+#: :func:`bayes_directions` leaves out the nodes whose evidence is capped this far (in log)
+#: below the best: together under 360 exp(-50) = 7e-20 of the posterior mass.
+BAYES_NEGLIGIBLE = 50.0
 
 
 def efficiency_study(flow: FlowSet, design: SensorDesign, times, *, realizations: int = 30,
@@ -583,8 +586,21 @@ def bayes_directions(est, c: np.ndarray, w: np.ndarray, *, nodes: int = BAYES_GR
     wherever one lobe holds the mass, and sum p predicts the count. ``c``: the readings'
     Fourier coefficients (B, 2, M), k = 1..M; ``w`` = n / sigma_s^2 (Pa^-2)."""
     theta = 2.0 * np.pi * np.arange(nodes) / nodes
-    logz = np.stack([est._log_posterior(c, np.full(len(c), a), w)[1] for a in theta],
-                    axis=-1)  # (B, nodes)
+    # log Z where it can matter: est._evidence_bound caps it at every node; nodes capped
+    # more than BAYES_NEGLIGIBLE below log Z at the node of the highest cap (itself at most
+    # the largest log Z) hold under nodes x exp(-BAYES_NEGLIGIBLE) of the mass: left out
+    full = np.full(len(c), 1.0)
+    bound = np.stack([est._evidence_bound(c, a * full, w) for a in theta], axis=-1)
+    rows = np.arange(len(c))
+    top = np.argmax(bound, axis=-1)
+    logz = np.full(bound.shape, -np.inf)  # (B, nodes)
+    logz[rows, top] = est._log_posterior(c, theta[top], w)[1]
+    keep = (bound >= (logz[rows, top] - BAYES_NEGLIGIBLE)[:, None])
+    keep[rows, top] = False
+    for j, a in enumerate(theta):
+        r = np.flatnonzero(keep[:, j])
+        if r.size:
+            logz[r, j] = est._log_posterior(c[r], a * full[r], w)[1]
     logz -= logz.max(axis=-1, keepdims=True)
     post = np.exp(logz)
     post /= post.sum(axis=-1, keepdims=True)

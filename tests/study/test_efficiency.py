@@ -318,3 +318,28 @@ def test_ml_reaches_the_local_bounds_of_rp_and_d_where_they_are_small(flow):
         sd = 1.2533 * (1.0 / np.sqrt(60.0)) / np.sqrt(len(r))
         centre = np.sqrt(scipy.stats.chi2.ppf(0.5, 30) / 30.0)
         assert abs(np.median(r) - centre) <= 4.0 * sd, (ratio, np.median(r), centre, sd)
+
+
+def test_bayes_rule_pruning_leaves_out_only_negligible_mass(flow):
+    # Against every node evaluated: the same modes and, to 1e-12, the same outlier and near
+    # masses, on 5 ms and 0.1 s readings (many nodes pruned at 0.1 s, few at 5 ms)
+    s = flow.split("test").iloc[:30]
+    for t in (5e-3, 0.1):
+        array = SensorArray(DESIGN, t, rotation=False)
+        est = efficient_on_array(flow, array)
+        rng = np.random.default_rng(9)
+        f = array.mean_readings(flow.modes[flow.rows(s.index)], s["psi"].to_numpy(),
+                                s["omega"].to_numpy())
+        f = f + rng.standard_normal(f.shape) * array.noise_sd()[:, None]
+        c = _coefficients(f, est.modes)[..., 1:]
+        w = array.n / array.noise_sd() ** 2
+        mode, p_out, p_near = bayes_directions(est, c, w)
+        theta = 2.0 * np.pi * np.arange(360) / 360
+        logz = np.stack([est._log_posterior(c, np.full(len(c), a), w)[1] for a in theta], -1)
+        post = np.exp(logz - logz.max(axis=-1, keepdims=True))
+        post /= post.sum(axis=-1, keepdims=True)
+        assert np.array_equal(mode, theta[np.argmax(post, axis=-1)])
+        off = np.degrees(np.abs(angle_error(theta[None, :], mode[:, None])))
+        assert np.allclose(p_near, np.sum(post * (off <= 30.0), axis=-1), rtol=0, atol=1e-12)
+        assert np.allclose(p_out, np.sum(post * ((off > 30.0) & (off <= 90.0)), axis=-1),
+                           rtol=0, atol=1e-12)
