@@ -228,16 +228,15 @@ class EfficientEstimator:
 
     def _lobe(self, c: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(theta0 (B,), the posterior over the prior grid at theta0 (B, G), relative to its
-        largest node, as :meth:`_log_posterior`): of the
-        matched filter's ``LOBES`` highest lobes of |G| (:func:`_lobes`), the one with the
-        largest evidence Z(theta) = sum_g exp(log p_g(theta)) (:meth:`_log_posterior`: the
-        likelihood marginalised over the amplitude and the prior's (rp, d)).
+        largest node, as :meth:`_log_posterior`): of the matched filter's ``LOBES`` highest
+        lobes of |G| (:func:`_lobes`), the one with the largest evidence Z(theta) =
+        sum_g exp(log p_g(theta)) (:meth:`_log_posterior`: the likelihood marginalised over
+        the amplitude and the prior's (rp, d)).
 
         Where the pattern's shape is unknown, a lobe of the mean template's filter can fit
         worse than another lobe a quarter turn away whose shape is better explained by some
         (rp, d); the evidence weighs both against the prior. A lobe is evaluated only where
-        it can win: log Z(theta) <= ||q(theta)||_w^2 + log sum_g prior_g N_g^(-1/2) (Cauchy-
-        Schwarz on (q . w S_g)^2 <= ||q||_w^2 N_g, q the wall-frame coefficients at theta)."""
+        it can win, where :meth:`_evidence_bound` exceeds the first lobe's evidence."""
         lobes = _lobes(c, self.template, w, LOBES)  # (B, LOBES), best |G| first
         theta0 = lobes[:, 0].copy()
         post, evidence = self._log_posterior(c, theta0, w)

@@ -70,9 +70,10 @@ LOCAL_GOAL_RATIO = 1.5
 #: direction error exceeds this, deg (the failures' outliers are 75-89 deg off; the right-side
 #: errors of the geometries within the goal are below 3 x 1.3 x 3 = 12 deg at 3 sigma).
 OUTLIER_DEG = 30.0
-#: Nodes of :func:`bayes_directions`' grid over the direction (1 deg apart: the marginal
-#: posterior's lobes are 1-6 deg wide (sd) where the bound is below 3 deg, so every lobe's
-#: mass is summed on several nodes and its mode is within 0.5 deg of a node).
+#: Nodes of :func:`bayes_directions`' grid over the direction, 1 deg apart. Where the bound
+#: is below 3 deg the lobes' s.d. is 0.4-3 deg at the diagnosed times; the trapezoid rule's
+#: relative error on a Gaussian lobe's mass is 2 exp(-2 pi^2 sd^2 / h^2): 5% at 0.43 deg,
+#: 1e-8 at 1 deg, far below the factors that decide between a lobe and its look-alike.
 BAYES_GRID = 360
 #: :func:`bayes_directions` leaves out the nodes whose evidence is capped this far (in log)
 #: below the best: together under 360 exp(-50) = 7e-20 of the posterior mass.
