@@ -218,6 +218,29 @@ def _local_paragraph(efficiency: pd.DataFrame) -> list[str]:
         "for the shrinkage of the posterior mean, and the efficient family reports the "
         "posterior mean because the design tables' RMS is the Bayes risk.",
         "",
+        *_ml_outlier_sentence(e),
+    ]
+
+
+def _ml_outlier_sentence(e: pd.DataFrame) -> list[str]:
+    """The ML's misses of the local goal, by :func:`noisekit.study.efficiency.local_outliers`."""
+    if "diameter_ml_outliers" not in e:
+        return []
+    parts = []
+    for name, label in (("rp", "rp"), ("diameter", "d")):
+        failing, out = int(e[f"{name}_ml_failing"].sum()), int(e[f"{name}_ml_outliers"].sum())
+        data = int(e[f"{name}_ml_likelihood_outliers"].sum())
+        parts.append(f"for {label} {failing} geometries with {out} draws more than 3 bounds "
+                     f"off, {data} of them the likelihood's own and {out - data} search "
+                     "failures")
+    return [
+        "Where the ML misses (summed over those times): " + "; ".join(parts) + ". A draw is "
+        "the likelihood's own where the joint fit started at the truth ends no better than "
+        "the ML: the likelihood's maximum nearest the truth lies that far from it, so the "
+        "local bound (the curvature at the truth) does not describe the likelihood at that "
+        "SNR, a threshold effect of the nonlinear (rp, d) model "
+        "(`noisekit.study.efficiency.local_outliers`).",
+        "",
     ]
 
 

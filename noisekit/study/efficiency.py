@@ -46,7 +46,8 @@ from .sensor_array import SensorArray
 from .tracking import rms_right_side
 
 __all__ = ["efficiency_study", "oracle_directions", "oracle_columns", "oracle_summary",
-           "chance_exceedance", "ambiguity_diagnosis", "bayes_directions", "ml_errors"]
+           "chance_exceedance", "ambiguity_diagnosis", "bayes_directions", "ml_errors",
+           "local_outliers"]
 
 
 #: Modes of the oracles' template: the bounds' truncation (modes above are below 5e-9 Pa in
@@ -66,6 +67,9 @@ GOAL_RATIO = 1.3
 #: The issue's goal for rp and the diameter where their local bounds are below 0.05 and
 #: 0.5 um: RMS at most this times the bound.
 LOCAL_GOAL_RATIO = 1.5
+#: :func:`local_outliers`: an ML draw is an outlier when its error exceeds this many local
+#: bounds (for an efficient estimator a 3-sigma draw has probability 2.7e-3, 0.08 in 30).
+LOCAL_OUTLIER_SIGMAS = 3.0
 #: :func:`ambiguity_diagnosis`: a right-side draw (error <= 90 deg) is an outlier when its
 #: direction error exceeds this, deg (the failures' outliers are 75-89 deg off; the right-side
 #: errors of the geometries within the goal are below 3 x 1.3 x 3 = 12 deg at 3 sigma).
@@ -150,6 +154,7 @@ def efficiency_study(flow: FlowSet, design: SensorDesign, times, *, realizations
             "diameter_ratio_median_there": float(d_tight["diameter_ratio"].median())
             if len(d_tight) else float("nan"),
             **_local_fractions(rp_tight, "rp"), **_local_fractions(d_tight, "diameter"),
+            **local_outliers(ml, samples, g),
             "rp_rms": float(np.sqrt(np.mean(rp_err**2))),
             "rp_rms_ml": float(np.sqrt(np.mean(ml["rp"] ** 2))),
             "diameter_rms_ml": float(np.sqrt(np.mean(ml["diameter"] ** 2))),
@@ -317,7 +322,9 @@ def ml_errors(flow: FlowSet, array: SensorArray, samples: pd.DataFrame, *,
               realizations: int = 30, seed: int = 0) -> dict[str, np.ndarray]:
     """The joint maximum likelihood's (estimator b, ``method="ml"``) rp and diameter errors
     (estimate - truth; dimensionless and um, (G, R) each, keys ``rp``, ``diameter``) on the
-    Monte Carlo's first-window readings (:func:`_first_window_readings`; frozen robot).
+    Monte Carlo's first-window readings (:func:`_first_window_readings`; frozen robot), with
+    the fits (``fit``: theta, rp, d, cost, flattened (G R,)) and the readings' coefficients
+    and weights (``c``, ``w``) for :func:`local_outliers`.
 
     Beside the efficient family's posterior means: the ML is asymptotically unbiased and
     efficient, so it is the estimator to hold to the local bounds where they are small; the
@@ -326,11 +333,57 @@ def ml_errors(flow: FlowSet, array: SensorArray, samples: pd.DataFrame, *,
     est = efficient_on_array(flow, array)
     f = _first_window_readings(flow, array, samples, realizations, seed)
     shape = f.shape[:2]
-    e = est._estimate(f.reshape(-1, 2, array.n), None, None,
-                      array.n / array.noise_sd() ** 2, "ml")
+    w = array.n / array.noise_sd() ** 2
+    c = _coefficients(f.reshape(-1, 2, array.n), est.modes)[..., 1:]
+    e = est._ml(c, w)
+    # the ML's own cost (AC): one Gauss-Newton pass from its optimum returns it
+    fit = _best_fit(c, w, est.surrogate, [(e["theta_wall"], e["relative_position"],
+                                           e["diameter"])], est.rp_max)
     return {"rp": (e["relative_position"].reshape(shape)
                    - samples["relative_position"].to_numpy()[:, None]),
-            "diameter": e["diameter"].reshape(shape) - samples["d"].to_numpy()[:, None]}
+            "diameter": e["diameter"].reshape(shape) - samples["d"].to_numpy()[:, None],
+            "fit": {"theta": e["theta_wall"], "rp": e["relative_position"],
+                    "d": e["diameter"], "cost": fit["cost"]},
+            "c": c, "w": w, "estimator": est}
+
+
+def local_outliers(ml: dict, samples: pd.DataFrame, per_geometry: pd.DataFrame, *,
+                   sigmas: float = LOCAL_OUTLIER_SIGMAS) -> dict:
+    """Why the ML misses the local goal where it does: its outlying draws, the data's or
+    the search's.
+
+    For rp and for d: the geometries whose local bound is below the goal's threshold and
+    whose ML ratio exceeds ``LOCAL_GOAL_RATIO`` (``per_geometry``: one time's rows of
+    :func:`efficiency_study`); their draws with an ML error above ``sigmas`` bounds. On each,
+    the joint fit (AC) from the truth (theta_true and its half-turn, the true rp and d) by
+    the estimator's Gauss-Newton: where its cost is not below the ML's (to 1e-9), the
+    likelihood's maximum in the basin of the truth lies that far from the truth (the local
+    bound, the curvature at the truth, does not describe the likelihood at this SNR: a
+    threshold effect of the nonlinear (rp, d) model), else the ML's search missed a better
+    fit (a search failure). ``ml``: :func:`ml_errors` of the same time. Returns, per
+    parameter (prefix ``rp_ml_`` / ``diameter_ml_``): ``failing`` geometries,
+    ``outliers``, ``likelihood_outliers`` (data) and ``search_failures``."""
+    est, c, w, fit = ml["estimator"], ml["c"], ml["w"], ml["fit"]
+    realizations = ml["rp"].shape[1]
+    true = truth(samples)
+    out = {}
+    for name, bound, threshold in (("rp", "crb_rp", 0.05), ("diameter", "crb_diameter_um", 0.5)):
+        crb = per_geometry[bound].to_numpy()
+        failing = (crb < threshold) & (per_geometry[f"{name}_ratio_ml"].to_numpy()
+                                       > LOCAL_GOAL_RATIO)
+        z = np.abs(ml[name]) / crb[:, None]
+        rows = np.flatnonzero((failing[:, None] & (z > sigmas)).ravel())
+        g = rows // realizations
+        theta = true["theta_wall_true"].to_numpy()[g]
+        rp, d = samples["relative_position"].to_numpy()[g], samples["d"].to_numpy()[g]
+        near = _best_fit(c[rows], w, est.surrogate, [(theta, rp, d), (theta + np.pi, rp, d)],
+                         est.rp_max) if rows.size else {"cost": np.empty(0)}
+        data = near["cost"] >= fit["cost"][rows] - 1e-9
+        out.update({f"{name}_ml_failing": int(failing.sum()),
+                    f"{name}_ml_outliers": int(rows.size),
+                    f"{name}_ml_likelihood_outliers": int(data.sum()),
+                    f"{name}_ml_search_failures": int((~data).sum())})
+    return out
 
 
 def _likelihood_series(modes: np.ndarray, psi: np.ndarray, f: np.ndarray,

@@ -310,7 +310,12 @@ def test_ml_reaches_the_local_bounds_of_rp_and_d_where_they_are_small(flow):
     # 0.989, and the median over N geometries has s.d. 1.2533 x 0.129 / sqrt(N). The median
     # ratio is within 4 of those s.d. of 0.989 (two-sided false alarm 6e-5 each): a bias
     # of a third of the bound on every geometry would move it by 0.05, about 3 s.d.
-    _, g = efficiency_study(flow, DESIGN, (1.0,), oracle=False)
+    summary, g = efficiency_study(flow, DESIGN, (1.0,), oracle=False)
+    row = summary.iloc[0]
+    for name in ("rp", "diameter"):  # the local diagnosis classifies every outlier once
+        assert (row[f"{name}_ml_likelihood_outliers"] + row[f"{name}_ml_search_failures"]
+                == row[f"{name}_ml_outliers"])
+        assert row[f"{name}_ml_failing"] <= len(g)
     for bound, threshold, ratio in (("crb_rp", 0.05, "rp_ratio_ml"),
                                     ("crb_diameter_um", 0.5, "diameter_ratio_ml")):
         r = g.loc[g[bound] < threshold, ratio].to_numpy()
