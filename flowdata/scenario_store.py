@@ -35,15 +35,13 @@ whatever the scenario adds (for the curved vessel: the wall polylines).
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .store import DATA_DIR, read_table, sha256_file
-from .taskcache import write_atomic
+from .store import DATA_DIR, read_table, sha256_file, write_table
 
 __all__ = ["SCENARIO_SCHEMA_VERSION", "SCENARIO_DIR", "SCENARIO_COLUMNS", "ScenarioError",
            "write_scenario", "read_scenario", "scenario_path"]
@@ -76,18 +74,8 @@ def write_scenario(df: pd.DataFrame, meta: dict, name: str, folder: Path | None 
     n_phi = {len(v) for v in df["fn"]} | {len(v) for v in df["ft"]}
     if len(n_phi) != 1:
         raise ValueError(f"stress arrays of unequal lengths {sorted(n_phi)}")
-    path = scenario_path(name, folder)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    buf = io.BytesIO()
-    df.to_parquet(buf, engine="pyarrow", compression="zstd", index=False)
-    write_atomic(path, buf.getvalue())
-    meta = dict(meta)
-    meta.update(schema_version=SCENARIO_SCHEMA_VERSION, scenario=name, file=path.name,
-                sha256=sha256_file(path), n_rows=int(len(df)), n_phi=int(n_phi.pop()),
-                bytes=path.stat().st_size)
-    text = (json.dumps(meta, indent=2, sort_keys=True, allow_nan=False) + "\n").encode()
-    write_atomic(path.with_suffix(".json"), text)
-    return meta
+    return write_table(df, {**meta, "scenario": name, "n_phi": int(n_phi.pop())},
+                       scenario_path(name, folder), SCENARIO_SCHEMA_VERSION, allow_nan=False)
 
 
 def read_scenario(name: str, folder: Path | None = None,

@@ -75,7 +75,6 @@ import hashlib
 import json
 import math
 import multiprocessing as mp
-import os
 import platform
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -96,7 +95,7 @@ from .store import (
     check_sha256,
     read_sidecar,
     read_table,
-    sha256_file,
+    write_table,
 )
 from .taskcache import (
     CacheEntryError,
@@ -514,18 +513,9 @@ def compute_sensitivities(out: str | Path | None = None, workers: int = 2, *,
 
 
 def write_sensitivities(df: pd.DataFrame, meta: dict, path: Path) -> dict:
-    """Write the table and its sidecar atomically; returns the metadata written."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".partial{os.getpid()}")
-    df.to_parquet(tmp, engine="pyarrow", compression="zstd", index=False)
-    os.replace(tmp, path)
-    meta = dict(meta)
-    meta.update(schema_version=SCHEMA_VERSION, file=path.name, sha256=sha256_file(path),
-                n_rows=int(len(df)), bytes=path.stat().st_size)
-    write_atomic(path.with_suffix(".json"),
-                  (json.dumps(meta, indent=2, sort_keys=True, allow_nan=False) + "\n").encode())
-    return meta
+    """Write the table and its sidecar atomically (strict JSON); returns the metadata
+    written."""
+    return write_table(df, meta, path, SCHEMA_VERSION, allow_nan=False)
 
 
 # --------------------------------------------------------------------------- loader

@@ -33,9 +33,9 @@ import pandas as pd
 
 from .taskcache import write_atomic
 
-__all__ = ["SCHEMA_VERSION", "DatasetError", "DATA_DIR", "write_dataset", "read_dataset",
-           "sha256_file", "check_parquet_path", "check_output_files", "read_sidecar",
-           "check_sha256", "read_table"]
+__all__ = ["SCHEMA_VERSION", "DatasetError", "DATA_DIR", "write_dataset", "write_table",
+           "read_dataset", "sha256_file", "check_parquet_path", "check_output_files",
+           "read_sidecar", "check_sha256", "read_table"]
 
 SCHEMA_VERSION = 1
 DATA_DIR = Path(__file__).resolve().parent / "data"
@@ -85,17 +85,25 @@ def check_parquet_path(out: Path, option: str) -> Path:
 
 def write_dataset(df: pd.DataFrame, meta: dict, parquet_path: Path) -> dict:
     """Write the table and its sidecar atomically; returns the metadata written."""
-    parquet_path = Path(parquet_path)
-    parquet_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = parquet_path.with_name(parquet_path.name + f".partial{os.getpid()}")
+    return write_table(df, meta, parquet_path, SCHEMA_VERSION)
+
+
+def write_table(df: pd.DataFrame, meta: dict, path: Path, schema_version: int, *,
+                allow_nan: bool = True) -> dict:
+    """Write a stored table ``path`` (.parquet, zstd) and its .json sidecar, each atomically
+    (a partial file renamed into place): the sidecar is ``meta`` with the schema version,
+    the file name, its SHA-256, row count and size. Returns the metadata written;
+    ``allow_nan=False`` refuses NaN in the metadata (strict JSON)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + f".partial{os.getpid()}")
     df.to_parquet(tmp, engine="pyarrow", compression="zstd", index=False)
-    os.replace(tmp, parquet_path)
+    os.replace(tmp, path)
     meta = dict(meta)
-    meta.update(schema_version=SCHEMA_VERSION, file=parquet_path.name,
-                sha256=sha256_file(parquet_path), n_rows=int(len(df)),
-                bytes=parquet_path.stat().st_size)
-    side = parquet_path.with_suffix(".json")
-    write_atomic(side, (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode())
+    meta.update(schema_version=schema_version, file=path.name, sha256=sha256_file(path),
+                n_rows=int(len(df)), bytes=path.stat().st_size)
+    text = json.dumps(meta, indent=2, sort_keys=True, allow_nan=allow_nan) + "\n"
+    write_atomic(path.with_suffix(".json"), text.encode())
     return meta
 
 
