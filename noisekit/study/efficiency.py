@@ -70,6 +70,9 @@ LOCAL_GOAL_RATIO = 1.5
 #: :func:`local_outliers`: an ML draw is an outlier when its error exceeds this many local
 #: bounds (for an efficient estimator a 3-sigma draw has probability 2.7e-3, 0.08 in 30).
 LOCAL_OUTLIER_SIGMAS = 3.0
+#: :func:`local_outliers`: fits whose costs (-log L) differ by less than this are equally
+#: good (a likelihood ratio of 1.001).
+LOCAL_TIE = 1e-3
 #: :func:`ambiguity_diagnosis`: a right-side draw (error <= 90 deg) is an outlier when its
 #: direction error exceeds this, deg (the failures' outliers are 75-89 deg off; the right-side
 #: errors of the geometries within the goal are below 3 x 1.3 x 3 = 12 deg at 3 sigma).
@@ -356,11 +359,13 @@ def local_outliers(ml: dict, samples: pd.DataFrame, per_geometry: pd.DataFrame, 
     whose ML ratio exceeds ``LOCAL_GOAL_RATIO`` (``per_geometry``: one time's rows of
     :func:`efficiency_study`); their draws with an ML error above ``sigmas`` bounds. On each,
     the joint fit (AC) from the truth (theta_true and its half-turn, the true rp and d) by
-    the estimator's Gauss-Newton: where its cost is not below the ML's (to 1e-9), the
-    likelihood's maximum in the basin of the truth lies that far from the truth (the local
-    bound, the curvature at the truth, does not describe the likelihood at this SNR: a
-    threshold effect of the nonlinear (rp, d) model), else the ML's search missed a better
-    fit (a search failure). ``ml``: :func:`ml_errors` of the same time. Returns, per
+    the estimator's Gauss-Newton. A search failure is a draw where that fit is better than
+    the ML (cost lower by more than ``LOCAL_TIE``) and within ``sigmas`` bounds of the
+    truth: a better search would have removed the outlier. Every other draw is the
+    likelihood's own: the maximum in the basin of the truth lies more than ``sigmas`` bounds
+    from it, or fits no better than the ML's far point (the local bound, the curvature at
+    the truth, does not describe the likelihood at this SNR: a threshold effect of the
+    nonlinear (rp, d) model). ``ml``: :func:`ml_errors` of the same time. Returns, per
     parameter (prefix ``rp_ml_`` / ``diameter_ml_``): ``failing`` geometries,
     ``outliers``, ``likelihood_outliers`` (data) and ``search_failures``."""
     est, c, w, fit = ml["estimator"], ml["c"], ml["w"], ml["fit"]
@@ -376,9 +381,14 @@ def local_outliers(ml: dict, samples: pd.DataFrame, per_geometry: pd.DataFrame, 
         g = rows // realizations
         theta = true["theta_wall_true"].to_numpy()[g]
         rp, d = samples["relative_position"].to_numpy()[g], samples["d"].to_numpy()[g]
-        near = _best_fit(c[rows], w, est.surrogate, [(theta, rp, d), (theta + np.pi, rp, d)],
-                         est.rp_max) if rows.size else {"cost": np.empty(0)}
-        data = near["cost"] >= fit["cost"][rows] - 1e-9
+        if rows.size:
+            near = _best_fit(c[rows], w, est.surrogate,
+                             [(theta, rp, d), (theta + np.pi, rp, d)], est.rp_max)
+            key, value = ("rp", rp) if name == "rp" else ("d", d)
+            close = np.abs(near[key] - value) <= sigmas * crb[g]
+            data = ~((near["cost"] < fit["cost"][rows] - LOCAL_TIE) & close)
+        else:
+            data = np.zeros(0, dtype=bool)
         out.update({f"{name}_ml_failing": int(failing.sum()),
                     f"{name}_ml_outliers": int(rows.size),
                     f"{name}_ml_likelihood_outliers": int(data.sum()),
