@@ -232,14 +232,15 @@ def _ml_outlier_sentence(e: pd.DataFrame) -> list[str]:
         data = int(e[f"{name}_ml_likelihood_outliers"].sum())
         parts.append(f"for {label} {failing} geometries with {out} draws more than 3 bounds "
                      f"off, {data} of them the likelihood's own and {out - data} search "
-                     "failures")
+                     f"failure{'' if out - data == 1 else 's'}")
     return [
-        "Where the ML misses (summed over those times): " + "; ".join(parts) + ". A draw is "
-        "the likelihood's own where the joint fit started at the truth ends no better than "
-        "the ML: the likelihood's maximum nearest the truth lies that far from it, so the "
-        "local bound (the curvature at the truth) does not describe the likelihood at that "
-        "SNR, a threshold effect of the nonlinear (rp, d) model "
-        "(`noisekit.study.efficiency.local_outliers`).",
+        "Where the ML misses (summed over those times): " + "; ".join(parts) + ". A search "
+        "failure is a draw where the joint fit started at the truth is better than the ML and "
+        "within 3 bounds of the truth, so that a better search would remove the outlier. On "
+        "every other draw the likelihood's maximum nearest the truth lies more than 3 bounds "
+        "from it or fits no better than the ML's far point: the local bound (the curvature "
+        "at the truth) does not describe the likelihood at that SNR, a threshold effect of "
+        "the nonlinear (rp, d) model (`noisekit.study.efficiency.local_outliers`).",
         "",
     ]
 
