@@ -182,17 +182,23 @@ class EfficientEstimator:
 
     def _ml(self, c: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
         """Estimator (b) from the readings' Fourier coefficients ``c`` (B, 2, M), k = 1..M."""
-        theta0, amp0 = _matched_filter(c, self.template, w)
-        rp0, d0 = self._grid_start(c, theta0, w)
-        # both sides: the half-turn ambiguity
-        best = _best_fit(c, w, self.surrogate, [(theta0, rp0, d0), (theta0 + np.pi, rp0, d0)],
-                         self.rp_max)
+        best = self._ml_fit(c, w)
         theta = np.mod(best["theta"], 2.0 * np.pi)
         rp, d = best["rp"], best["d"]
         return {"theta_wall": theta, "theta_motion": _motion(theta, best["amplitude"]),
                 "relative_position": rp, "diameter": d,
                 "distance_to_wall": d / 2.0 - rp * (d / 2.0 - self.radius),
                 "flow_speed": np.abs(best["amplitude"])}
+
+    def _ml_fit(self, c: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
+        """The joint fit of :meth:`_ml` (:func:`_best_fit`'s keys theta, amplitude, rp, d,
+        cost, settled): from the matched filter's direction and its half-turn, each with the
+        coarse grid's best (rp, d)."""
+        theta0, _ = _matched_filter(c, self.template, w)
+        rp0, d0 = self._grid_start(c, theta0, w)
+        # both sides: the half-turn ambiguity
+        return _best_fit(c, w, self.surrogate, [(theta0, rp0, d0), (theta0 + np.pi, rp0, d0)],
+                         self.rp_max)
 
     def _posterior(self, c: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
         """Posterior means of rp and d under the stored set's sampling prior (d uniform on
@@ -376,10 +382,15 @@ def _motion(theta_wall: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
 def _matched_filter(c: np.ndarray, template: np.ndarray, w: np.ndarray):
     """(theta maximising |G|, the profiled amplitude a = G / sum w R^2) for coefficients
     c (B, 2, M), k = 1..M, and a ``template`` R (2, M) or one per reading (B, 2, M)."""
-    b = np.sum((w * np.conj(_J))[:, None] * template * c, axis=-2)  # (B, M)
-    theta, g0 = _maximise(b, absolute=True)
+    theta, g0 = _maximise(_filter_series(c, template, w), absolute=True)
     norm = np.sum(w[:, None] * template**2, axis=(-2, -1))
     return theta, g0 / norm
+
+
+def _filter_series(c: np.ndarray, template: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """b_k = sum_s w_s R_{k,s} conj(j_s) c_{k,s} (B, M): the matched filter's G(theta) =
+    Re sum_k b_k exp(-i k theta) for coefficients ``c`` (B, 2, M) and template R."""
+    return np.sum((w * np.conj(_J))[:, None] * template * c, axis=-2)
 
 
 def _maximise(b: np.ndarray, absolute: bool, span: float = np.pi):
@@ -427,7 +438,7 @@ def _lobes(c: np.ndarray, template: np.ndarray, w: np.ndarray, count: int) -> np
     local maximum of |G| (``GRID`` angles around the circle) refined by :func:`_newton`. A
     row with fewer local maxima repeats its highest. The first column is
     :func:`_matched_filter`'s direction."""
-    b = np.sum((w * np.conj(_J))[:, None] * template * c, axis=-2)  # (B, M)
+    b = _filter_series(c, template, w)
     nodes = np.pi * (2.0 * np.arange(GRID) / GRID - 1.0)
     g = np.abs(_on_grid(b, nodes))
     peak = (g >= np.roll(g, 1, axis=-1)) & (g > np.roll(g, -1, axis=-1))

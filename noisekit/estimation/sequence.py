@@ -47,7 +47,7 @@ from .efficient import (
     _shift,
 )
 from .fourier import _coefficients
-from .surrogate import DIAMETER_RANGE, wall_frame
+from .surrogate import DIAMETER_RANGE
 
 __all__ = ["sequence_estimate", "REFERENCES", "OMEGA_GRID"]
 
@@ -512,7 +512,7 @@ def _posterior_shape(est, stack, theta, atten, w, windows: int):
     signal with W times one window's noise variance, so the profiled log-likelihood is
     (sum w q S)^2 / (W sum w S^2)."""
     rr, dd, prior, shapes = est._prior_grid()
-    q = wall_frame(np.concatenate([np.zeros_like(stack[..., :1]), stack], axis=-1), theta)
+    q = est._wall_coefficients(stack, theta)
     # per reading: the attenuated shapes S_g * atten_b; score (sum w q S)^2 / sum w S^2
     qa = q * atten * w[:, None]  # (B, 2, M)
     proj = qa.reshape(len(q), -1) @ shapes.reshape(len(rr), -1).T  # (B, G)

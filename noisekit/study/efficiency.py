@@ -326,7 +326,8 @@ def ml_errors(flow: FlowSet, array: SensorArray, samples: pd.DataFrame, *,
     """The joint maximum likelihood's (estimator b, ``method="ml"``) rp and diameter errors
     (estimate - truth; dimensionless and um, (G, R) each, keys ``rp``, ``diameter``) on the
     Monte Carlo's first-window readings (:func:`_first_window_readings`; frozen robot), with
-    the fits (``fit``: theta, rp, d, cost, flattened (G R,)) and the readings' coefficients
+    the fits (``fit``: :meth:`~noisekit.estimation.efficient.EfficientEstimator._ml_fit`,
+    flattened (G R,)) and the readings' coefficients
     and weights (``c``, ``w``) for :func:`local_outliers`.
 
     Beside the efficient family's posterior means: the ML is asymptotically unbiased and
@@ -338,16 +339,10 @@ def ml_errors(flow: FlowSet, array: SensorArray, samples: pd.DataFrame, *,
     shape = f.shape[:2]
     w = array.n / array.noise_sd() ** 2
     c = _coefficients(f.reshape(-1, 2, array.n), est.modes)[..., 1:]
-    e = est._ml(c, w)
-    # the ML's own cost (AC): one Gauss-Newton pass from its optimum returns it
-    fit = _best_fit(c, w, est.surrogate, [(e["theta_wall"], e["relative_position"],
-                                           e["diameter"])], est.rp_max)
-    return {"rp": (e["relative_position"].reshape(shape)
-                   - samples["relative_position"].to_numpy()[:, None]),
-            "diameter": e["diameter"].reshape(shape) - samples["d"].to_numpy()[:, None],
-            "fit": {"theta": e["theta_wall"], "rp": e["relative_position"],
-                    "d": e["diameter"], "cost": fit["cost"]},
-            "c": c, "w": w, "estimator": est}
+    fit = est._ml_fit(c, w)  # the estimator's fit, with its cost (AC)
+    return {"rp": fit["rp"].reshape(shape) - samples["relative_position"].to_numpy()[:, None],
+            "diameter": fit["d"].reshape(shape) - samples["d"].to_numpy()[:, None],
+            "fit": fit, "c": c, "w": w, "estimator": est}
 
 
 def local_outliers(ml: dict, samples: pd.DataFrame, per_geometry: pd.DataFrame, *,
