@@ -43,6 +43,7 @@ from .fourier import _coefficients
 from .navigation import check_readings
 from .orientation import angle_error
 from .surrogate import DIAMETER_RANGE, PatternSurrogate, fit_surrogate, wall_frame
+from .ties import beats, first_best
 
 __all__ = ["EfficientEstimator", "SCHEMA_VERSION", "operation_counts"]
 
@@ -58,6 +59,10 @@ GAUSS_NEWTON = 10
 #: (um) by at most this and no step was clipped; there the compiled kernel equals the numpy
 #: reference to rounding (see ``_gauss_newton``).
 GN_SETTLED = 1e-9
+#: Levenberg-Marquardt damping of the Gauss-Newton normal equations (times their diagonal):
+#: the least, used while steps lower the cost; a step that raises it is undone and retried
+#: with ten times the damping, so that the fit descends and ends at its lowest-cost point.
+GN_DAMPING = 1e-6
 METHODS = ("posterior", "ml")
 #: The noise assumed when none is given, Pa: far below any pattern (and above the
 #: surrogate's 4e-4 Pa error at 1000 um/s), i.e. noise-free readings.
@@ -222,11 +227,7 @@ class EfficientEstimator:
                                 d[sharp], self.rp_max)
             rp[sharp], d[sharp] = fit["rp"], fit["d"]
         shape = self.surrogate.evaluate(rp, d)  # (B, 2, M)
-        theta, amp = _refine(c, shape, w, theta0)
-        flip, amp_flip = _refine(c, shape, w, theta0 + np.pi)
-        better = np.abs(amp_flip) > np.abs(amp)
-        theta = np.where(better, flip, theta)
-        amp = np.where(better, amp_flip, amp)
+        theta, amp = refine_sides(c, shape, w, theta0)
         return {"theta_wall": theta, "theta_motion": _motion(theta, amp),
                 "relative_position": rp, "diameter": d,
                 "distance_to_wall": d / 2.0 - rp * (d / 2.0 - self.radius),
@@ -251,7 +252,7 @@ class EfficientEstimator:
             if rows.size == 0:
                 continue
             p, ev = self._log_posterior(c[rows], lobes[rows, j], w)
-            win = ev > evidence[rows]
+            win = beats(ev, evidence[rows], np.abs(evidence[rows]))
             rows, p = rows[win], p[win]
             theta0[rows], post[rows], evidence[rows] = lobes[rows, j], p, ev[win]
         return theta0, post
@@ -321,7 +322,7 @@ class EfficientEstimator:
         wq = self._wall_coefficients(c, theta) * w[:, None]
         score = np.einsum("bsm,gsm->bg", wq, shapes) ** 2 / np.einsum(
             "s,gsm->g", w, shapes**2)
-        pick = np.argmax(score, axis=-1)
+        pick = first_best(score)
         return rr[pick], dd[pick]
 
     # -- serialisation ---------------------------------------------------------------------
@@ -399,7 +400,7 @@ def _maximise(b: np.ndarray, absolute: bool, span: float = np.pi):
     :func:`_newton`."""
     nodes = span * (2.0 * np.arange(GRID) / GRID - 1.0)
     g = _on_grid(b, nodes)
-    theta = nodes[np.argmax(np.abs(g) if absolute else g, axis=-1)]
+    theta = nodes[first_best(np.abs(g) if absolute else g)]
     return _newton(b, theta, absolute)
 
 
@@ -445,8 +446,8 @@ def _lobes(c: np.ndarray, template: np.ndarray, w: np.ndarray, count: int) -> np
     order = np.argsort(np.where(peak, -g, np.inf), axis=-1, kind="stable")[:, :count]
     found = np.take_along_axis(peak, order, axis=-1)
     order = np.where(found, order, order[:, :1])
-    # the first lobe from the global argmax, as _maximise (a plateau's first node)
-    order[:, 0] = np.argmax(g, axis=-1)
+    # the first lobe from the global maximum, as _maximise (the first node of a tie)
+    order[:, 0] = first_best(g)
     rows = np.repeat(np.arange(len(b)), order.shape[1])
     theta, _ = _newton(b[rows], nodes[order.ravel()], absolute=True)
     return theta.reshape(order.shape)
@@ -478,16 +479,27 @@ def _refine(c, shape, w, theta):
     return np.mod(theta, 2.0 * np.pi), g0 / np.einsum("s,bsm->b", w, shape**2)
 
 
+def refine_sides(c, shape, w, theta):
+    """:func:`_refine` from ``theta`` and from its half turn: the side with the larger
+    |amplitude| (a tie, within ``TIE_RTOL`` of it, keeps ``theta``'s side). Returns
+    (theta, a) as :func:`_refine`."""
+    theta, amp = _refine(c, shape, w, theta)
+    flip, amp_flip = _refine(c, shape, w, theta + np.pi)
+    better = beats(np.abs(amp_flip), np.abs(amp), np.abs(amp))
+    return np.where(better, flip, theta), np.where(better, amp_flip, amp)
+
+
 def _best_fit(c, w, surrogate, starts, rp_max) -> dict:
     """Reading by reading, the lowest-cost :func:`_gauss_newton` fit over ``starts``, a
-    sequence of (theta, rp, d) starts (arrays or scalars); the first of equal costs wins."""
+    sequence of (theta, rp, d) starts (arrays or scalars); the first of costs equal within
+    ``TIE_RTOL`` (:mod:`~noisekit.estimation.ties`) wins."""
     best = None
     for theta, rp, d in starts:
         fit = _gauss_newton(c, w, surrogate, theta, rp, d, rp_max)
         if best is None:
             best = fit
         else:
-            better = fit["cost"] < best["cost"]
+            better = beats(-fit["cost"], -best["cost"], np.abs(best["cost"]))
             best = {k: np.where(better, fit[k], best[k]) for k in best}
     return best
 
@@ -506,11 +518,10 @@ def _gauss_newton(c, w, surrogate, theta, rp, d, rp_max):
                                     float(radius), GAUSS_NEWTON, DIAMETER_RANGE[0],
                                     DIAMETER_RANGE[1])
     # Where the iteration has settled (its last step at most GN_SETTLED, no step clipped)
-    # the kernel equals the reference to rounding. Elsewhere the result is the iterate after
-    # exactly GAUSS_NEWTON steps of a map that is not a smooth contraction there, whose last
-    # digits the order of rounding sets: the kernel and the reference differ there by up to
-    # 3e-7 relative (measured; the test bounds it), and sweep columns by up to 1e-6, far
-    # below the 3-4 digits any page prints. The kernel's result is the estimator's.
+    # the kernel equals the reference to rounding. Elsewhere the result is the lowest-cost
+    # point the descent reached in GAUSS_NEWTON steps, whose last digits the order of
+    # rounding sets (the test bounds the difference). Without the descent rule the
+    # iteration was chaotic there: a few ulps in the readings moved a fit by 0.1 rad.
     fit = dict(zip(("theta", "amplitude", "rp", "d", "cost"), out, strict=True))
     fit["settled"] = last <= GN_SETTLED
     return fit
@@ -549,6 +560,7 @@ def _gauss_newton_rows(c, w, coef, theta0, rp0, d0, gap, radius, iterations, d_l
     cols = np.empty((3, 2, m), dtype=np.complex128)
     resid = np.empty((2, m), dtype=np.complex128)
     h = np.empty((3, 3))
+    hd = np.empty((3, 3))
     g = np.empty(3)
     j_s = (1j, 1.0 + 0j)
     for r in range(rows):
@@ -557,6 +569,9 @@ def _gauss_newton_rows(c, w, coef, theta0, rp0, d0, gap, radius, iterations, d_l
         cost = 0.0
         last = 0.0
         clipped = False
+        # the lowest-cost point so far (each iterate is kept only if it lowers the cost)
+        best_theta, best_rp, best_d, best_amp, best_cost = theta, rp, d, 0.0, np.inf
+        damping = GN_DAMPING
         for it in range(iterations + 1):
             _legendre_pair(2.0 * rp - 1.0, na, px, dpx)
             _legendre_pair((d - 7.5) / 2.5, nb, py, dpy)
@@ -595,6 +610,25 @@ def _gauss_newton_rows(c, w, coef, theta0, rp0, d0, gap, radius, iterations, d_l
                 for k in range(m):
                     resid[s, k] = c[r, s, k] - amp * base[s, k]
                     cost += w[s] * (resid[s, k].real ** 2 + resid[s, k].imag ** 2)
+            if not cost <= best_cost:
+                # the step raised the cost (or left the surrogate's range): back to the best
+                # point, with ten times the damping, and the normal equations kept from there
+                theta, rp, d = best_theta, best_rp, best_d
+                damping *= 10.0
+                if it == iterations:
+                    break
+                for q in range(3):
+                    for p in range(3):
+                        hd[q, p] = h[q, p]
+                for q in range(3):
+                    hd[q, q] += damping * max(h[q, q], 1e-300)
+                step = _solve3(hd, g)
+                theta, rp, d, cut = _gn_update(theta, rp, d, step, gap, radius, d_lo, d_hi)
+                clipped = clipped or cut
+                last = max(abs(theta - best_theta), abs(rp - best_rp), abs(d - best_d))
+                continue
+            best_theta, best_rp, best_d, best_amp, best_cost = theta, rp, d, amp, cost
+            damping = max(0.1 * damping, GN_DAMPING)
             if it == iterations:
                 break
             for q in range(3):  # Kaufman: -(I - P) a d base / dp
@@ -622,20 +656,32 @@ def _gauss_newton_rows(c, w, coef, theta0, rp0, d0, gap, radius, iterations, d_l
                                            + cols[q, s, k].imag * cols[p, s, k].imag)
                     h[q, p] = acc
             for q in range(3):
-                h[q, q] += 1e-6 * max(h[q, q], 1e-300)
-            step = _solve3(h, g)
+                for p in range(3):
+                    hd[q, p] = h[q, p]
+            for q in range(3):
+                hd[q, q] += damping * max(h[q, q], 1e-300)
+            step = _solve3(hd, g)
             before = (theta, rp, d)
-            theta += min(max(-step[0], -0.5), 0.5)
-            d = min(max(d + min(max(-step[2], -1.0), 1.0), d_lo), d_hi)
-            limit = 1.0 - gap / (d / 2.0 - radius)
-            rp = min(max(rp + min(max(-step[1], -0.2), 0.2), 0.0), limit)
+            theta, rp, d, cut = _gn_update(theta, rp, d, step, gap, radius, d_lo, d_hi)
+            clipped = clipped or cut
             last = max(abs(theta - before[0]), abs(rp - before[1]), abs(d - before[2]))
-            if (abs(step[0]) >= 0.5 or abs(step[1]) >= 0.2 or abs(step[2]) >= 1.0
-                    or d <= d_lo or d >= d_hi or rp <= 0.0 or rp >= limit):
-                clipped = True  # a step or a bound cut the iteration short
-        out_theta[r], out_amp[r], out_rp[r], out_d[r], out_cost[r] = theta, amp, rp, d, cost
+        out_theta[r], out_amp[r], out_rp[r], out_d[r] = best_theta, best_amp, best_rp, best_d
+        out_cost[r] = best_cost
         out_last[r] = np.inf if clipped else last
     return out_theta, out_amp, out_rp, out_d, out_cost, out_last
+
+
+@numba.njit(cache=True, nogil=True)
+def _gn_update(theta, rp, d, step, gap, radius, d_lo, d_hi):  # pragma: no cover - compiled
+    """(theta, rp, d) after the step -``step``, each component limited (0.5 rad, 0.2, 1 um)
+    and (rp, d) kept in the prior's range, and whether a limit or a bound cut it."""
+    theta += min(max(-step[0], -0.5), 0.5)
+    d = min(max(d + min(max(-step[2], -1.0), 1.0), d_lo), d_hi)
+    limit = 1.0 - gap / (d / 2.0 - radius)
+    rp = min(max(rp + min(max(-step[1], -0.2), 0.2), 0.0), limit)
+    cut = (abs(step[0]) >= 0.5 or abs(step[1]) >= 0.2 or abs(step[2]) >= 1.0
+           or d <= d_lo or d >= d_hi or rp <= 0.0 or rp >= limit)
+    return theta, rp, d, cut
 
 
 @numba.njit(cache=True, nogil=True)
@@ -665,16 +711,23 @@ def _solve3(h, g):  # pragma: no cover - compiled
 
 
 def _gauss_newton_reference(c, w, surrogate, theta, rp, d, rp_limit):
-    """Damped Gauss-Newton on (theta, rp, d) of the residual of (ML) with the amplitude a
-    profiled out (variable projection, Kaufman's Jacobian); batched over readings."""
+    """Damped Gauss-Newton (Levenberg-Marquardt) on (theta, rp, d) of the residual of (ML)
+    with the amplitude a profiled out (variable projection, Kaufman's Jacobian); batched over
+    readings. A step that raises the cost is undone and retried with ten times the damping
+    (``GN_DAMPING`` while steps lower it); returns the lowest-cost point."""
     k = np.arange(1, c.shape[-1] + 1)
     wb = w[:, None]  # (2, 1) weights per component
     rp, d, theta = rp.copy(), d.copy(), theta.copy()
+    best = {"theta": theta.copy(), "amplitude": np.zeros_like(theta), "rp": rp.copy(),
+            "d": d.copy(), "cost": np.full(theta.shape, np.inf)}
+    damping = np.full(theta.shape, GN_DAMPING)
+    h = np.zeros(theta.shape + (3, 3))
+    g = np.zeros(theta.shape + (3,))
 
     def inner(x, y):  # weighted real inner product over modes and components
         return np.real(np.sum(wb * np.conj(x) * y, axis=(-2, -1)))
 
-    for _ in range(GAUSS_NEWTON + 1):
+    for it in range(GAUSS_NEWTON + 1):
         r, r_rp, r_d = surrogate.derivatives(rp, d)  # (B, 2, M)
         rot = np.exp(1j * k * theta[:, None])[:, None, :] * _J[None, :, None]
         base = rot * r
@@ -682,20 +735,29 @@ def _gauss_newton_reference(c, w, surrogate, theta, rp, d, rp_limit):
         amp = inner(base, c) / norm
         resid = c - amp[:, None, None] * base
         cost = inner(resid, resid)
-        if _ == GAUSS_NEWTON:
+        keep = cost <= best["cost"]
+        for key, value in (("theta", theta), ("amplitude", amp), ("rp", rp), ("d", d),
+                           ("cost", cost)):
+            best[key] = np.where(keep, value, best[key])
+        damping = np.where(keep, np.maximum(0.1 * damping, GN_DAMPING), 10.0 * damping)
+        if it == GAUSS_NEWTON:
             break
         cols = [1j * k * base, rot * r_rp, rot * r_d]  # d base / d (theta, rp, d)
         # Kaufman: the residual's derivative is -(I - P) a d base / dp, P onto base
         jac = [-amp[:, None, None] * (v - base * (inner(base, v) / norm)[:, None, None])
                for v in cols]
-        h = np.stack([np.stack([inner(a, b) for b in jac], -1) for a in jac], -2)
-        g = np.stack([inner(a, resid) for a in jac], -1)
-        h = h + 1e-6 * np.eye(3) * np.maximum(np.einsum("bpp->bp", h), 1e-300)[:, None, :]
-        step = -np.linalg.solve(h, g[..., None])[..., 0]
+        h_new = np.stack([np.stack([inner(a, b) for b in jac], -1) for a in jac], -2)
+        g_new = np.stack([inner(a, resid) for a in jac], -1)
+        h = np.where(keep[:, None, None], h_new, h)  # a rejected step: those of the best point
+        g = np.where(keep[:, None], g_new, g)
+        theta, rp, d = best["theta"], best["rp"], best["d"]
+        hd = h + damping[:, None, None] * np.eye(3) * np.maximum(
+            np.einsum("bpp->bp", h), 1e-300)[:, None, :]
+        step = -np.linalg.solve(hd, g[..., None])[..., 0]
         theta = theta + np.clip(step[:, 0], -0.5, 0.5)
         d = np.clip(d + np.clip(step[:, 2], -1.0, 1.0), *DIAMETER_RANGE)
         rp = np.clip(rp + np.clip(step[:, 1], -0.2, 0.2), 0.0, rp_limit(d))
-    return {"theta": theta, "amplitude": amp, "rp": rp, "d": d, "cost": cost}
+    return best
 
 
 def operation_counts(n: int = 30, modes: int = 6) -> dict[str, int]:

@@ -12,6 +12,7 @@ import numba
 import numpy as np
 
 from ..validation import require_count, require_real_array, require_stress_array
+from .ties import TIE_RTOL
 
 __all__ = [
     "DEFAULT_MODES",
@@ -214,12 +215,12 @@ def _extremes(b: np.ndarray, grid, iterations: int, both: bool):
     shape, width = b.shape[:-1], b.shape[-1]
     flat = np.ascontiguousarray(b.reshape(-1, width), dtype=complex)
     n_grid = int(grid) if grid is not None else max(64, 16 * max(width - 1, 1))
-    out = _extremes_rows(flat, n_grid, int(iterations), both)
+    out = _extremes_rows(flat, n_grid, int(iterations), both, TIE_RTOL)
     return tuple(x.reshape(shape) for x in (out if both else out[:2]))
 
 
 @numba.njit(cache=True, nogil=True)
-def _extremes_rows(b, n_grid, iterations, both):  # pragma: no cover - compiled
+def _extremes_rows(b, n_grid, iterations, both, tie_rtol):  # pragma: no cover - compiled
     """Row by row: g on the grid (real arithmetic, mode by mode over all nodes: the same
     sums in the same order as Re sum_k b_k exp(-i k theta_j)), then the best refined lobe of
     g and, if ``both``, of -g (the rows of -b)."""
@@ -247,21 +248,23 @@ def _extremes_rows(b, n_grid, iterations, both):  # pragma: no cover - compiled
                 g[j] += br * t_re[k, j] - bi * t_im[k, j]
         for k in range(width):
             row[k] = b[r, k]
-        theta_max[r], value_max[r] = _best_lobe(row, g, h, iterations, z)
+        theta_max[r], value_max[r] = _best_lobe(row, g, h, iterations, z, tie_rtol)
         if both:
             for k in range(width):
                 row[k] = -b[r, k]
             for j in range(n_grid):
                 neg[j] = -g[j]
-            theta_min[r], value_min[r] = _best_lobe(row, neg, h, iterations, z)
+            theta_min[r], value_min[r] = _best_lobe(row, neg, h, iterations, z, tie_rtol)
     return theta_max, value_max, theta_min, value_min
 
 
 @numba.njit(cache=True, nogil=True)
-def _best_lobe(b, g, h, iterations, z):  # pragma: no cover - compiled
+def _best_lobe(b, g, h, iterations, z, tie_rtol):  # pragma: no cover - compiled
     """(theta, g(theta)) of the best lobe of g (values ``g`` on the grid of spacing ``h``)
     for one row ``b``: every grid local maximum within the largest possible grid deficit of
-    the best, refined by Newton on g' = 0; the first of equal values wins."""
+    the best, refined by Newton on g' = 0; of the lobes within ``tie_rtol`` sum_k |b_k| of
+    the best (``TIE_RTOL``, :mod:`~noisekit.estimation.ties`), the first in grid order
+    wins."""
     n_grid, width = g.size, b.size
     eps16 = 16.0 * np.finfo(np.float64).eps
     curv = 0.0
@@ -276,8 +279,10 @@ def _best_lobe(b, g, h, iterations, z):  # pragma: no cover - compiled
             best = g[j]
     margin = 0.25 * h * h * curv
     rounding = eps16 * total
-    win_theta = 0.0
-    win_value = -np.inf
+    lobe_theta = np.empty(n_grid)
+    lobe_value = np.empty(n_grid)
+    lobes = 0
+    top = -np.inf
     for j in range(n_grid):
         gj = g[j]
         if not (gj >= g[j - 1] and gj >= g[(j + 1) % n_grid] and gj >= best - margin):
@@ -307,8 +312,15 @@ def _best_lobe(b, g, h, iterations, z):  # pragma: no cover - compiled
             value = refined
         else:
             theta, value = h * j, gj
-        if value > win_value:  # the first of equal values wins
-            win_theta, win_value = theta, value
+        lobe_theta[lobes], lobe_value[lobes] = theta, value
+        lobes += 1
+        top = max(top, value)
+    band = tie_rtol * total
+    win_theta, win_value = 0.0, top
+    for i in range(lobes):
+        if lobe_value[i] >= top - band:  # the first lobe within the tie band wins
+            win_theta, win_value = lobe_theta[i], lobe_value[i]
+            break
     win_theta = win_theta % (2.0 * np.pi)
     return (0.0 if win_theta >= 2.0 * np.pi else win_theta), win_value
 
@@ -356,9 +368,12 @@ def _maximise_trigonometric_numpy(b: np.ndarray, grid: int | None = None,
     better = refined >= start - rounding
     theta = np.where(better, theta, nodes[j])
     vals = np.where(better, refined, start)
-    # best candidate of each batch element: sort by owner, then by value descending
-    order = np.lexsort((-vals, owner))
-    first = order[np.r_[True, owner[order][1:] != owner[order][:-1]]]
+    # each batch element's first candidate (in grid order) within the tie band of its best
+    top = np.full(len(flat), -np.inf)
+    np.maximum.at(top, owner, vals)
+    band = TIE_RTOL * np.sum(np.abs(flat), axis=-1)
+    within = np.flatnonzero(vals >= (top - band)[owner])
+    first = within[np.r_[True, owner[within][1:] != owner[within][:-1]]]
     theta = np.mod(theta[first], 2.0 * np.pi)
     theta = np.where(theta >= 2.0 * np.pi, 0.0, theta)
     return theta.reshape(shape), vals[first].reshape(shape)

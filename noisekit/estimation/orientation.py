@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .fourier import _extremes_trigonometric, _interpolate, check_coefficients
+from .ties import beats
 
 __all__ = ["direction_to_wall", "direction_of_motion", "angle_error"]
 
@@ -31,9 +32,11 @@ def direction_to_wall(c) -> np.ndarray:
 
 def _direction_to_wall(c: np.ndarray) -> np.ndarray:
     b = _component_polynomial(c, 1)
-    # the largest f_t and the most negative one (the maximum of -f_t), from one grid
+    # the largest f_t and the most negative one (the maximum of -f_t), from one grid; a
+    # tie (within TIE_RTOL of sum |b_k|, the largest |f_t| possible) goes to the largest f_t
     theta_max, f_max, theta_min, f_min = _extremes_trigonometric(b)
-    return np.where(f_max >= f_min, theta_max, theta_min)
+    scale = np.sum(np.abs(b), axis=-1)
+    return np.where(beats(f_min, f_max, scale), theta_min, theta_max)
 
 
 def direction_of_motion(c, theta_wall=None) -> np.ndarray:
@@ -50,7 +53,12 @@ def direction_of_motion(c, theta_wall=None) -> np.ndarray:
 
 def _direction_of_motion(c: np.ndarray, theta_wall: np.ndarray) -> np.ndarray:
     slope = _interpolate(c, theta_wall[..., None, None], derivative=1)[..., 0, 0]
-    return np.mod(theta_wall - np.sign(slope) * (np.pi / 2.0), 2.0 * np.pi)
+    # s = sign(slope); a slope within TIE_RTOL of the largest possible one, sum_k k |b_k|
+    # of f_n, is a tie and counts as positive
+    b = _component_polynomial(c, 0)
+    scale = np.sum(np.arange(b.shape[-1]) * np.abs(b), axis=-1)
+    sign = np.where(beats(0.0, slope, scale), -1.0, 1.0)
+    return np.mod(theta_wall - sign * (np.pi / 2.0), 2.0 * np.pi)
 
 
 def angle_error(estimate, truth) -> np.ndarray:

@@ -43,11 +43,12 @@ from .efficient import (
     EfficientEstimator,
     _matched_filter,
     _motion,
-    _refine,
     _shift,
+    refine_sides,
 )
 from .fourier import _coefficients
 from .surrogate import DIAMETER_RANGE
+from .ties import first_best
 
 __all__ = ["sequence_estimate", "REFERENCES", "OMEGA_GRID"]
 
@@ -114,11 +115,8 @@ def _fit(est, f, window, w, reference):
     theta0, omega = _joint_fit(est, c, centres, window, w, theta0, omega, rp, d)
     stack, atten = _stack(c, centres, omega, window, k)
     shape = shape0 * atten
-    theta, amp = _refine(stack, shape, w, theta0)
-    flip, amp_flip = _refine(stack, shape, w, theta0 + np.pi)
-    better = np.abs(amp_flip) > np.abs(amp)
-    theta = np.where(better, flip, theta)
-    amp = np.where(better, amp_flip, amp) / nw
+    theta, amp = refine_sides(stack, shape, w, theta0)
+    amp = amp / nw
     t_ref = {"start": 0.0, "middle": 0.5 * nw * window, "end": nw * window}[reference]
     theta = np.mod(theta - omega * t_ref, 2.0 * np.pi)
     return {"theta_wall": theta, "theta_motion": _motion(theta, amp), "omega": omega,
@@ -171,7 +169,7 @@ def _omega_stages(score_of, omega, span, count, stages):
     for _ in range(stages):
         trials = omega[:, None] + np.linspace(-span, span, count)[None, :]
         score = score_of(trials)
-        best = np.clip(np.argmax(score, axis=1), 1, count - 2)
+        best = np.clip(first_best(score, axis=1), 1, count - 2)
         step = 2.0 * span / (count - 1)
         y0, y1, y2 = score[rows, best - 1], score[rows, best], score[rows, best + 1]
         denom = y0 - 2.0 * y1 + y2

@@ -180,14 +180,14 @@ def test_compiled_gauss_newton_equals_the_numpy_reference(flow, fitted):
     as the reference, on noisy test readings at three noise levels (5 ms to 1 s at the
     reference design, and near noise-free) from the starts the estimators use (the matched
     filter's direction, both sides, the coarse grid's (rp, d)). Where the iteration has
-    settled (last step at most GN_SETTLED, nothing clipped) every output agrees to 1e-9
-    relative (measured: 7e-12 at most): the two do the same steps in another order of
-    rounding, and where the damped steps contract rounding does not grow. Elsewhere the
-    iterate after exactly GAUSS_NEWTON steps of a non-contracting map carries digits set by
-    the order of rounding (measured here 1.1e-10 at most, elsewhere up to 3e-7 relative, rp
-    at 0.378 Pa; 3 to 86 % of these readings settle); a wrong step or
-    formula in the kernel would move it by the step itself (1e-3 to 1), so 1e-5 tells the
-    two apart."""
+    settled (last step at most GN_SETTLED, nothing clipped) every output agrees to 1e-7
+    relative (measured 2.5e-8 at most): the two do the same steps in another order of
+    rounding, and the descent rule (keep a step only if it does not raise the cost) compares
+    costs that are equal to rounding at the minimum, so the two can stop at points of its
+    flat valley about sqrt(eps) = 1.5e-8 apart. Elsewhere the lowest-cost iterate after
+    GAUSS_NEWTON steps carries digits set by the order of rounding (measured here 1.1e-7 at
+    most; 2 to 80 % of these readings settle); a wrong step or formula in the kernel would
+    move it by the step itself (1e-3 to 1), so 1e-5 tells the two apart."""
     from noisekit.estimation.efficient import (
         _gauss_newton,
         _gauss_newton_reference,
@@ -211,7 +211,7 @@ def test_compiled_gauss_newton_equals_the_numpy_reference(flow, fitted):
             for key in ref:
                 scale = np.maximum(np.abs(ref[key]), 1e-3 * np.max(np.abs(ref[key])))
                 rel = np.abs(new[key] - ref[key]) / scale
-                assert np.max(rel[settled], initial=0.0) < 1e-9, (sd, key)
+                assert np.max(rel[settled], initial=0.0) < 1e-7, (sd, key)
                 assert np.max(rel) < 1e-5, (sd, key)
 
 
