@@ -31,6 +31,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from reprokit import numerical_environment
+
 from .taskcache import write_atomic
 
 __all__ = ["SCHEMA_VERSION", "DatasetError", "DATA_DIR", "write_dataset", "write_table",
@@ -92,7 +94,9 @@ def write_table(df: pd.DataFrame, meta: dict, path: Path, schema_version: int, *
                 allow_nan: bool = True) -> dict:
     """Write a stored table ``path`` (.parquet, zstd) and its .json sidecar, each atomically
     (a partial file renamed into place): the sidecar is ``meta`` with the schema version,
-    the file name, its SHA-256, row count and size. Returns the metadata written;
+    the file name, its SHA-256, row count and size, and the numerical environment that
+    made it (:func:`reprokit.numerical_environment`: bit-identical regeneration is to be
+    expected only in an equal one). Returns the metadata written;
     ``allow_nan=False`` refuses NaN in the metadata (strict JSON)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -101,7 +105,8 @@ def write_table(df: pd.DataFrame, meta: dict, path: Path, schema_version: int, *
     os.replace(tmp, path)
     meta = dict(meta)
     meta.update(schema_version=schema_version, file=path.name, sha256=sha256_file(path),
-                n_rows=int(len(df)), bytes=path.stat().st_size)
+                n_rows=int(len(df)), bytes=path.stat().st_size,
+                environment=numerical_environment())
     text = json.dumps(meta, indent=2, sort_keys=True, allow_nan=allow_nan) + "\n"
     write_atomic(path.with_suffix(".json"), text.encode())
     return meta

@@ -5,6 +5,8 @@ absolute) is resolved to the module it names and checked against the layer table
 module may import its own layer and the ones below it, never a higher one, and ``flowdata``
 imports nothing of ``noisekit``. The checker is a plain function of a source tree, so the
 second test plants violations in a copy of the tree and sees each of them reported.
+``reprokit`` (the environment fingerprint and tolerant comparison of stored tables) lies
+below both packages and imports neither.
 """
 
 from __future__ import annotations
@@ -25,10 +27,11 @@ EXTRA = {"study": {"flowdata"}, "report": {"flowdata"}, "top": {"flowdata"}}
 
 
 def layer_of(module: str) -> str | None:
-    """The layer of a noisekit module name, "flowdata" for flowdata, None for others."""
+    """The layer of a noisekit module name, "flowdata" for flowdata, "reprokit" for
+    reprokit, None for others."""
     parts = module.split(".")
-    if parts[0] == "flowdata":
-        return "flowdata"
+    if parts[0] in ("flowdata", "reprokit"):
+        return parts[0]
     if parts[0] != "noisekit":
         return None
     if any(module == f or module.startswith(f + ".") for f in FOUNDATION):
@@ -58,10 +61,11 @@ def imported_modules(path: Path, module: str, is_package: bool):
 
 
 def violations(root: Path) -> list[str]:
-    """Every import in ``root``/noisekit and ``root``/flowdata that breaks the layer table."""
+    """Every import in ``root``/noisekit, flowdata and reprokit that breaks the layer
+    table."""
     found = []
-    for path in sorted((root / "noisekit").rglob("*.py")) + sorted(
-            (root / "flowdata").rglob("*.py")):
+    for path in [p for package in ("noisekit", "flowdata", "reprokit")
+                 for p in sorted((root / package).rglob("*.py"))]:
         rel = path.relative_to(root).with_suffix("")
         parts = list(rel.parts)
         is_package = parts[-1] == "__init__"
@@ -72,7 +76,11 @@ def violations(root: Path) -> list[str]:
             other = layer_of(target)
             if other is None or other == own or line in reported:
                 continue
-            if own == "flowdata":
+            if other == "reprokit":
+                ok = True  # below every package
+            elif own == "reprokit":
+                ok = False  # imports neither flowdata nor noisekit
+            elif own == "flowdata":
                 ok = False  # flowdata imports nothing of noisekit
             elif other == "flowdata":
                 ok = "flowdata" in EXTRA.get(own, set())
@@ -104,9 +112,11 @@ def test_every_layer_is_a_package_and_holds_modules():
     ("noisekit/sensor/design.py", "import flowdata", "flowdata"),
     ("noisekit/validation.py", "from .sensor import design", "sensor"),
     ("flowdata/solver.py", "from noisekit.sensor.design import Fluid", "sensor"),
+    ("reprokit/compare.py", "import flowdata", "flowdata"),
+    ("reprokit/environment.py", "from noisekit.sensor import design", "sensor"),
 ])
 def test_a_planted_violation_is_reported(tmp_path, where, line, layer):
-    for package in ("noisekit", "flowdata"):
+    for package in ("noisekit", "flowdata", "reprokit"):
         shutil.copytree(ROOT / package, tmp_path / package,
                         ignore=shutil.ignore_patterns("__pycache__", "data"))
     target = tmp_path / where

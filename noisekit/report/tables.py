@@ -1,7 +1,8 @@
 """Stored result tables: parquet + CSV + JSON sidecar, written atomically, validated on load.
 
 The sidecar ``<name>.json`` holds the schema version, the SHA-256 of the parquet file, the
-row count, the columns and free-form provenance (command, seed, version). ``load_table``
+row count, the columns, free-form provenance (command, seed, version) and the numerical
+environment that made it (:func:`reprokit.numerical_environment`). ``load_table``
 refuses a table whose checksum, row count or schema version does not match.
 """
 
@@ -11,6 +12,8 @@ import json
 from pathlib import Path
 
 import pandas as pd
+
+from reprokit import numerical_environment
 
 from ..storage import atomic_write, file_sha256, write_text_atomic
 
@@ -31,7 +34,7 @@ def write_table(frame: pd.DataFrame, path, provenance: dict | None = None) -> Pa
     atomic_write(path.with_suffix(".csv"), lambda p: frame.to_csv(p, index=False))
     meta = {"schema_version": TABLE_SCHEMA_VERSION, "sha256": file_sha256(path),
             "rows": int(len(frame)), "columns": [str(c) for c in frame.columns],
-            "provenance": provenance or {}}
+            "provenance": provenance or {}, "environment": numerical_environment()}
     write_text_atomic(path.with_suffix(".json"), json.dumps(meta, indent=1))
     return path
 

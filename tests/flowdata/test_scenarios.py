@@ -20,6 +20,7 @@ from flowdata.scenario_store import (
     read_scenario,
     write_scenario,
 )
+from reprokit import TableMismatch, assert_tables_close, numerical_environment
 
 STORED = ("ellipse", "cells", "group", "locomotion")
 
@@ -146,21 +147,43 @@ def test_stored_scenarios_load_and_are_complete(name):
         assert np.allclose(cells["vx"], 1000.0)
 
 
-def test_stored_locomotion_static_cases_regenerate_identically():
+@pytest.mark.reproducibility
+def test_stored_locomotion_static_cases_regenerate():
     """Recompute the locomotion scenario's four one-solve cases through the pipeline
-    (spawned worker, single-threaded BLAS): every stored value is identical."""
-    df, _ = read_scenario("locomotion")
+    (spawned worker, single-threaded BLAS): every stored value agrees to 1e-12 of its
+    column's scale (a row's array for f_n, f_t), the solver's rounding being about 1e-15 of
+    it (1e-15 relative seen between two BLAS kernels; the solver's discretisation error,
+    1e-8 and more, is far above both), and bit for bit where the sidecar records this
+    numerical environment. The message names the environment that made the stored file."""
+    df, meta = read_scenario("locomotion")
     full = S.plan_scenario("locomotion")
     plan = S.ScenarioPlan("locomotion", tuple(t for t in full.tasks
                                               if t.case.startswith("static_")), full.meta)
     assert len(plan.tasks) == 4
     fresh, _ = S.compute_plan(plan, workers=1, progress=False)
     stored = df[df["case"].str.startswith("static_")].reset_index(drop=True)
-    pd.testing.assert_frame_equal(fresh.drop(columns=["fn", "ft"]),
-                                  stored.drop(columns=["fn", "ft"]), check_exact=True)
-    for c in ("fn", "ft"):
-        for a, b in zip(fresh[c], stored[c], strict=True):
-            np.testing.assert_array_equal(a, b)
+    # the accuracy proxies (relative force and torque residuals, spectral tail) are
+    # rounding-sized numbers themselves: they agree to 1e-12 absolute
+    proxies = {c: 1e-12 for c in ("force_residual", "torque_residual", "spectral_tail")}
+    assert_tables_close(fresh, stored, rtol=1e-12, atol=proxies,
+                        stored_environment=meta.get("environment"),
+                        what="the locomotion scenario's static cases")
+
+
+def test_a_table_mismatch_names_both_environments():
+    """The tolerant comparison fails where a value moves beyond the tolerance, and says which
+    environment made the stored table; equal tables within rounding pass."""
+    df, meta = read_scenario("locomotion")
+    stored = df[df["case"].str.startswith("static_")].reset_index(drop=True)
+    nudged = stored.copy()
+    nudged["vx"] = nudged["vx"] * (1 + 4 * np.finfo(float).eps)
+    assert_tables_close(nudged, stored, rtol=1e-12, stored_environment=None)
+    nudged.loc[1, "vx"] *= 1 + 1e-9
+    with pytest.raises(TableMismatch, match="vx.*made in an unrecorded environment.*this run"):
+        assert_tables_close(nudged, stored, rtol=1e-12, stored_environment=None)
+    with pytest.raises(TableMismatch, match="bit for bit"):
+        assert_tables_close(stored.assign(vx=stored["vx"] * (1 + 4e-16)), stored,
+                            stored_environment=numerical_environment())
 
 
 @pytest.mark.slow

@@ -76,6 +76,7 @@ def test_surrogate_derivatives_agree_with_the_solvers_central_differences(flow):
         assert np.median(rel) < median and np.quantile(rel, 0.9) < 10 * median
 
 
+@pytest.mark.reproducibility
 def test_batched_bound_rows_match_the_per_design_path(flow):
     from noisekit.study.information import _bound_rows_reference, bound_rows
     from noisekit.study.sweep import design_grid
@@ -98,10 +99,13 @@ def test_batched_bound_rows_match_the_per_design_path(flow):
         j = np.stack(per["J"].to_numpy())
         diag = np.sqrt(np.einsum("gii->gi", j))
         kappa = np.linalg.cond(j / diag[:, :, None] / diag[:, None, :]).max()
-        np.testing.assert_allclose([row[k] for k in ref], list(ref.values()),
-                                   rtol=1e-10 + np.finfo(float).eps * kappa, equal_nan=True)
-        # the previous arithmetic, the benchmark's baseline, is the per-design path's
-        np.testing.assert_allclose([old[k] for k in ref], list(ref.values()), rtol=1e-10,
+        rtol = 1e-10 + np.finfo(float).eps * kappa
+        np.testing.assert_allclose([row[k] for k in ref], list(ref.values()), rtol=rtol,
+                                   equal_nan=True)
+        # the previous arithmetic, the benchmark's baseline, is the per-design path's: the
+        # same J in another order of rounding, so the same tolerance (a BLAS kernel other
+        # than the developer's moved the 0.5 s row by 1.1e-8 relative, kappa eps = 9e-8)
+        np.testing.assert_allclose([old[k] for k in ref], list(ref.values()), rtol=rtol,
                                    equal_nan=True)
     # a design's row does not depend on the other designs of the batch
     for i in (0, 3, len(designs) - 1):

@@ -3,6 +3,7 @@ page is written from their tables (the numbers themselves are tested in
 tests/estimation/test_efficient.py, test_sequence.py and tests/study/test_information.py)."""
 
 import numpy as np
+import pytest
 
 from noisekit.report.information_report import write_information_report
 from noisekit.sensor.design import SensorDesign
@@ -13,11 +14,14 @@ from noisekit.study.tracking import rms_right_side, slope, tracking_study
 DESIGN = SensorDesign.from_coverage(30, 0.5, 1e-6)
 
 
+@pytest.mark.reproducibility
 def test_rms_right_side_and_slope():
     wall = np.array([[1.0, 3.0, 170.0], [100.0, 120.0, 95.0]])
     out = rms_right_side(wall, wall > 90)
     assert out[0] == np.sqrt(5.0) and np.isnan(out[1])
-    assert slope([1.0, 4.0, 16.0], [8.0, 4.0, 2.0]) == -0.5
+    # a least-squares fit of exact powers: -0.5 to the rounding of the logs and the solve
+    # (a few eps times the design's condition, about 10; -0.49999999999999956 seen)
+    assert abs(slope([1.0, 4.0, 16.0], [8.0, 4.0, 2.0]) + 0.5) < 1e-13
 
 
 def test_studies_and_the_page(flow, tmp_path):

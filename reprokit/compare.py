@@ -1,0 +1,105 @@
+"""Stored floats compared at a stated tolerance, not bit for bit.
+
+Between numerical environments (:mod:`reprokit.environment`) a result agrees only to the
+tolerance its arithmetic allows: a solver's to about 1e-12 of each quantity's scale, a Monte
+Carlo table to a small fraction of its own resolution. :func:`table_differences` lists the
+columns of two tables that differ beyond ``atol + rtol * scale`` (scale: the column's
+largest magnitude in the stored table, so that a value near zero is judged against the
+column's size, as its rounding is); :func:`assert_tables_close` raises with the
+environments that made each table named. Columns of arrays (one array per row, such as a
+stress pattern) are compared element by element with the scale of each row's array.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .environment import describe, numerical_environment, same_environment
+
+__all__ = ["table_differences", "assert_tables_close", "TableMismatch"]
+
+
+class TableMismatch(AssertionError):
+    """Two tables differ beyond the stated tolerance (the message names both environments)."""
+
+
+def _per_column(value, column: str) -> float:
+    if isinstance(value, dict):
+        return float(value.get(column, value.get("*", 0.0)))
+    return float(value)
+
+
+def _numeric(x: np.ndarray) -> bool:
+    return x.dtype.kind in "fiub" and x.dtype.kind != "b"
+
+
+def table_differences(fresh: pd.DataFrame, stored: pd.DataFrame, rtol=1e-12, atol=0.0
+                      ) -> list[dict]:
+    """The columns of ``fresh`` that differ from ``stored`` beyond ``atol + rtol * scale``
+    (``rtol``, ``atol``: numbers, or dicts by column name with "*" for the rest); each as
+    {column, count, max_abs, max_scaled}, max_scaled the largest |difference| / scale.
+    Other columns (strings, flags, integers) must be equal; NaN equals NaN. A difference in
+    the shape or the column names is reported as the column "(shape)"."""
+    if list(fresh.columns) != list(stored.columns) or len(fresh) != len(stored):
+        return [{"column": "(shape)", "count": 1, "max_abs": float("nan"),
+                 "max_scaled": float("nan")}]
+    out = []
+    for col in stored.columns:
+        a, b = fresh[col].to_numpy(), stored[col].to_numpy()
+        if b.dtype == object and len(b) and isinstance(b[0], (list, np.ndarray)):
+            bad, worst_abs, worst = 0, 0.0, 0.0
+            for x, y in zip(a, b, strict=True):
+                x, y = np.asarray(x, float), np.asarray(y, float)
+                if x.shape != y.shape:
+                    bad += 1
+                    worst_abs = worst = float("inf")
+                    continue
+                scale = np.max(np.abs(y), initial=0.0)
+                d = np.abs(x - y)
+                tol = _per_column(atol, col) + _per_column(rtol, col) * scale
+                bad += int(np.sum(d > tol))
+                worst_abs = max(worst_abs, float(np.max(d, initial=0.0)))
+                worst = max(worst, float(np.max(d, initial=0.0) / scale) if scale else 0.0)
+            if bad:
+                out.append({"column": col, "count": bad, "max_abs": worst_abs,
+                            "max_scaled": worst})
+            continue
+        if not (_numeric(a) and _numeric(b)) or a.dtype.kind in "iu" and b.dtype.kind in "iu":
+            same = pd.Series(a).equals(pd.Series(b)) or bool(np.all(
+                (a == b) | (pd.isna(a) & pd.isna(b))))
+            if not same:
+                out.append({"column": col, "count": int(np.sum(a != b)),
+                            "max_abs": float("nan"), "max_scaled": float("nan")})
+            continue
+        a, b = a.astype(float), b.astype(float)
+        nan = np.isnan(a) != np.isnan(b)
+        both = np.isfinite(a) & np.isfinite(b)
+        inf = ~both & ~np.isnan(a) & ~np.isnan(b) & (a != b)
+        scale = np.max(np.abs(b[np.isfinite(b)]), initial=0.0)
+        d = np.where(both, np.abs(a - b), 0.0)
+        bad = (d > _per_column(atol, col) + _per_column(rtol, col) * scale) | nan | inf
+        if bad.any():
+            out.append({"column": col, "count": int(bad.sum()), "max_abs": float(d.max()),
+                        "max_scaled": float(d.max() / scale) if scale else float("inf")})
+    return out
+
+
+def assert_tables_close(fresh: pd.DataFrame, stored: pd.DataFrame, rtol=1e-12, atol=0.0, *,
+                        stored_environment=None, what: str = "table") -> None:
+    """Raise :class:`TableMismatch` unless ``fresh`` equals ``stored`` within the tolerance
+    (:func:`table_differences`), naming the differing columns, the environment that made
+    the stored table (``stored_environment``, its sidecar's fingerprint) and this one.
+    Where the two environments are the same, the tables must be equal bit for bit."""
+    here = numerical_environment()
+    exact = same_environment(stored_environment, here)
+    diffs = table_differences(fresh, stored, 0.0, 0.0) if exact else table_differences(
+        fresh, stored, rtol, atol)
+    if not diffs:
+        return
+    lines = ", ".join(f"{d['column']} ({d['count']} values, up to {d['max_abs']:.3g}, "
+                      f"{d['max_scaled']:.3g} of the column's scale)" for d in diffs)
+    rule = ("bit for bit (the same environment)" if exact else
+            f"beyond atol {atol} + rtol {rtol} of each column's scale")
+    raise TableMismatch(f"{what} differs from the stored one {rule}: {lines}. Stored: made "
+                        f"in {describe(stored_environment)}; this run: {describe(here)}")
