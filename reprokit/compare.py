@@ -34,10 +34,12 @@ def _numeric(x: np.ndarray) -> bool:
     return x.dtype.kind in "fiub" and x.dtype.kind != "b"
 
 
-def table_differences(fresh: pd.DataFrame, stored: pd.DataFrame, rtol=1e-12, atol=0.0
-                      ) -> list[dict]:
+def table_differences(fresh: pd.DataFrame, stored: pd.DataFrame, rtol=1e-12, atol=0.0,
+                      floor=1.0) -> list[dict]:
     """The columns of ``fresh`` that differ from ``stored`` beyond ``atol + rtol * scale``
-    (``rtol``, ``atol``: numbers, or dicts by column name with "*" for the rest); each as
+    (``rtol``, ``atol``, ``floor``: numbers, or dicts by column name with "*" for the
+    rest), the scale of a value being the larger of its stored magnitude and ``floor`` times
+    the column's largest (``floor`` = 1: the column's scale for every value); each as
     {column, count, max_abs, max_scaled}, max_scaled the largest |difference| / scale.
     Other columns (strings, flags, integers) must be equal; NaN equals NaN. A difference in
     the shape or the column names is reported as the column "(shape)"."""
@@ -76,17 +78,22 @@ def table_differences(fresh: pd.DataFrame, stored: pd.DataFrame, rtol=1e-12, ato
         nan = np.isnan(a) != np.isnan(b)
         both = np.isfinite(a) & np.isfinite(b)
         inf = ~both & ~np.isnan(a) & ~np.isnan(b) & (a != b)
-        scale = np.max(np.abs(b[np.isfinite(b)]), initial=0.0)
-        d = np.where(both, np.abs(a - b), 0.0)
+        top = np.max(np.abs(b[np.isfinite(b)]), initial=0.0)
+        a, b = np.where(both, a, 0.0), np.where(both, b, 0.0)
+        scale = np.where(both, np.maximum(np.abs(b), _per_column(floor, col) * top), 0.0)
+        d = np.abs(a - b)
         bad = (d > _per_column(atol, col) + _per_column(rtol, col) * scale) | nan | inf
         if bad.any():
+            scaled = np.where(scale > 0, d / np.where(scale > 0, scale, 1.0),
+                              np.where(d > 0, np.inf, 0.0))
             out.append({"column": col, "count": int(bad.sum()), "max_abs": float(d.max()),
-                        "max_scaled": float(d.max() / scale) if scale else float("inf")})
+                        "max_scaled": float(scaled.max())})
     return out
 
 
 def assert_tables_close(fresh: pd.DataFrame, stored: pd.DataFrame, rtol=1e-12, atol=0.0, *,
-                        stored_environment=None, what: str = "table") -> None:
+                        floor=1.0, stored_environment=None,
+                        what: str = "table") -> None:
     """Raise :class:`TableMismatch` unless ``fresh`` equals ``stored`` within the tolerance
     (:func:`table_differences`), naming the differing columns, the environment that made
     the stored table (``stored_environment``, its sidecar's fingerprint) and this one.
@@ -94,12 +101,13 @@ def assert_tables_close(fresh: pd.DataFrame, stored: pd.DataFrame, rtol=1e-12, a
     here = numerical_environment()
     exact = same_environment(stored_environment, here)
     diffs = table_differences(fresh, stored, 0.0, 0.0) if exact else table_differences(
-        fresh, stored, rtol, atol)
+        fresh, stored, rtol, atol, floor)
     if not diffs:
         return
     lines = ", ".join(f"{d['column']} ({d['count']} values, up to {d['max_abs']:.3g}, "
-                      f"{d['max_scaled']:.3g} of the column's scale)" for d in diffs)
+                      f"{d['max_scaled']:.3g} of the scale)" for d in diffs)
     rule = ("bit for bit (the same environment)" if exact else
-            f"beyond atol {atol} + rtol {rtol} of each column's scale")
+            f"beyond atol {atol} + rtol {rtol} of each value's scale (floor {floor} of "
+            f"the column's)")
     raise TableMismatch(f"{what} differs from the stored one {rule}: {lines}. Stored: made "
                         f"in {describe(stored_environment)}; this run: {describe(here)}")

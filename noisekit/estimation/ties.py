@@ -3,7 +3,7 @@
 An estimator decides between candidates by comparing numbers: two lobes of an interpolated
 pattern, the two signs of an extreme, the two sides of the robot, the starts of a fit. Where
 the candidates are equal in exact arithmetic the comparison is decided by rounding, and so
-by the BLAS kernel that formed the readings, the SIMD path of ``exp`` or the order of a sum,
+by the BLAS kernel that formed the readings or the order of a sum,
 not by the readings. Such ties are structural here: a window-averaged pattern keeps the
 flow's mirror symmetry about the wall direction (the average over the turn is a symmetric
 box filter), so when its extreme splits into two mirror lobes those lobes are equal.
