@@ -479,12 +479,12 @@ def _refine(c, shape, w, theta):
     return np.mod(theta, 2.0 * np.pi), g0 / np.einsum("s,bsm->b", w, shape**2)
 
 
-def refine_sides(c, shape, w, theta):
-    """:func:`_refine` from ``theta`` and from its half turn: the side with the larger
-    |amplitude| (a tie, within ``TIE_RTOL`` of it, keeps ``theta``'s side). Returns
+def refine_sides(c, shape, w, start):
+    """:func:`_refine` from ``start`` and from its half turn: the side with the larger
+    |amplitude| (a tie, within ``TIE_RTOL`` of it, keeps ``start``'s side). Returns
     (theta, a) as :func:`_refine`."""
-    theta, amp = _refine(c, shape, w, theta)
-    flip, amp_flip = _refine(c, shape, w, theta + np.pi)
+    theta, amp = _refine(c, shape, w, start)
+    flip, amp_flip = _refine(c, shape, w, start + np.pi)
     better = beats(np.abs(amp_flip), np.abs(amp), np.abs(amp))
     return np.where(better, flip, theta), np.where(better, amp_flip, amp)
 

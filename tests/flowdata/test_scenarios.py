@@ -14,13 +14,12 @@ from flowdata import scenarios as S
 from flowdata.cli import main
 from flowdata.scenario_store import (
     SCENARIO_COLUMNS,
-    SCENARIO_DIR,
     SCENARIO_SCHEMA_VERSION,
     ScenarioError,
     read_scenario,
     write_scenario,
 )
-from reprokit import TableMismatch, assert_tables_close, numerical_environment
+from reprokit import TableMismatch, assert_tables_close, numerical_environment, same_environment
 
 STORED = ("ellipse", "cells", "group", "locomotion")
 
@@ -187,10 +186,19 @@ def test_a_table_mismatch_names_both_environments():
 
 
 @pytest.mark.slow
-def test_stored_ellipse_scenario_regenerates_byte_identically(tmp_path):
+def test_stored_ellipse_scenario_regenerates(tmp_path):
+    """The whole ellipse scenario recomputed: byte-identical where the stored sidecar records
+    this numerical environment, else equal to 1e-12 of each column's scale (the accuracy
+    proxies, rounding-sized, to 1e-12 absolute)."""
     meta = S.generate_scenario("ellipse", tmp_path, workers=2, progress=False)
-    stored = json.loads((SCENARIO_DIR / "ellipse.json").read_text())
-    assert meta["sha256"] == stored["sha256"]
+    stored, stored_meta = read_scenario("ellipse")
+    if same_environment(stored_meta.get("environment")):
+        assert meta["sha256"] == stored_meta["sha256"]
+    fresh, _ = read_scenario("ellipse", tmp_path)
+    proxies = {c: 1e-12 for c in ("force_residual", "torque_residual", "spectral_tail")}
+    assert_tables_close(fresh, stored, rtol=1e-12, atol=proxies,
+                        stored_environment=stored_meta.get("environment"),
+                        what="the ellipse scenario")
 
 
 def _fails(capsys, argv, text):
