@@ -610,61 +610,54 @@ def _gauss_newton_rows(c, w, coef, theta0, rp0, d0, gap, radius, iterations, d_l
                 for k in range(m):
                     resid[s, k] = c[r, s, k] - amp * base[s, k]
                     cost += w[s] * (resid[s, k].real ** 2 + resid[s, k].imag ** 2)
-            if not cost <= best_cost:
-                # the step raised the cost (or left the surrogate's range): back to the best
-                # point, with ten times the damping, and the normal equations kept from there
-                theta, rp, d = best_theta, best_rp, best_d
+            accepted = cost <= best_cost
+            if accepted:
+                best_theta, best_rp, best_d, best_amp, best_cost = theta, rp, d, amp, cost
+                damping = max(0.1 * damping, GN_DAMPING)
+            elif best_cost == np.inf:  # a non-finite cost at the start: nothing to descend
+                best_amp, best_cost = amp, cost
+                break
+            else:
+                # the step raised the cost (or left the surrogate's range): retried from the
+                # best point with ten times the damping and that point's normal equations
                 damping *= 10.0
-                if it == iterations:
-                    break
-                for q in range(3):
-                    for p in range(3):
-                        hd[q, p] = h[q, p]
-                for q in range(3):
-                    hd[q, q] += damping * max(h[q, q], 1e-300)
-                step = _solve3(hd, g)
-                theta, rp, d, cut = _gn_update(theta, rp, d, step, gap, radius, d_lo, d_hi)
-                clipped = clipped or cut
-                last = max(abs(theta - best_theta), abs(rp - best_rp), abs(d - best_d))
-                continue
-            best_theta, best_rp, best_d, best_amp, best_cost = theta, rp, d, amp, cost
-            damping = max(0.1 * damping, GN_DAMPING)
             if it == iterations:
                 break
-            for q in range(3):  # Kaufman: -(I - P) a d base / dp
-                proj = 0.0
-                for s in range(2):
-                    for k in range(m):
-                        proj += w[s] * (base[s, k].real * cols[q, s, k].real
-                                        + base[s, k].imag * cols[q, s, k].imag)
-                proj /= norm
-                for s in range(2):
-                    for k in range(m):
-                        cols[q, s, k] = -amp * (cols[q, s, k] - base[s, k] * proj)
-            for q in range(3):
-                acc = 0.0
-                for s in range(2):
-                    for k in range(m):
-                        acc += w[s] * (cols[q, s, k].real * resid[s, k].real
-                                       + cols[q, s, k].imag * resid[s, k].imag)
-                g[q] = acc
-                for p in range(3):
+            if accepted:  # the normal equations at the new best point
+                for q in range(3):  # Kaufman: -(I - P) a d base / dp
+                    proj = 0.0
+                    for s in range(2):
+                        for k in range(m):
+                            proj += w[s] * (base[s, k].real * cols[q, s, k].real
+                                            + base[s, k].imag * cols[q, s, k].imag)
+                    proj /= norm
+                    for s in range(2):
+                        for k in range(m):
+                            cols[q, s, k] = -amp * (cols[q, s, k] - base[s, k] * proj)
+                for q in range(3):
                     acc = 0.0
                     for s in range(2):
                         for k in range(m):
-                            acc += w[s] * (cols[q, s, k].real * cols[p, s, k].real
-                                           + cols[q, s, k].imag * cols[p, s, k].imag)
-                    h[q, p] = acc
+                            acc += w[s] * (cols[q, s, k].real * resid[s, k].real
+                                           + cols[q, s, k].imag * resid[s, k].imag)
+                    g[q] = acc
+                    for p in range(3):
+                        acc = 0.0
+                        for s in range(2):
+                            for k in range(m):
+                                acc += w[s] * (cols[q, s, k].real * cols[p, s, k].real
+                                               + cols[q, s, k].imag * cols[p, s, k].imag)
+                        h[q, p] = acc
             for q in range(3):
                 for p in range(3):
                     hd[q, p] = h[q, p]
             for q in range(3):
                 hd[q, q] += damping * max(h[q, q], 1e-300)
             step = _solve3(hd, g)
-            before = (theta, rp, d)
-            theta, rp, d, cut = _gn_update(theta, rp, d, step, gap, radius, d_lo, d_hi)
+            theta, rp, d, cut = _gn_update(best_theta, best_rp, best_d, step, gap, radius,
+                                           d_lo, d_hi)
             clipped = clipped or cut
-            last = max(abs(theta - before[0]), abs(rp - before[1]), abs(d - before[2]))
+            last = max(abs(theta - best_theta), abs(rp - best_rp), abs(d - best_d))
         out_theta[r], out_amp[r], out_rp[r], out_d[r] = best_theta, best_amp, best_rp, best_d
         out_cost[r] = best_cost
         out_last[r] = np.inf if clipped else last
