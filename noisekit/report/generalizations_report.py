@@ -36,7 +36,7 @@ from ..study.scenarios import (
     run_scenarios,
 )
 from . import figures
-from .markdown import markdown_table
+from .markdown import markdown_table, rounding_or
 from .paper_values import PAPER_GENERALIZATIONS as PAPER
 from .tables import write_table
 
@@ -202,11 +202,13 @@ def comparison_table(results: dict[str, ScenarioResult]) -> pd.DataFrame:
 
 
 def _pct(v) -> str:
-    return "–" if v is None or not np.isfinite(v) else f"{100 * v:+.3g} %"
+    return "–" if v is None or not np.isfinite(v) else rounding_or(v, "+.3g", 100, " %")
 
 
 def _num(v, fmt=".3g") -> str:
-    return "–" if v is None or not np.isfinite(v) else format(v, fmt)
+    """``v`` with ``fmt``; a magnitude below ``ROUNDING`` (deg, um, rad/s, Pa or a ratio of
+    such rounding-sized numbers) as "< 1e-10", which reads the same on every machine."""
+    return "–" if v is None or not np.isfinite(v) else rounding_or(v, fmt)
 
 
 def _side_by_side(cmp: pd.DataFrame, name: str) -> str:
@@ -762,8 +764,9 @@ def _locomotion_section(res: ScenarioResult) -> tuple[list[str], pd.DataFrame]:
     summary = []
     if len(static):
         summary.append(f"without drift the extrapolation recovers the passive stresses to "
-                       f"{static['rel_error'].max():.1e} relative (largest error "
-                       f"{static['max_abs_error_pa'].max():.1e} Pa), while the actuation "
+                       f"{rounding_or(static['rel_error'].max(), '.1e')} relative (largest "
+                       f"error {rounding_or(static['max_abs_error_pa'].max(), '.1e')} Pa), "
+                       f"while the actuation "
                        f"itself changes them by {static['a1_vs_passive_rel'].min():.0%} to "
                        f"{static['a2_vs_passive_rel'].max():.0%}")
     sd = {round(n["window_s"], 6): n["extrapolated_sd_pa"] for n in lo.get("noise", [])}
@@ -789,7 +792,9 @@ def _locomotion_section(res: ScenarioResult) -> tuple[list[str], pd.DataFrame]:
         "**No drift** (static solves at one geometry): f(0) = w1 f(a1) + w2 f(a2) against "
         "the passive solve (Stokes flow is linear in the slip):",
         "",
-        markdown_table(static) if len(static) else "_no static solves_",
+        markdown_table(static.assign(**{c: static[c].map(rounding_or) for c in (
+            "rel_error", "max_abs_error_pa") if c in static})) if len(static)
+        else "_no static solves_",
         "",
         "**With drift**, two-measurement protocol (2x A for T, then 0.5x A for T; the stored "
         "passive companion gives the passive readings P at the same geometries): "
