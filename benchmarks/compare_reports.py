@@ -2,7 +2,8 @@
 
     python3 benchmarks/compare_reports.py DIR [--reference reports]
 
-Every ``*.parquet`` table of the reference folder is compared with DIR's at the stated
+Every ``*.parquet`` table of the reference folder (and every CSV table without one) is
+compared with DIR's at the stated
 tolerance (reprokit.table_differences): a value's scale is the larger of its magnitude and
 1e-3 of its column's largest (a noise-free floor's: its column's largest, since its
 estimates are fits resolved to about sqrt(eps) of their parameter's range, not to its
@@ -78,13 +79,17 @@ def main(argv=None) -> int:
                     help="folder of the committed tables (default reports)")
     args = ap.parse_args(argv)
     failed = 0
-    for ref in sorted(args.reference.glob("*.parquet")):
+    # every parquet table, and the CSV tables that have no parquet twin (finite_time.csv)
+    tables = sorted(args.reference.glob("*.parquet")) + sorted(
+        p for p in args.reference.glob("*.csv") if not p.with_suffix(".parquet").exists())
+    for ref in tables:
         new = args.fresh / ref.name
         if not new.exists():
             print(f"{ref.name}: missing in {args.fresh}")
             failed += 1
             continue
-        a, b = pd.read_parquet(new), pd.read_parquet(ref)
+        read = pd.read_parquet if ref.suffix == ".parquet" else pd.read_csv
+        a, b = read(new), read(ref)
         diffs = differences(a, b, ref.name, RTOL)
         exact = differences(a, b, ref.name, 0.0)
         worst = max((d["max_scaled"] for d in exact), default=0.0)
