@@ -22,7 +22,10 @@ def _component_polynomial(c: np.ndarray, s: int) -> np.ndarray:
 
 def direction_to_wall(c) -> np.ndarray:
     """theta_wall: the angle maximising |f_t(theta)| of the interpolation (equation
-    "interpolation"), found continuously, not restricted to sensor positions.
+    "interpolation"), found continuously, not restricted to sensor positions. Lobes equal
+    within ``TIE_RTOL`` (:mod:`.ties`; the mirror lobes of a window-averaged pattern) go to
+    the first in angle from theta = 0, and a tie between the largest f_t and the most
+    negative one to the largest f_t.
 
     ``c``: Fourier coefficients (..., 2, M + 1). For a circular robot the surface normal there
     points at the nearest wall. Returns rad in [0, 2 pi), shape (...).
@@ -42,6 +45,8 @@ def _direction_to_wall(c: np.ndarray) -> np.ndarray:
 def direction_of_motion(c, theta_wall=None) -> np.ndarray:
     """theta_wall - s pi/2 with s = sign(d f_n / d theta) at theta_wall (appendix "Estimating
     the Direction of Motion"; DESIGN.md: the rule holds with this s for either turning sense).
+    A slope within ``TIE_RTOL`` of the largest possible one (:mod:`.ties`) counts as
+    positive.
 
     Returns rad in [0, 2 pi), shape (...).
     """
