@@ -3,9 +3,9 @@
 Between numerical environments (:mod:`reprokit.environment`) a result agrees only to the
 tolerance its arithmetic allows: a solver's to about 1e-12 of each quantity's scale, a Monte
 Carlo table to a small fraction of its own resolution. :func:`table_differences` lists the
-columns of two tables that differ beyond ``atol + rtol * scale`` (scale: the column's
-largest magnitude in the stored table, so that a value near zero is judged against the
-column's size, as its rounding is); :func:`assert_tables_close` raises with the
+columns of two tables that differ beyond ``atol + rtol * scale`` (scale: the value's stored
+magnitude, at least ``floor`` times the column's largest, so that a value near zero is
+judged against the column's size, as its rounding is); :func:`assert_tables_close` raises with the
 environments that made each table named. Columns of arrays (one array per row, such as a
 stress pattern) are compared element by element with the scale of each row's array.
 """
@@ -31,7 +31,7 @@ def _per_column(value, column: str) -> float:
 
 
 def _numeric(x: np.ndarray) -> bool:
-    return x.dtype.kind in "fiub" and x.dtype.kind != "b"
+    return x.dtype.kind in "fiu"
 
 
 def table_differences(fresh: pd.DataFrame, stored: pd.DataFrame, rtol=1e-12, atol=0.0,

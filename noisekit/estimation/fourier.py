@@ -238,6 +238,8 @@ def _extremes_rows(b, n_grid, iterations, both, tie_rtol):  # pragma: no cover -
     neg = np.empty(n_grid)
     row = np.empty(width, dtype=np.complex128)
     z = np.empty(width, dtype=np.complex128)
+    lobe_theta = np.empty(n_grid)  # the candidate lobes of one row (work space)
+    lobe_value = np.empty(n_grid)
     theta_max, value_max = np.empty(rows), np.empty(rows)
     theta_min, value_min = np.empty(rows), np.empty(rows)
     for r in range(rows):
@@ -248,23 +250,26 @@ def _extremes_rows(b, n_grid, iterations, both, tie_rtol):  # pragma: no cover -
                 g[j] += br * t_re[k, j] - bi * t_im[k, j]
         for k in range(width):
             row[k] = b[r, k]
-        theta_max[r], value_max[r] = _best_lobe(row, g, h, iterations, z, tie_rtol)
+        theta_max[r], value_max[r] = _best_lobe(row, g, h, iterations, z, tie_rtol,
+                                                lobe_theta, lobe_value)
         if both:
             for k in range(width):
                 row[k] = -b[r, k]
             for j in range(n_grid):
                 neg[j] = -g[j]
-            theta_min[r], value_min[r] = _best_lobe(row, neg, h, iterations, z, tie_rtol)
+            theta_min[r], value_min[r] = _best_lobe(row, neg, h, iterations, z, tie_rtol,
+                                                    lobe_theta, lobe_value)
     return theta_max, value_max, theta_min, value_min
 
 
 @numba.njit(cache=True, nogil=True)
-def _best_lobe(b, g, h, iterations, z, tie_rtol):  # pragma: no cover - compiled
+def _best_lobe(b, g, h, iterations, z, tie_rtol, lobe_theta,
+               lobe_value):  # pragma: no cover - compiled
     """(theta, g(theta)) of the best lobe of g (values ``g`` on the grid of spacing ``h``)
     for one row ``b``: every grid local maximum within the largest possible grid deficit of
     the best, refined by Newton on g' = 0; of the lobes within ``tie_rtol`` sum_k |b_k| of
     the best (``TIE_RTOL``, :mod:`~noisekit.estimation.ties`), the first in grid order
-    wins."""
+    wins. ``z``, ``lobe_theta`` and ``lobe_value`` are the caller's work space."""
     n_grid, width = g.size, b.size
     eps16 = 16.0 * np.finfo(np.float64).eps
     curv = 0.0
@@ -279,8 +284,6 @@ def _best_lobe(b, g, h, iterations, z, tie_rtol):  # pragma: no cover - compiled
             best = g[j]
     margin = 0.25 * h * h * curv
     rounding = eps16 * total
-    lobe_theta = np.empty(n_grid)
-    lobe_value = np.empty(n_grid)
     lobes = 0
     top = -np.inf
     for j in range(n_grid):
