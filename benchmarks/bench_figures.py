@@ -79,7 +79,7 @@ def pages() -> dict:
     table = pd.read_parquet("reports/design_table.parquet")
     shortest = shortest_times(table)
     flow = load_flow()
-    reference = SensorDesign.from_coverage(30, 0.5, 1e-6)
+    reference = SensorDesign.reference()
     _, per_geometry = efficiency_study(flow, reference, (5e-3, 2e-2, 0.1, 1.0),
                                        realizations=30, seed=0)
     tracking = pd.read_parquet("reports/information_tracking.parquet")

@@ -67,7 +67,7 @@ def main(argv=None) -> None:
     parser.add_argument("--markdown", action="store_true", help="print a Markdown table")
     args = parser.parse_args(argv)
     flow = load_flow()
-    design = SensorDesign.from_coverage(30, 0.5, 1e-6)
+    design = SensorDesign.reference()
     array = SensorArray(design, 5e-3, rotation=False)
     est = efficient_on_array(flow, array)
     sd = array.noise_sd()

@@ -47,7 +47,7 @@ def main(argv=None) -> None:
     rows = [("imports", time.perf_counter() - t_import, *_cpu(), os.getloadavg()[0],
              os.getloadavg()[0])]
     flow = load_flow()
-    reference = SensorDesign.from_coverage(30, 0.5, 1e-6)
+    reference = SensorDesign.reference()
     config = SweepConfig(realizations=args.realizations)
     grid = default_grid()
     stages = [

@@ -44,7 +44,7 @@ def _draw_normals(rng, n):
 
 
 def measure(quick=False):
-    osc = SensorDesign.from_coverage(30, 0.5, 1e-6).oscillator()
+    osc = SensorDesign.reference().oscillator()
     rows = []
 
     import sdeint

@@ -2,7 +2,7 @@
 estimator's compiled kernels against its numpy reference, in one process.
 
 Runs :func:`noisekit.study.tracking.tracking_study` on the reference design
-(``SensorDesign.from_coverage(30, 0.5, 1e-6)``, as noisekit/report/main_report.py does) twice:
+(``SensorDesign.reference()``, as noisekit/report/main_report.py does) twice:
 the baseline with the numpy reference of the omega grids and of the joint fit
 (``sequence._refine_omega_reference``, ``sequence._joint_fit_reference``, the code before the
 kernels) and the current path (``_profile_rows``, ``_normal_equations_rows``). Prints the
@@ -59,7 +59,7 @@ def main(argv=None) -> None:
     from noisekit.study.flow import load_flow
 
     flow = load_flow()
-    design = SensorDesign.from_coverage(30, 0.5, 1e-6)
+    design = SensorDesign.reference()
     t0 = time.process_time()
     tracking.tracking_study(flow, design, windows=(2,), realizations=1, max_samples=2)
     first = time.process_time() - t0

@@ -321,9 +321,11 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--workers", type=_integer(1, MAX_WORKERS), default=2,
                    help=f"worker processes, an integer in [1, {MAX_WORKERS}] (default 2); the "
                         "output does not depend on it")
-    g.add_argument("--out", default=None,
-                   help="output .parquet path (default: the package's stored set, "
-                        "flowdata/data/samples.parquet); the .json sidecar goes beside it")
+    g.add_argument("--out", required=True,
+                   help="output .parquet path (required; the .json sidecar and the resumable "
+                        "cache go beside it; nothing is written inside the installed "
+                        "package: to refresh the stored set of a source checkout, name "
+                        "flowdata/data/samples.parquet)")
     from .sensitivities import H_D, H_RP, MIN_STENCIL_GAP, SPLITS
 
     se = sub.add_parser(
@@ -341,10 +343,11 @@ def _parser() -> argparse.ArgumentParser:
                     "and on the code, each entry checksummed, so an interrupted run resumes "
                     "and a damaged entry is recomputed (with a warning); the output is "
                     "identical for any --workers.")
-    se.add_argument("--out", default=None,
-                    help="output .parquet path (default: the package's stored table, "
-                         "flowdata/data/sensitivities.parquet); the .json sidecar goes "
-                         "beside it")
+    se.add_argument("--out", required=True,
+                    help="output .parquet path (required; the .json sidecar and the "
+                         "resumable cache go beside it; nothing is written inside the "
+                         "installed package: to refresh the stored table of a source "
+                         "checkout, name flowdata/data/sensitivities.parquet)")
     se.add_argument("--workers", type=_integer(1, MAX_WORKERS), default=2,
                     help=f"worker processes, an integer in [1, {MAX_WORKERS}] (default 2); "
                          "the output does not depend on it")
@@ -364,9 +367,10 @@ def _parser() -> argparse.ArgumentParser:
     sc.add_argument("name", metavar="NAME",
                     help="scenario name, one of " + ", ".join(sorted(SCENARIOS)) +
                          " (required)")
-    sc.add_argument("--out", default=None,
-                    help="output directory (default: the package's stored scenarios, "
-                         "flowdata/data/scenarios/); created if missing")
+    sc.add_argument("--out", required=True,
+                    help="output directory (required; created if missing; nothing is "
+                         "written inside the installed package: to refresh the stored "
+                         "scenarios of a source checkout, name flowdata/data/scenarios)")
     sc.add_argument("--workers", type=_integer(1, SC_MAX_WORKERS), default=2,
                     help=f"worker processes, an integer in [1, {SC_MAX_WORKERS}] (default "
                          "2; one case per worker at a time); the output does not depend on "

@@ -11,14 +11,14 @@ t = 0 to ``T_END``; the states are stored every ``DT_STORE`` from the integrator
 output. The path is sequential (each RK45 stage needs the solve at the previous stages), so
 the plan is made in two parts:
 
-* ``curved_path``: the integration, its right-hand sides solved in one spawned
-  single-threaded worker. Every right-hand side is a checksummed cache entry keyed on the
-  exact state (``flowdata.taskcache``), ``<cache dir>/.curved-<key16>/rhs_<hash>.json``
-  (cache dir: ``flowdata/data/scenarios/`` by default, whatever ``--out`` says), so a killed
-  run resumes: the integrator replays the same states and reads them from the cache. A
-  finished path replays in about a second (once per process). Key (``cache_key``): SHA-256
-  of every setting and of the solver's sources (the descriptive texts live in
-  ``curved_choices.py``, outside the key).
+* ``curved_path``: the integration, each right-hand side solved in one spawned worker
+  process (one BLAS thread) as a task of ``reprokit.tasks.run_tasks`` and kept as a
+  checksummed entry keyed on the exact state,
+  ``<cache dir>/.curved-<key16>/rhs_<hash>.json`` (cache dir: the per-user cache,
+  ``reprokit.paths.user_cache_dir("flowdata")``, unless given), so a killed run resumes:
+  the integrator replays the same states and reads them from the cache. A finished path
+  replays in about a second (once per process). Key (``cache_key``): SHA-256 of every
+  setting, the versions and the code fingerprint of the modules the solve imports.
 * ``plan_curved``: one task per stored state (``curved_state_task``: motion, f_n and f_t at
   720 polar angles by ``scene.pattern``, truth columns by ``CurvedVessel.truth``),
   independent, run, cached and assembled by the scenarios pipeline (spawned single-threaded
@@ -28,28 +28,18 @@ the plan is made in two parts:
 from __future__ import annotations
 
 import hashlib
-import json
-import multiprocessing as mp
-import warnings
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from reprokit.paths import user_cache_dir
+from reprokit.tasks import TaskStore, run_tasks, task_key, worker_pool
+
 from . import __version__
 from .channel import EMPTY_PRODUCTION, PAPER_VESSEL, CurvedVessel, EmptyResolution, solve_curved
 from .curved_choices import CHOICES, DESCRIPTION
-from .scenario_store import SCENARIO_DIR
-from .taskcache import (
-    CacheEntryError,
-    encode_entry,
-    read_entry_payload,
-    remove_stale_partials,
-    single_threaded_workers,
-    write_atomic,
-)
 from .vessel import MU, PRODUCTION, RADIUS, Resolution
 
 __all__ = ["plan_curved", "curved_path", "curved_state_task", "cache_key", "X0", "Y0",
@@ -62,18 +52,10 @@ RTOL = 1e-6
 ATOL = 1e-6  # um (positions) and rad (angle)
 MAX_STEP = 5e-3  # s
 N_PHI = 720
-CACHE_FORMAT = "flowdata-curved-v1"
-COMPUTE_SOURCES = ("channel.py", "curved_plan.py", "scene.py", "solver.py", "geometry.py",
-                   "quadrature.py", "stokes.py", "vessel.py", "taskcache.py")
-_PACKAGE_DIR = Path(__file__).resolve().parent
+CACHE_FORMAT = "flowdata-curved-v2"
+#: The module of a right-hand side's task: the key holds the code of every module it imports.
+COMPUTE_ROOTS = ("flowdata.curved_plan",)
 _PHI = 2.0 * np.pi * np.arange(N_PHI) / N_PHI
-
-
-def code_digest() -> str:
-    h = hashlib.sha256()
-    for name in sorted(COMPUTE_SOURCES):
-        h.update(name.encode() + b"\0" + (_PACKAGE_DIR / name).read_bytes() + b"\0")
-    return h.hexdigest()
 
 
 def _settings(vessel, resolution, empty_resolution, t_end, dt_store) -> dict:
@@ -86,45 +68,20 @@ def _settings(vessel, resolution, empty_resolution, t_end, dt_store) -> dict:
 
 def cache_key(vessel=PAPER_VESSEL, resolution=PRODUCTION, empty_resolution=EMPTY_PRODUCTION,
               t_end=T_END, dt_store=DT_STORE) -> str:
-    """SHA-256 of every setting that changes the output, the solver's sources and the
-    numpy/scipy versions."""
-    import scipy
-
+    """SHA-256 of every setting that changes the output, the versions and the code of every
+    module the solve imports (``reprokit.tasks.task_key``)."""
     s = _settings(vessel, resolution, empty_resolution, t_end, dt_store)
-    s.update(format=CACHE_FORMAT, package_version=__version__, code_sha256=code_digest(),
-             numpy=np.__version__, scipy=scipy.__version__)
-    return hashlib.sha256(json.dumps(s, sort_keys=True).encode()).hexdigest()
+    return task_key(CACHE_FORMAT, s, COMPUTE_ROOTS, {"flowdata": __version__})
 
 
-def _state_id(x: float, y: float) -> int:
-    return int(hashlib.sha256(f"{x!r},{y!r}".encode()).hexdigest()[:12], 16)
+def _state_id(x: float, y: float) -> str:
+    return hashlib.sha256(f"{x!r},{y!r}".encode()).hexdigest()[:12]
 
 
-def _rhs_task(args):
-    """The motion at one state, written to the path's cache (runs in a spawned worker)."""
-    x, y, vessel, resolution, empty_resolution, cache, key = args
+def rhs_task(x: float, y: float, vessel, resolution, empty_resolution) -> dict:
+    """The motion {x, y, vx, vy, omega} (um, um/s, rad/s) of the free robot at one state."""
     s = solve_curved(x, y, vessel, resolution=resolution, empty_resolution=empty_resolution)
-    rec = {"x": x, "y": y, "vx": s.vx, "vy": s.vy, "omega": s.omega}
-    payload = json.dumps(rec, allow_nan=False, separators=(",", ":")).encode()
-    sid = _state_id(x, y)
-    write_atomic(Path(cache) / f"rhs_{sid:012x}.json",
-                 encode_entry(CACHE_FORMAT, key, ("state", sid), payload))
-    return rec
-
-
-def _read_rhs(path: Path, key: str, ident: int, x: float, y: float):
-    """A verified right-hand-side record, or None (missing; damaged ones are reported and
-    ignored)."""
-    if not path.is_file():
-        return None
-    try:
-        rec = read_entry_payload(path, CACHE_FORMAT, key, ("state", ident))
-        if not isinstance(rec, dict) or rec.get("x") != x or rec.get("y") != y:
-            raise CacheEntryError("belongs to another state")
-        return rec
-    except CacheEntryError as exc:
-        warnings.warn(f"cache entry {path} {exc}; recomputing it", stacklevel=3)
-        return None
+    return {"x": x, "y": y, "vx": s.vx, "vy": s.vy, "omega": s.omega}
 
 
 @lru_cache(maxsize=4)
@@ -132,50 +89,41 @@ def curved_path(vessel: CurvedVessel = PAPER_VESSEL, resolution: Resolution = PR
                 empty_resolution: EmptyResolution = EMPTY_PRODUCTION, t_end: float = T_END,
                 dt_store: float = DT_STORE, cache_dir: str | None = None) -> tuple:
     """((k, t, x, y, angle), ...) at the stored times t_k = k ``dt_store`` (s, um, um, rad),
-    and the integrator's statistics; right-hand sides cached in ``cache_dir`` (default
-    ``flowdata/data/scenarios``)."""
+    and the integrator's statistics; right-hand sides cached in ``cache_dir`` (default: the
+    per-user cache, ``reprokit.paths.user_cache_dir("flowdata")``)."""
     from scipy.integrate import RK45
 
     key = cache_key(vessel, resolution, empty_resolution, t_end, dt_store)
-    cache = Path(SCENARIO_DIR if cache_dir is None else cache_dir) / f".curved-{key[:16]}"
-    cache.mkdir(parents=True, exist_ok=True)
-    remove_stale_partials(cache, "rhs_*.json")
+    folder = user_cache_dir("flowdata") if cache_dir is None else Path(cache_dir)
+    store = TaskStore(folder / f".curved-{key[:16]}", CACHE_FORMAT, key, "rhs",
+                      "flowdata scenario curved").open()
     times = np.round(np.arange(0.0, t_end + 0.5 * dt_store, dt_store), 12)
-    pool = None
     stats = {"steps": 0}
 
     def fun(t, state):
-        nonlocal pool
         x, y = float(state[0]), float(state[1])
         sid = _state_id(x, y)
-        rec = _read_rhs(cache / f"rhs_{sid:012x}.json", key, sid, x, y)
-        if rec is None:
-            if pool is None:
-                pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
-            rec = pool.submit(_rhs_task, (x, y, vessel, resolution, empty_resolution,
-                                          str(cache), key)).result()
+        rec = run_tasks(rhs_task, [(sid, (x, y, vessel, resolution, empty_resolution))],
+                        store=store, pool=pool,
+                        check=lambda r: r.get("x") == x and r.get("y") == y)[sid]
         return np.array([rec["vx"], rec["vy"], rec["omega"]])
 
     states = [(0, float(times[0]), X0, Y0, ANGLE0)]
-    with single_threaded_workers():
-        try:
-            ode = RK45(fun, 0.0, np.array([X0, Y0, ANGLE0]), t_bound=t_end, rtol=RTOL,
-                       atol=ATOL, max_step=MAX_STEP)
-            nxt = 1
-            while ode.status == "running":
-                ode.step()
-                if ode.status == "failed":
-                    raise RuntimeError(f"RK45 failed at t = {ode.t} s")
-                stats["steps"] += 1
-                dense = ode.dense_output()
-                while nxt < len(times) and times[nxt] <= ode.t + 1e-15:
-                    x, y, a = (float(v) for v in dense(times[nxt]))
-                    states.append((nxt, float(times[nxt]), x, y, a))
-                    nxt += 1
-            stats["t_final"] = float(ode.t)
-        finally:
-            if pool is not None:
-                pool.shutdown(wait=True, cancel_futures=True)
+    with worker_pool(1) as pool:  # one spawned worker, started at its first solve
+        ode = RK45(fun, 0.0, np.array([X0, Y0, ANGLE0]), t_bound=t_end, rtol=RTOL,
+                   atol=ATOL, max_step=MAX_STEP)
+        nxt = 1
+        while ode.status == "running":
+            ode.step()
+            if ode.status == "failed":
+                raise RuntimeError(f"RK45 failed at t = {ode.t} s")
+            stats["steps"] += 1
+            dense = ode.dense_output()
+            while nxt < len(times) and times[nxt] <= ode.t + 1e-15:
+                x, y, a = (float(v) for v in dense(times[nxt]))
+                states.append((nxt, float(times[nxt]), x, y, a))
+                nxt += 1
+    stats["t_final"] = float(ode.t)
     return tuple(states), stats
 
 

@@ -1,28 +1,20 @@
 """Pipeline: generate the stored sample set (parallel, resumable, seed-determined).
 
-Each task (one geometry sample, or one motion pair) writes its own cache entry
-``<out dir>/.generate-<seed>-<key16>/task_<k>.json`` atomically (temporary file, then
-os.replace); a rerun skips finished tasks. The cache directory is keyed (``cache_key``) on
-every setting that changes the output: n_samples, n_pairs, seed, resolution, the package
-version, the SHA-256 of flowdata's own .py sources and the numpy/scipy versions, so a run
-with other settings or other code never reads another run's entries.
-
-Entry format (``CACHE_FORMAT``): a one-line JSON header {"format", "key", "task", "bytes",
-"sha256"} followed by the JSON payload (the task's records; floats in shortest round-trip
-form, so a cached record is bit-identical to a fresh one). An entry is used only if its
-header parses, its format, key and task index match and the payload has the recorded length
-and SHA-256; anything else (truncated, flipped byte, edited value, missing checksum, foreign
-file) is recomputed with a ``warnings.warn``, never trusted and never blocking a later run.
-When all tasks are done the table is assembled in task order and written by
-``store.write_dataset``. Workers are spawned processes with single-threaded BLAS, so the
-output is bit-identical for any worker count and after any resume.
+One task per geometry sample and per motion pair, run by ``reprokit.tasks.run_tasks``: each
+finished task is a checksummed entry ``<out dir>/.generate-<seed>-<key16>/task_<k>.json``
+(written atomically by the process that computed it), so a rerun skips finished tasks and
+a damaged entry is recomputed with a warning, never trusted. The run's key (``cache_key``)
+holds every setting that changes the output (n_samples, n_pairs, seed, resolution), the
+numpy/scipy/flowdata versions and the code fingerprint of every module the task function
+imports (``COMPUTE_ROOTS``: their syntax trees without docstrings or comments), so a run
+with other settings or other code never reads another run's entries. When all tasks are
+done the table is assembled in task order and written by ``store.write_dataset``. Every
+task computes with one BLAS thread, so the output is bit-identical for any worker count
+and after any resume.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
-import multiprocessing as mp
 import platform
 import time
 from dataclasses import asdict
@@ -30,55 +22,43 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import scipy
+
+from reprokit.tasks import EntryError, TaskStore, run_tasks, task_key
 
 from . import __version__
 from .sampling import MOTION_DT, N_PHI, compute_motion_pair, compute_sample, sample_streams
-from .store import DATA_DIR, check_parquet_path, write_dataset
-from .taskcache import (
-    CacheEntryError,
-    encode_entry,
-    load_entries,
-    read_entry_payload,
-    remove_stale_partials,
-    single_threaded_workers,
-    write_atomic,
-)
-from .vessel import PRODUCTION, Resolution, validate_resolution
+from .store import check_parquet_path, write_dataset
+from .vessel import PRODUCTION, RADIUS, Resolution, validate_resolution
 
-__all__ = ["generate", "DEFAULT_SEED", "task_records", "cache_key", "cache_dir", "code_digest",
-           "read_task", "CacheEntryError", "CACHE_FORMAT", "MAX_SAMPLES", "MAX_PAIRS",
-           "MAX_WORKERS", "validate_options"]
+__all__ = ["generate", "DEFAULT_SEED", "task_records", "cache_key", "cache_dir",
+           "task_store", "EntryError", "CACHE_FORMAT", "COMPUTE_ROOTS", "MAX_SAMPLES",
+           "MAX_PAIRS", "MAX_WORKERS", "validate_options"]
 
 DEFAULT_SEED = 20240531
-CACHE_FORMAT = "flowdata-task-v1"
+CACHE_FORMAT = "flowdata-task-v2"
+#: The module of the task function: the key holds the code of every module it imports.
+COMPUTE_ROOTS = ("flowdata.generate",)
 MAX_SAMPLES = 100_000  # about 14 h of solves on 2 cores
 MAX_PAIRS = 100_000
 MAX_WORKERS = 64
 MAX_SEED = 2**64 - 1
-_PACKAGE_DIR = Path(__file__).resolve().parent
-
-
-def code_digest() -> str:
-    """SHA-256 over flowdata's own .py sources (file names and bytes, sorted by name)."""
-    h = hashlib.sha256()
-    for f in sorted(_PACKAGE_DIR.glob("*.py")):
-        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
-    return h.hexdigest()
 
 
 def cache_key(n_samples: int, n_pairs: int, seed: int, resolution: Resolution) -> str:
     """SHA-256 of every setting that changes the generated set (see the module docstring)."""
-    settings = {"format": CACHE_FORMAT, "n_samples": int(n_samples), "n_pairs": int(n_pairs),
-                "seed": int(seed), "resolution": asdict(resolution),
-                "package_version": __version__, "code_sha256": code_digest(),
-                "numpy": np.__version__, "scipy": scipy.__version__}
-    return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
+    settings = {"n_samples": int(n_samples), "n_pairs": int(n_pairs), "seed": int(seed),
+                "resolution": asdict(resolution)}
+    return task_key(CACHE_FORMAT, settings, COMPUTE_ROOTS, {"flowdata": __version__})
 
 
 def cache_dir(out: Path, seed: int, key: str) -> Path:
     """Cache directory of a run: beside the output, named by seed and key."""
     return Path(out).parent / f".generate-{seed}-{key[:16]}"
+
+
+def task_store(out: Path, seed: int, key: str) -> TaskStore:
+    """The run's entries (``reprokit.tasks.TaskStore``) beside ``out``."""
+    return TaskStore(cache_dir(out, seed, key), CACHE_FORMAT, key, "task", "flowdata generate")
 
 
 def task_records(k: int, seed: int, n_samples: int, n_pairs: int, res: Resolution) -> list:
@@ -96,46 +76,8 @@ def task_records(k: int, seed: int, n_samples: int, n_pairs: int, res: Resolutio
     return [r0, r1]
 
 
-def _plain(v):
-    if isinstance(v, np.ndarray):
-        return [float(x) for x in v.ravel()]
-    if isinstance(v, (np.floating, float)):
-        return float(v)
-    if isinstance(v, (np.integer, int)) and not isinstance(v, bool):
-        return int(v)
-    return v
-
-
-def _encode(recs: list) -> bytes:
-    return json.dumps([{k: _plain(v) for k, v in r.items()} for r in recs],
-                      allow_nan=False, separators=(",", ":")).encode()
-
-
-def _entry(key: str, k: int, payload: bytes) -> bytes:
-    return encode_entry(CACHE_FORMAT, key, ("task", k), payload)
-
-
-def _task_path(cache: Path, k: int) -> Path:
-    return Path(cache) / f"task_{k:05d}.json"
-
-
-def read_task(path: Path, key: str, k: int) -> list:
-    """Verified records of cache entry ``path`` for task k of run ``key``.
-
-    Raises CacheEntryError (saying what is wrong) unless the header parses, its format, key,
-    task index, payload length and SHA-256 all match and the payload decodes.
-    """
-    recs = read_entry_payload(path, CACHE_FORMAT, key, ("task", k))
-    if not isinstance(recs, list) or not all(isinstance(r, dict) for r in recs):
-        raise CacheEntryError("payload is not a list of records")
-    return recs
-
-
-def _work(args):
-    k, seed, n_samples, n_pairs, res, cache, key = args
-    payload = _encode(task_records(k, seed, n_samples, n_pairs, res))
-    write_atomic(_task_path(cache, k), _entry(key, k, payload))
-    return k, payload
+def _is_records(payload) -> bool:
+    return isinstance(payload, list) and all(isinstance(r, dict) for r in payload)
 
 
 def validate_options(n_samples, n_pairs, seed, workers, out, resolution,
@@ -155,8 +97,10 @@ def validate_options(n_samples, n_pairs, seed, workers, out, resolution,
         raise ValueError(f"resolution must be a flowdata.Resolution, got {resolution!r}")
     validate_resolution(resolution)
     o = nm["out"]
-    out = Path(out) if out is not None else DATA_DIR / "samples.parquet"
-    return check_parquet_path(out, o)
+    if out is None or not str(out).strip():
+        raise ValueError(f"{o} must be the output .parquet path (nothing is written inside "
+                         f"the installed package), got {out!r}")
+    return check_parquet_path(Path(out), o)
 
 
 def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED,
@@ -170,28 +114,18 @@ def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED
     out = validate_options(n_samples, n_pairs, seed, workers, out, resolution)
     n_samples, n_pairs, seed, workers = int(n_samples), int(n_pairs), int(seed), int(workers)
     key = cache_key(n_samples, n_pairs, seed, resolution)
-    cache = cache_dir(out, seed, key)
-    try:
-        cache.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OSError(f"out: cannot create the cache directory {cache}: "
-                      f"{exc.strerror or exc}") from exc
-    remove_stale_partials(cache, "task_*.json")
     n_tasks = n_samples + n_pairs
-    records, todo = load_entries(range(n_tasks), lambda k: _task_path(cache, k),
-                                 lambda path, k: read_task(path, key, k), "flowdata generate")
     t0 = time.perf_counter()
-    with single_threaded_workers():
-        ctx = mp.get_context("spawn")
-        args = [(k, seed, n_samples, n_pairs, resolution, str(cache), key) for k in todo]
-        if todo:
-            from tqdm import tqdm
-
-            with ctx.Pool(min(workers, len(todo))) as pool:
-                it = pool.imap_unordered(_work, args, chunksize=1)
-                for k, payload in tqdm(it, total=len(todo), disable=not progress,
-                                       desc="flowdata", unit="task"):
-                    records[k] = json.loads(payload)
+    try:
+        records = run_tasks(task_records, [(k, (k, seed, n_samples, n_pairs, resolution))
+                                           for k in range(n_tasks)],
+                            store=task_store(out, seed, key), workers=workers,
+                            progress=progress, desc="flowdata", unit="task",
+                            check=_is_records)
+    except OSError as exc:
+        if isinstance(exc, ChildProcessError):
+            raise
+        raise OSError(f"out: {exc}") from exc
     elapsed = time.perf_counter() - t0
     rows = []
     for k in range(n_tasks):
@@ -211,7 +145,7 @@ def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED
         "model": "infinite straight vessel, disturbance single layer, walls truncated at "
                  f"|x - x_c| = {resolution.length_over_d} d and closed by zero-disturbance "
                  "cross-sections",
-        "mu_pa_s": 1e-3, "radius_um": 1.0, "cache_key": key, "code_sha256": code_digest(),
+        "mu_pa_s": 1e-3, "radius_um": RADIUS, "cache_key": key,
         "y_c_sign": "random: robot equally likely above or below the axis",
         "accuracy": {
             "max_force_residual": float(df["force_residual"].max()),

@@ -9,11 +9,11 @@ its tasks (each a picklable module-level function with JSON-able arguments, retu
 "ellipse" (b), "cells" (c), "group" (d), "locomotion" (e); "curved" (a) is added from
 ``flowdata.curved_plan``.
 
-Pipeline (``generate_scenario``). Each task writes its own checksummed cache entry
-(``flowdata.taskcache``) in ``<out>/.scenario-<name>-<key16>/task_<k>.json``, keyed on the
-plan's tasks (functions and arguments), the code the rows depend on (``source_digest``)
-and the numpy/scipy versions, so an interrupted run resumes and a damaged entry is
-recomputed with a warning. Tasks run in spawned worker processes with single-threaded BLAS
+Pipeline (``generate_scenario``). The tasks run through ``reprokit.tasks.run_tasks``: each
+finished task is a checksummed entry ``<out>/.scenario-<name>-<key16>/task_<k>.json``, keyed
+(``scenario_cache_key``) on the plan's tasks (functions and arguments), the code fingerprint
+of every module the task functions import and the versions, so an interrupted run resumes
+and a damaged entry is recomputed with a warning. Every task computes with one BLAS thread
 (tqdm progress bar); the table is assembled in task order, so the output is identical for
 any number of workers and after any resume, and is written by
 ``scenario_store.write_scenario``.
@@ -38,10 +38,7 @@ t_j = 2 pi j / 720 instead (``CELL_PATTERN_NOTE``; cells are not estimated).
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
-import multiprocessing as mp
 import platform
 import time
 from dataclasses import dataclass, field
@@ -49,27 +46,19 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import scipy
 from scipy.integrate import solve_ivp
+
+from reprokit.tasks import TaskStore, plain, run_tasks, task_key
 
 from . import __version__
 from .geometry import circle_body
 from .quadrature import trig_interpolate
 from .sampling import MOTION_DT, N_PHI
-from .scenario_store import SCENARIO_COLUMNS, SCENARIO_DIR, scenario_path, write_scenario
+from .scenario_store import SCENARIO_COLUMNS, scenario_path, write_scenario
 from .scene import StraightVessel, pattern, solve_scene
 from .shapes import cell_shape, contact_distance, ellipse_body
 from .solver import balance_residuals
 from .store import check_output_files
-from .taskcache import (
-    CacheEntryError,
-    encode_entry,
-    load_entries,
-    read_entry_payload,
-    remove_stale_partials,
-    single_threaded_workers,
-    write_atomic,
-)
 from .vessel import MU, RADIUS, SolveError, spectral_tail
 
 __all__ = ["SCENARIOS", "ScenarioPlan", "Task", "TaskResult", "generate_scenario",
@@ -79,7 +68,7 @@ __all__ = ["SCENARIOS", "ScenarioPlan", "Task", "TaskResult", "generate_scenario
            "ELLIPSE_NODES", "CELL_NODES", "CACHE_FORMAT", "MAX_WORKERS",
            "CELL_PATTERN_NOTE", "cell_flux_solve"]
 
-CACHE_FORMAT = "flowdata-scenario-task-v1"
+CACHE_FORMAT = "flowdata-scenario-task-v2"
 MAX_WORKERS = 64
 ROBOT_NODES = 128
 ELLIPSE_NODES = 128
@@ -640,73 +629,33 @@ def plan_scenario(name: str) -> ScenarioPlan:
 
 # --- pipeline -------------------------------------------------------------------------------
 
-def _plain(v):
-    if isinstance(v, np.ndarray):
-        return [_plain(x) for x in v.ravel()]
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    if isinstance(v, dict):
-        return {str(k): _plain(x) for k, x in v.items()}
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (np.integer, int)):
-        return int(v)
-    if isinstance(v, (np.floating, float)):
-        return float(v)
-    return v
-
-
 def _describe(obj):
     """JSON-able description of a task argument (functions by their qualified name)."""
     if callable(obj):
         return f"{obj.__module__}.{obj.__qualname__}"
-    return _plain(obj)
-
-
-_KEY_SOURCES = ("geometry.py", "quadrature.py", "solver.py", "stokes.py", "scene.py",
-                "shapes.py", "vessel.py", "sampling.py", "scenario_store.py", "store.py",
-                "taskcache.py")
-_PLANS_BEGIN, _PLANS_END = "# --- plans " + "-" * 5, "# --- pipeline " + "-" * 5
-
-
-def source_digest() -> str:
-    """SHA-256 of the code a static scenario's rows depend on: the solver modules
-    (``_KEY_SOURCES``) and this module without its plans section (whose geometry enters the
-    key through the tasks' arguments, and whose descriptions are not cached)."""
-    here = Path(__file__).resolve().parent
-    h = hashlib.sha256()
-    for name in _KEY_SOURCES:
-        h.update(name.encode() + b"\0" + (here / name).read_bytes() + b"\0")
-    text = Path(__file__).read_text()
-    i, j = text.index(_PLANS_BEGIN), text.index(_PLANS_END)
-    h.update(b"scenarios.py\0" + (text[:i] + text[j:]).encode())
-    return h.hexdigest()
+    return plain(obj)
 
 
 def scenario_cache_key(plan: ScenarioPlan) -> str:
     """SHA-256 of the plan's tasks (functions and arguments), its ``key_extra``, the code
-    (``source_digest``) and the numpy/scipy versions. The descriptive meta is not part of
-    it (it is taken from the plan when the table is assembled). A plan whose tasks use
-    other modules (e.g. ``flowdata.channel``) puts their digest in ``key_extra``."""
-    settings = {"format": CACHE_FORMAT, "name": plan.name, "key_extra": plan.key_extra,
+    fingerprint of every module the task functions' modules import, and the flowdata,
+    numpy and scipy versions (``reprokit.tasks.task_key``). The descriptive meta is not
+    part of it (it is taken from the plan when the table is assembled)."""
+    settings = {"name": plan.name, "key_extra": plan.key_extra,
                 "tasks": [[t.case, _describe(t.func), _describe(list(t.args))]
-                          for t in plan.tasks],
-                "package_version": __version__, "code_sha256": source_digest(),
-                "numpy": np.__version__, "scipy": scipy.__version__}
-    return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
+                          for t in plan.tasks]}
+    roots = sorted({t.func.__module__ for t in plan.tasks})
+    return task_key(CACHE_FORMAT, settings, roots, {"flowdata": __version__})
 
 
-def _task_path(cache: Path, k: int) -> Path:
-    return Path(cache) / f"task_{k:04d}.json"
-
-
-def _work(args):
-    task, k, cache, key = args
+def run_task(task: Task) -> dict:
+    """One task's JSON-able result {"rows", "info"}: the runner's task function."""
     res = task.func(*task.args)
-    payload = json.dumps({"rows": _plain(res.rows), "info": _plain(res.info)},
-                         allow_nan=False, separators=(",", ":")).encode()
-    write_atomic(_task_path(cache, k), encode_entry(CACHE_FORMAT, key, ("task", k), payload))
-    return k, payload
+    return {"rows": plain(res.rows), "info": plain(res.info)}
+
+
+def _is_result(payload) -> bool:
+    return isinstance(payload, dict) and "rows" in payload
 
 
 def validate_scenario_options(name, workers, out, names: dict | None = None) -> Path:
@@ -719,7 +668,10 @@ def validate_scenario_options(name, workers, out, names: dict | None = None) -> 
             or not 1 <= workers <= MAX_WORKERS:
         raise ValueError(f"{nm['workers']} must be an integer in [1, {MAX_WORKERS}], "
                          f"got {workers!r}")
-    folder = Path(out) if out is not None else SCENARIO_DIR
+    if out is None or not str(out).strip():
+        raise ValueError(f"{nm['out']} must be the output directory (nothing is written "
+                         f"inside the installed package), got {out!r}")
+    folder = Path(out)
     if folder.exists() and not folder.is_dir():
         raise ValueError(f"{nm['out']} {str(folder)!r} exists and is not a directory")
     target = scenario_path(name, folder)
@@ -735,49 +687,16 @@ def compute_scenario(name: str, workers: int = 2, cache: Path | None = None,
 
 def compute_plan(plan: ScenarioPlan, workers: int = 2, cache: Path | None = None,
                  progress: bool = True) -> tuple[pd.DataFrame, dict]:
-    """Run a plan's tasks (spawned workers, single-threaded BLAS; cache entries in
-    ``cache`` if given, reused when valid) and assemble its table and sidecar meta."""
+    """Run a plan's tasks (``reprokit.tasks.run_tasks``: ``workers`` processes, one BLAS
+    thread each; entries in the folder ``cache`` if given, reused when valid) and assemble
+    its table and sidecar meta."""
     name = plan.name
-    key = scenario_cache_key(plan)
-    results: dict[int, dict] = {}
-    todo = list(range(len(plan.tasks)))
-    if cache is not None:
-        cache = Path(cache)
-        cache.mkdir(parents=True, exist_ok=True)
-        remove_stale_partials(cache, "task_*.json")
-
-        def read(path, k):
-            payload = read_entry_payload(path, CACHE_FORMAT, key, ("task", k))
-            if not isinstance(payload, dict) or "rows" not in payload:
-                raise CacheEntryError("payload is not a task result")
-            return payload
-
-        results, todo = load_entries(range(len(plan.tasks)), lambda k: _task_path(cache, k),
-                                     read, "flowdata scenario")
+    store = None if cache is None else TaskStore(cache, CACHE_FORMAT, scenario_cache_key(plan),
+                                                 "task", "flowdata scenario")
     t0 = time.perf_counter()
-    if todo:
-        tmp = None
-        if cache is None:
-            import tempfile
-
-            tmp = tempfile.TemporaryDirectory(prefix="flowdata-scenario-")
-            cdir = tmp.name
-        else:
-            cdir = str(cache)
-        try:
-            with single_threaded_workers():
-                from tqdm import tqdm
-
-                ctx = mp.get_context("spawn")
-                with ctx.Pool(min(int(workers), len(todo))) as pool:
-                    it = pool.imap_unordered(_work, [(plan.tasks[k], k, cdir, key)
-                                                     for k in todo], chunksize=1)
-                    for k, payload in tqdm(it, total=len(todo), disable=not progress,
-                                           desc=f"scenario {name}", unit="case"):
-                        results[k] = json.loads(payload)
-        finally:
-            if tmp is not None:
-                tmp.cleanup()
+    results = run_tasks(run_task, [(k, (t,)) for k, t in enumerate(plan.tasks)], store=store,
+                        workers=workers, progress=progress, desc=f"scenario {name}",
+                        unit="case", check=_is_result)
     elapsed = time.perf_counter() - t0
     rows = [r for k in range(len(plan.tasks)) for r in results[k]["rows"]]
     df = pd.DataFrame(rows)
@@ -792,7 +711,7 @@ def compute_plan(plan: ScenarioPlan, workers: int = 2, cache: Path | None = None
         "nodes": {"circle": ROBOT_NODES, "ellipse": ELLIPSE_NODES, "cell": CELL_NODES},
         "ode": {"method": "RK45", "rtol": ODE_RTOL, "atol_um_rad": ODE_ATOL},
         "cases": {plan.tasks[k].case: results[k]["info"] for k in range(len(plan.tasks))},
-        "cache_key": key, "python": platform.python_version(),
+        "cache_key": scenario_cache_key(plan), "python": platform.python_version(),
         "accuracy": {"max_force_residual": float(df["force_residual"][df["free"]].max())
                      if df["free"].any() else 0.0,
                      "max_torque_residual": float(df["torque_residual"][df["free"]].max())
@@ -807,8 +726,8 @@ def compute_plan(plan: ScenarioPlan, workers: int = 2, cache: Path | None = None
 
 def generate_scenario(name: str, out: Path | None = None, workers: int = 2,
                       progress: bool = True) -> dict:
-    """Compute (or resume) scenario ``name`` and write it to ``out`` (default
-    ``flowdata/data/scenarios/``); returns the sidecar's content."""
+    """Compute (or resume) scenario ``name`` and write it to the folder ``out`` (required:
+    nothing is written inside the installed package); returns the sidecar's content."""
     folder = validate_scenario_options(name, workers, out)
     folder.mkdir(parents=True, exist_ok=True)
     plan = plan_scenario(name)

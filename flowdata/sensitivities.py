@@ -36,16 +36,15 @@ mirror relation in y_c = s rp L gives the opposite parity for d f/drp: d f_n/drp
 d f_t/drp is even in phi (the derivative at rp = 0 does not vanish; it is the pattern change
 that tells the two sides apart). Tested in tests/flowdata/test_sensitivities.py.
 
-Pipeline (``compute_sensitivities``) as ``generate``: one task per sample, spawned workers with
-single-threaded BLAS (concurrent.futures, so that a killed worker ends the run with an error
-instead of a hang; what is finished stays cached), each task written atomically as a
-checksummed cache entry ``<out dir>/.sensitivities-<key16>/sample_<id>.json`` (one-line JSON
-header {"format", "key", "sample_id", "bytes", "sha256"}, then the JSON payload with floats in
-shortest round-trip form). The key (``cache_key``) covers every setting that changes the
-output: sample ids, steps, stencil gap, resolution, N_PHI, the stored sample set's SHA-256, the
-SHA-256 of the modules that compute an entry (``COMPUTE_SOURCES``), package, numpy and scipy
-versions. A damaged or foreign entry is recomputed with a warning. The table is assembled in
-sample-id order, so it is bit-identical for any worker count and after any resume.
+Pipeline (``compute_sensitivities``) as ``generate``: one task per sample (``sample_task``),
+run by ``reprokit.tasks.run_tasks`` with one BLAS thread per process (a killed worker ends
+the run with an error instead of a hang; what is finished stays cached), each written
+atomically as a checksummed entry ``<out dir>/.sensitivities-<key16>/sample_<id>.json``. The
+key (``cache_key``) covers every setting that changes the output: sample ids, steps, stencil
+gap, resolution, N_PHI, the stored sample set's SHA-256, the code fingerprint of every module
+the task imports (``COMPUTE_ROOTS``), and the flowdata, numpy and scipy versions. A damaged or
+foreign entry is recomputed with a warning. The table is assembled in sample-id order, so it
+is bit-identical for any worker count and after any resume.
 
 Storage (``SCHEMA_VERSION`` = 1): ``sensitivities.parquet`` (zstd, float64) and the JSON sidecar
 ``sensitivities.json`` (schema version, SHA-256 and size of the parquet file, the sample
@@ -71,20 +70,16 @@ d_omega_dd
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
-import multiprocessing as mp
 import platform
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import scipy
+
+from reprokit.tasks import EntryError, TaskStore, plain, run_tasks, task_key
 
 from . import __version__
 from .sampling import N_PHI
@@ -96,15 +91,6 @@ from .store import (
     read_sidecar,
     read_table,
     write_table,
-)
-from .taskcache import (
-    CacheEntryError,
-    encode_entry,
-    load_entries,
-    read_entry_payload,
-    remove_stale_partials,
-    single_threaded_workers,
-    write_atomic,
 )
 from .vessel import (
     NEAR_CONTACT_GAP,
@@ -118,7 +104,7 @@ from .vessel import (
 __all__ = ["SCHEMA_VERSION", "SPLITS", "H_RP", "H_D", "MIN_STENCIL_GAP", "DEFAULT_PATH",
            "SensitivityError", "SensitivitySet", "pattern_sensitivities", "stencil_y_c",
            "compute_sensitivities", "load_sensitivities", "write_sensitivities", "cache_key",
-           "cache_dir", "read_entry", "CacheEntryError", "COMPUTE_SOURCES", "step_study",
+           "cache_dir", "task_store", "EntryError", "COMPUTE_ROOTS", "step_study",
            "step_study_table", "STUDY_GEOMETRIES", "ARRAY_COLUMNS", "SCALAR_COLUMNS"]
 
 SCHEMA_VERSION = 1
@@ -127,16 +113,15 @@ H_RP = 6.25e-4  # stored step in rp (README "Pattern sensitivities": the step st
 H_D = 0.0125  # um: stored step in d (the step study's finest)
 SOLVER_ACCURACY = 1e-10  # relative accuracy of one production solve (README "Validation")
 MIN_STENCIL_GAP = 0.25  # um: smallest robot-wall gap of any solve of a central stencil
-CACHE_FORMAT = "flowdata-sensitivity-v1"
+CACHE_FORMAT = "flowdata-sensitivity-v2"
 MAX_WORKERS = 64
 DEFAULT_PATH = DATA_DIR / "sensitivities.parquet"
-COMPUTE_SOURCES = ("sensitivities.py", "vessel.py", "solver.py", "geometry.py", "quadrature.py",
-                   "stokes.py", "taskcache.py")
+#: The module of the task function: the key holds the code of every module it imports.
+COMPUTE_ROOTS = ("flowdata.sensitivities",)
 ARRAY_COLUMNS = ["d_fn_drp", "d_ft_drp", "d_fn_dd", "d_ft_dd"]
 MOTION_COLUMNS = ["d_vx_drp", "d_vy_drp", "d_omega_drp", "d_vx_dd", "d_vy_dd", "d_omega_dd"]
 SCALAR_COLUMNS = ["sample_id", "split", "u", "d", "y_c", "relative_position", "h_rp", "h_d",
                   "stencil_rp", "stencil_d"] + MOTION_COLUMNS
-_PACKAGE_DIR = Path(__file__).resolve().parent
 _PHI = 2.0 * np.pi * np.arange(N_PHI) / N_PHI
 
 # central (offsets -1, +1), rp backward / d forward (offsets 0, -1, -2 / 0, +1, +2)
@@ -310,24 +295,15 @@ def step_study_table(df: pd.DataFrame | None = None) -> str:
 
 # --------------------------------------------------------------------------- pipeline
 
-def _code_digest() -> str:
-    """SHA-256 over the modules that compute a cache entry (``COMPUTE_SOURCES``)."""
-    h = hashlib.sha256()
-    for name in sorted(COMPUTE_SOURCES):
-        h.update(name.encode() + b"\0" + (_PACKAGE_DIR / name).read_bytes() + b"\0")
-    return h.hexdigest()
-
-
 def cache_key(sample_ids, h_rp: float, h_d: float, resolution: Resolution,
               samples_sha256: str) -> str:
-    """SHA-256 of every setting that changes the table (module docstring)."""
-    settings = {"format": CACHE_FORMAT, "sample_ids": [int(i) for i in sample_ids],
-                "h_rp": float(h_rp), "h_d": float(h_d), "min_stencil_gap": MIN_STENCIL_GAP,
+    """SHA-256 of every setting that changes the table (module docstring), the versions
+    and the code of every module the task imports (``reprokit.tasks.task_key``)."""
+    settings = {"sample_ids": [int(i) for i in sample_ids], "h_rp": float(h_rp),
+                "h_d": float(h_d), "min_stencil_gap": MIN_STENCIL_GAP,
                 "near_contact_gap": NEAR_CONTACT_GAP, "n_phi": N_PHI,
-                "resolution": asdict(resolution), "samples_sha256": samples_sha256,
-                "package_version": __version__, "code_sha256": _code_digest(),
-                "numpy": np.__version__, "scipy": scipy.__version__}
-    return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
+                "resolution": asdict(resolution), "samples_sha256": samples_sha256}
+    return task_key(CACHE_FORMAT, settings, COMPUTE_ROOTS, {"flowdata": __version__})
 
 
 def cache_dir(out: Path, key: str) -> Path:
@@ -335,72 +311,20 @@ def cache_dir(out: Path, key: str) -> Path:
     return Path(out).parent / f".sensitivities-{key[:16]}"
 
 
-def _entry_path(cache: Path, sample_id: int) -> Path:
-    return Path(cache) / f"sample_{int(sample_id):05d}.json"
+def task_store(out: Path, key: str) -> TaskStore:
+    """The run's entries (``reprokit.tasks.TaskStore``), one per geometry, beside ``out``."""
+    return TaskStore(cache_dir(out, key), CACHE_FORMAT, key, "sample", "flowdata sensitivities")
 
 
-def _plain(v):
-    if isinstance(v, np.ndarray):
-        return [float(x) for x in v.ravel()]
-    if isinstance(v, (np.floating, float)):
-        return float(v)
-    if isinstance(v, (np.integer, int)) and not isinstance(v, bool):
-        return int(v)
-    return v
+def _is_record(rec) -> bool:
+    return isinstance(rec, dict) and all(c in rec for c in ARRAY_COLUMNS + MOTION_COLUMNS)
 
 
-def _entry(key: str, sample_id: int, payload: bytes) -> bytes:
-    return encode_entry(CACHE_FORMAT, key, ("sample_id", sample_id), payload)
-
-
-def read_entry(path: Path, key: str, sample_id: int) -> dict:
-    """Verified record of cache entry ``path`` for ``sample_id`` of run ``key``.
-
-    Raises CacheEntryError (saying what is wrong) unless the header parses, its format, key,
-    sample id, payload length and SHA-256 match and the payload decodes to a record.
-    """
-    rec = read_entry_payload(path, CACHE_FORMAT, key, ("sample_id", sample_id))
-    if not isinstance(rec, dict) or any(c not in rec for c in ARRAY_COLUMNS + MOTION_COLUMNS):
-        raise CacheEntryError("payload is not a sensitivity record")
-    return rec
-
-
-def _work(args):
-    sid, d, y_c, u, x_c, h_rp, h_d, res, cache, key = args
-    rec = pattern_sensitivities(d, y_c, u, x_c, h_rp=h_rp, h_d=h_d, resolution=res)
-    rec = {k: _plain(v) for k, v in rec.items()}
-    payload = json.dumps(rec, allow_nan=False, separators=(",", ":")).encode()
-    write_atomic(_entry_path(cache, sid), _entry(key, sid, payload))
-    return sid, payload
-
-
-def _run_pool(args: list, workers: int, records: dict, progress: bool, cache: Path,
-              n_total: int) -> None:
-    """Run ``_work`` over ``args`` in spawned processes, filling ``records`` as results come.
-
-    A worker that dies (killed, out of memory) breaks the pool: ChildProcessError (an
-    OSError) saying that the finished geometries are cached, instead of waiting forever for
-    its lost task (multiprocessing.Pool would). An exception of a task cancels the others.
-    """
-    from tqdm import tqdm
-
-    pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))
-    try:
-        futures = [pool.submit(_work, a) for a in args]
-        for fut in tqdm(as_completed(futures), total=len(futures), disable=not progress,
-                        desc="flowdata sensitivities", unit="geometry"):
-            sid, payload = fut.result()
-            records[sid] = json.loads(payload)
-    except BrokenProcessPool as exc:
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise ChildProcessError(
-            f"a worker process of flowdata sensitivities died (killed or out of memory); "
-            f"{len(records)} of {n_total} geometries are cached in {cache}: run the same "
-            f"command again to resume") from exc
-    except BaseException:
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
+def sample_task(d: float, y_c: float, u: float, x_c: float, h_rp: float, h_d: float,
+                resolution: Resolution) -> dict:
+    """The JSON-able record of one geometry (``pattern_sensitivities``): the runner's task."""
+    rec = pattern_sensitivities(d, y_c, u, x_c, h_rp=h_rp, h_d=h_d, resolution=resolution)
+    return {k: plain(v) for k, v in rec.items()}
 
 
 def _select(samples: pd.DataFrame, sample_ids) -> pd.DataFrame:
@@ -431,8 +355,10 @@ def validate_options(workers, out, names: dict | None = None) -> Path:
         raise ValueError(f"{nm['workers']} must be an integer in [1, {MAX_WORKERS}], "
                          f"got {workers!r}")
     o = nm["out"]
-    out = Path(out) if out is not None else DEFAULT_PATH
-    return check_parquet_path(out, o)
+    if out is None or not str(out).strip():
+        raise ValueError(f"{o} must be the output .parquet path (nothing is written inside "
+                         f"the installed package), got {out!r}")
+    return check_parquet_path(Path(out), o)
 
 
 def compute_sensitivities(out: str | Path | None = None, workers: int = 2, *,
@@ -456,24 +382,20 @@ def compute_sensitivities(out: str | Path | None = None, workers: int = 2, *,
     sel = _select(s.samples, sample_ids)
     ids = [int(i) for i in sel["sample_id"]]
     key = cache_key(ids, h_rp, h_d, resolution, s.meta["sha256"])
-    cache = cache_dir(out, key)
-    try:
-        cache.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OSError(f"out: cannot create the cache directory {cache}: "
-                      f"{exc.strerror or exc}") from exc
-    remove_stale_partials(cache, "sample_*.json")
-    records, todo = load_entries(ids, lambda sid: _entry_path(cache, sid),
-                                 lambda path, sid: read_entry(path, key, sid),
-                                 "flowdata sensitivities")
     rows = sel.set_index("sample_id")
+    tasks = [(sid, (float(rows.at[sid, "d"]), float(rows.at[sid, "y_c"]),
+                    float(rows.at[sid, "u"]), float(rows.at[sid, "x_c"]), float(h_rp),
+                    float(h_d), resolution)) for sid in ids]
+    store = task_store(out, key)
     t0 = time.perf_counter()
-    with single_threaded_workers():
-        args = [(sid, float(rows.at[sid, "d"]), float(rows.at[sid, "y_c"]),
-                 float(rows.at[sid, "u"]), float(rows.at[sid, "x_c"]), float(h_rp),
-                 float(h_d), resolution, str(cache), key) for sid in todo]
-        if todo:
-            _run_pool(args, min(workers, len(todo)), records, progress, cache, len(ids))
+    try:
+        store.open()
+    except OSError as exc:
+        raise OSError(f"out: {exc}") from exc
+    records, todo = store.load(ids, _is_record)
+    records.update(run_tasks(sample_task, [t for t in tasks if t[0] in set(todo)],
+                             store=store, workers=workers, progress=progress,
+                             desc="flowdata sensitivities", unit="geometry", resume=False))
     elapsed = time.perf_counter() - t0
     table = []
     for sid in ids:
@@ -503,7 +425,7 @@ def compute_sensitivities(out: str | Path | None = None, workers: int = 2, *,
         "definitions": "rp at fixed d; d at fixed rp (y_c = sign(y_c) rp (d/2 - r) moves "
                        "with d); the sample's u and x_c; free robot in every solve; units "
                        "Pa (per unit rp) and Pa/um",
-        "resolution": asdict(resolution), "cache_key": key, "code_sha256": _code_digest(),
+        "resolution": asdict(resolution), "cache_key": key,
         "mean_seconds_per_geometry": float(np.mean(secs)),
         "total_solve_seconds": float(np.sum(secs)),
         "wall_seconds_this_run": elapsed, "computed_this_run": len(todo),

@@ -32,8 +32,7 @@ import numpy as np
 import pandas as pd
 
 from reprokit import numerical_environment
-
-from .taskcache import write_atomic
+from reprokit.tasks import write_atomic
 
 __all__ = ["SCHEMA_VERSION", "DatasetError", "DATA_DIR", "write_dataset", "write_table",
            "read_dataset", "sha256_file", "check_parquet_path", "check_output_files",

@@ -20,19 +20,44 @@ units in the sensor model; the flow side (stresses in Pa, lengths in um, speeds 
 flowdata's units.
 """
 
-from .estimation.navigation import NavigationEstimator
-from .sensor.design import Fluid, Oscillator, SensorDesign
-from .sensor.euler_maruyama import simulate_em
-from .sensor.exact import simulate_exact
-from .sensor.readings import Readings
-from .sensor.snr import snr_exact, snr_monte_carlo, snr_multiple, snr_single
-from .sensor.theory import reading_mean, reading_variance
-from .study.sensor_array import SensorArray
+from reprokit.paths import configure_numba_cache
+
+configure_numba_cache()  # compiled kernels go to the per-user cache, not beside the sources
+
+from .estimation.efficient import EfficientEstimator  # noqa: E402
+from .estimation.navigation import NavigationEstimator  # noqa: E402
+from .sensor.design import Fluid, Oscillator, SensorDesign  # noqa: E402
+from .sensor.euler_maruyama import simulate_em  # noqa: E402
+from .sensor.exact import simulate_exact  # noqa: E402
+from .sensor.readings import Readings  # noqa: E402
+from .sensor.snr import snr_exact, snr_monte_carlo, snr_multiple, snr_single  # noqa: E402
+from .sensor.theory import reading_mean, reading_variance  # noqa: E402
+from .study.flow import FlowSet, load_flow  # noqa: E402
+from .study.montecarlo import monte_carlo  # noqa: E402
+from .study.sensor_array import SensorArray  # noqa: E402
+from .study.sweep import (  # noqa: E402
+    DesignPoint,
+    SweepConfig,
+    default_grid,
+    design_grid,
+    run_sweep,
+    shortest_times,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "DesignPoint",
+    "EfficientEstimator",
+    "FlowSet",
     "Fluid",
+    "SweepConfig",
+    "default_grid",
+    "design_grid",
+    "load_flow",
+    "monte_carlo",
+    "run_sweep",
+    "shortest_times",
     "NavigationEstimator",
     "SensorArray",
     "Oscillator",

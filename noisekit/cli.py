@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .sensor.constants import REFERENCE_COUNT, REFERENCE_COVERAGE, REFERENCE_SHAPE, ROBOT_RADIUS
 from .sensor.design import Fluid, SensorDesign
 from .sensor.euler_maruyama import simulate_em
 from .sensor.exact import simulate_exact
@@ -62,15 +63,18 @@ def _load_options(p: argparse.ArgumentParser) -> None:
 
 def _design_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("sensor design (SI units)")
-    g.add_argument("--n", type=int, default=30, help="number of sensor sites n (default 30)")
-    g.add_argument("--coverage", type=float, default=0.5,
-                   help="fraction lambda of the robot surface covered by sensors (default 0.5)")
-    g.add_argument("--radius", type=float, default=1e-6, help="robot radius r, m (default 1e-6)")
+    g.add_argument("--n", type=int, default=REFERENCE_COUNT,
+                   help=f"number of sensor sites n (default {REFERENCE_COUNT})")
+    g.add_argument("--coverage", type=float, default=REFERENCE_COVERAGE,
+                   help="fraction lambda of the robot surface covered by sensors (default "
+                        f"{REFERENCE_COVERAGE:g})")
+    g.add_argument("--radius", type=float, default=ROBOT_RADIUS,
+                   help=f"robot radius r, m (default {ROBOT_RADIUS:g})")
     g.add_argument("--size", type=float, default=None,
                    help="sensor size s, m; overrides s^2 = 4 pi r^2 lambda / n")
-    g.add_argument("--shape", type=_shape, default=8.0,
+    g.add_argument("--shape", type=_shape, default=REFERENCE_SHAPE,
                    help="shape factor g: a number or sphere | disk-face-on | disk-edge-on "
-                        "(default 8, disk face-on)")
+                        f"(default {REFERENCE_SHAPE:g}, disk face-on)")
     g.add_argument("--density", type=float, default=1000.0,
                    help="oscillator density, kg/m^3 (default 1000, water)")
     g.add_argument("--stiffness", type=float, default=None,

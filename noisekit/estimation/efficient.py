@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from ..sensor.constants import ROBOT_RADIUS_UM
 from ..validation import require_count, require_positive, require_stress_array
 from .fourier import _coefficients
 from .navigation import check_readings
@@ -48,7 +49,6 @@ from .ties import beats, first_best
 __all__ = ["EfficientEstimator", "SCHEMA_VERSION", "operation_counts"]
 
 SCHEMA_VERSION = 1
-ROBOT_RADIUS_UM = 1.0
 GRID = 64  # matched-filter grid over theta (refined by Newton)
 NEWTON = 4
 #: Lobes of the matched filter whose evidences the posterior compares

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..sensor.constants import ROBOT_RADIUS_UM
 from ..validation import require_count, require_in_range, require_positive, require_stress_array
 from .angular_velocity import _angular_velocity
 from .fourier import DEFAULT_MODES, _coefficients, _feature_vector, _relative_magnitudes
@@ -26,7 +27,6 @@ from .speed import WEIGHTINGS, SpeedRatioFit, fit_speed_ratio, speed
 __all__ = ["NavigationEstimator", "features", "check_readings", "SCHEMA_VERSION"]
 
 SCHEMA_VERSION = 1
-ROBOT_RADIUS_UM = 1.0
 
 
 def check_readings(f, f_next, dt, modes: int, n_sensors: int):

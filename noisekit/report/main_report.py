@@ -7,6 +7,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from reprokit.tasks import worker_pool
+
 from ..sensor.design import SensorDesign
 from ..storage import check_output_folder, write_text_atomic
 from ..study.efficiency import ambiguity_diagnosis, efficiency_study
@@ -16,7 +18,6 @@ from ..study.sweep import (
     SweepConfig,
     check_parallel,
     default_grid,
-    process_pool,
     run_sweep,
     shortest_times,
     submit_designs,
@@ -38,7 +39,7 @@ TRACKING_REALIZATIONS = 10  # noise draws per geometry and window count in the t
 
 def _reference() -> SensorDesign:
     """The reference design of the efficiency, tracking and finite-time stages."""
-    return SensorDesign.from_coverage(30, 0.5, 1e-6)
+    return SensorDesign.reference()
 
 
 def _reproduction_stage(out: Path, seed: int, version: str) -> Path:
@@ -87,24 +88,24 @@ def _run_pooled(stages: dict, grid, config: SweepConfig, workers: int, cache_dir
     """The stages and the sweep's designs on one pool of ``workers`` processes: the stages
     are submitted first; the designs' bound rows are batched here meanwhile, then the
     designs are submitted. Returns ({stage: result}, sweep table)."""
+    import json
     from concurrent.futures import as_completed
 
     from tqdm.auto import tqdm
 
-    with process_pool(workers) as pool:
+    with worker_pool(workers) as pool:
         side = {pool.submit(fn, *args): name for name, (fn, args) in stages.items()}
-        designs = submit_designs(pool, grid, config, cache_dir)
-        done, results = {}, [None] * len(grid)
-        index = {fut: i for i, fut in enumerate(designs)}
-        with tqdm(total=len(side) + len(grid), disable=not progress, unit="task",
-                  desc=f"main job ({len(grid)} designs, {len(side)} other stages)") as bar:
+        keys, records, designs = submit_designs(pool, grid, config, cache_dir)
+        done = {}
+        with tqdm(total=len(side) + len(designs), disable=not progress, unit="task",
+                  desc=f"main job ({len(designs)} designs, {len(side)} other stages)") as bar:
             for fut in as_completed([*side, *designs]):
                 if fut in side:
                     done[side[fut]] = fut.result()
                 else:
-                    results[index[fut]] = fut.result()
+                    records[designs[fut]] = json.loads(fut.result())
                 bar.update()
-    return done, sweep_table(results)
+    return done, sweep_table([records[k] for k in keys])
 
 
 def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=None,

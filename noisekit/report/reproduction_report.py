@@ -15,6 +15,7 @@ import pandas as pd
 
 from ..estimation.evaluation import GROUPS
 from ..estimation.fourier import fourier_coefficients
+from ..sensor.constants import REFERENCE_COUNT, REFERENCE_COVERAGE, REFERENCE_SHAPE, ROBOT_RADIUS
 from ..sensor.design import SensorDesign
 from ..sensor.snr import snr_multiple, to_db
 from ..storage import write_text_atomic
@@ -181,8 +182,9 @@ def comparison_rows(rep: Reproduction, example: dict, snr: dict) -> pd.DataFrame
 
 
 def _snr_numbers() -> dict:
-    design = SensorDesign.from_coverage(30, 0.5, 1e-6, shape_normal=8.0, shape_tangential=8.0)
-    snr_n = snr_multiple(1.0, 30, 0.5, 5e-3, 1e-6, 8.0, 310.0, 1e-3)
+    design = SensorDesign.reference()
+    snr_n = snr_multiple(1.0, REFERENCE_COUNT, REFERENCE_COVERAGE, 5e-3, ROBOT_RADIUS,
+                         REFERENCE_SHAPE, 310.0, 1e-3)
     return {"snr_n": snr_n, "snr_n_db": to_db(snr_n), "gamma": design.gamma(),
             "damping_time": design.damping_time()}
 

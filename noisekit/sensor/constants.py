@@ -18,3 +18,16 @@ SHAPE_FACTORS = {
 
 #: Micrometres per metre: the one place where flow units (um) meet noise units (m).
 MICROMETRE = 1.0e-6
+
+#: The paper's robot radius r, m (a disk in 2D; the stored flow set's ``radius_um``).
+ROBOT_RADIUS = 1.0e-6
+
+#: The same radius in flow units, um.
+ROBOT_RADIUS_UM = 1.0
+
+#: The paper's reference design (its SNR example, section "Sensor Noise"): n = 30 sensors
+#: covering a fraction 0.5 of the robot's surface, shape factor g = 8 (a disk face-on) on
+#: both axes. ``SensorDesign.reference()`` builds it.
+REFERENCE_COUNT = 30
+REFERENCE_COVERAGE = 0.5
+REFERENCE_SHAPE = 8.0

@@ -16,7 +16,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..validation import require_count, require_in_range, require_physical, require_positive
-from .constants import BOLTZMANN, SHAPE_FACTORS, WATER_DENSITY
+from .constants import (
+    BOLTZMANN,
+    REFERENCE_COUNT,
+    REFERENCE_COVERAGE,
+    REFERENCE_SHAPE,
+    ROBOT_RADIUS,
+    SHAPE_FACTORS,
+    WATER_DENSITY,
+)
 
 AXES = ("normal", "tangential")
 
@@ -172,7 +180,8 @@ class SensorDesign:
 
     @classmethod
     def from_coverage(
-        cls, count: int = 30, coverage: float = 0.5, robot_radius: float = 1.0e-6, **kwargs
+        cls, count: int = REFERENCE_COUNT, coverage: float = REFERENCE_COVERAGE,
+        robot_radius: float = ROBOT_RADIUS, **kwargs
     ) -> SensorDesign:
         """n sensors covering a fraction lambda of a robot of radius r: s^2 = 4 pi r^2 lambda/n."""
         count = require_count("count", count, 1)
@@ -180,6 +189,14 @@ class SensorDesign:
         robot_radius = require_physical("robot_radius", robot_radius)
         size = math.sqrt(4.0 * math.pi * robot_radius**2 * coverage / count)
         return cls(size=size, count=count, **kwargs)
+
+    @classmethod
+    def reference(cls, **kwargs) -> SensorDesign:
+        """The paper's reference design: ``REFERENCE_COUNT`` = 30 sensors covering
+        ``REFERENCE_COVERAGE`` = 0.5 of a robot of radius ``ROBOT_RADIUS`` = 1 um, shape
+        factor ``REFERENCE_SHAPE`` = 8 on both axes (``kwargs``: other fields, e.g. fluid)."""
+        kw = {"shape_normal": REFERENCE_SHAPE, "shape_tangential": REFERENCE_SHAPE, **kwargs}
+        return cls.from_coverage(REFERENCE_COUNT, REFERENCE_COVERAGE, ROBOT_RADIUS, **kw)
 
     # --- derived properties (normal axis unless an axis is named) ---------------------------
     @property

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from ..sensor.constants import ROBOT_RADIUS_UM
 from .patterns import sensor_stresses, vessel_modes
 
 __all__ = ["FlowSet", "load_flow"]
@@ -47,10 +48,17 @@ class FlowSet:
 
 
 def load_flow(path=None) -> FlowSet:
-    """Load and validate the stored set (``flowdata.load``) and precompute its modes."""
+    """Load and validate the stored set (``flowdata.load``) and precompute its modes.
+
+    The set must be solved for noisekit's robot (``radius_um`` = ``ROBOT_RADIUS_UM``, 1 um):
+    every design and estimator assumes that radius (ValueError otherwise)."""
     import flowdata
 
     s = flowdata.load(path)
+    radius = s.meta.get("radius_um")
+    if radius != ROBOT_RADIUS_UM:
+        raise ValueError(f"{path or 'the stored flow set'} is solved for a robot of radius "
+                         f"{radius!r} um; noisekit's designs assume {ROBOT_RADIUS_UM} um")
     t = s.table
     modes = vessel_modes(np.stack(t["fn"].to_numpy()), np.stack(t["ft"].to_numpy()))
     samples = t.drop(columns=["fn", "ft"]).set_index("sample_id", drop=False)

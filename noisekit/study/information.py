@@ -67,6 +67,7 @@ from ..estimation.side_flip import (
     wrong_side_probability,
 )
 from ..estimation.surrogate import PatternSurrogate, fit_surrogate
+from ..sensor.constants import ROBOT_RADIUS_UM
 from ..sensor.design import AXES
 from .flow import FlowSet
 from .patterns import vessel_modes
@@ -76,7 +77,6 @@ __all__ = ["SENSITIVITY_MODES", "mode_sensitivities", "bounds_per_geometry", "bo
            "bound_rows"]
 
 SENSITIVITY_MODES = 24
-ROBOT_RADIUS_UM = 1.0
 
 
 def _wall_frame_modes(modes: np.ndarray, phi_wall: np.ndarray) -> np.ndarray:

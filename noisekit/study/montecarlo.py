@@ -117,7 +117,7 @@ def efficient_on_array(flow: FlowSet, array: SensorArray, modes: int = 6,
 def _count_design(n: int):
     from ..sensor.design import SensorDesign
 
-    return SensorDesign.from_coverage(n, 0.5, 1e-6)
+    return SensorDesign.from_coverage(n)  # the reference coverage and robot radius
 
 
 @lru_cache(maxsize=64)

@@ -80,6 +80,7 @@ from ..estimation.fourier import DEFAULT_MODES, DEFAULT_SENSORS, _coefficients
 from ..estimation.navigation import NavigationEstimator
 from ..estimation.orientation import angle_error
 from ..estimation.speed import speed as speed_from_ratio
+from ..sensor.constants import ROBOT_RADIUS_UM
 from ..sensor.design import SensorDesign
 from ..validation import require_count, require_physical, require_seed
 from .flow import FlowSet, load_flow
@@ -104,7 +105,6 @@ PATTERN_MODES = 359  # all modes of the 720 stored angles but the Nyquist one
 PAIR_TOLERANCE = 1e-9  # s: a stored state this close to t - dt is used as it is
 #: The paper's ellipse (section "Elongated Robots"): a = 1.3 um, b = r^(3/2) / sqrt(a), r = 1.
 PAPER_ELLIPSE_AXES = (1.3, 1.0 / math.sqrt(1.3))
-ROBOT_RADIUS_UM = 1.0
 NOISE_TIMES = (5e-3, 2e-2)  # s, the averaging times of the noise spreads
 NOISE_REALIZATIONS = 30
 #: s: the curved vessel's states with noise spreads: straight part, bump, bend
@@ -493,7 +493,7 @@ def locomotion_analysis(df: pd.DataFrame, est: ScenarioEstimators,
       and 2T, the extrapolation's sqrt(w1^2 + w2^2) sd(T), and both relative to the
       passive pattern's RMS.
     """
-    design = design if design is not None else SensorDesign.from_coverage(30, 0.5, 1e-6)
+    design = design if design is not None else SensorDesign.reference()
     rob = df[df["role"] == "robot"].sort_values(["case", "state"], kind="stable")
     static, traj, companion = {}, {}, {}
     for case, rows in rob.groupby("case", sort=False):
@@ -620,7 +620,7 @@ def noise_spread(e: pd.DataFrame, df: pd.DataFrame, est: ScenarioEstimators,
     """
     realizations = require_count("realizations", realizations, 1)
     seed = require_seed("seed", seed)
-    design = design if design is not None else SensorDesign.from_coverage(30, 0.5, 1e-6)
+    design = design if design is not None else SensorDesign.reference()
     rows = e[np.isfinite(e["paper_omega"])]
     if at_times is not None and len(rows):
         t = rows["time"].to_numpy()

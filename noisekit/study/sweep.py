@@ -3,11 +3,13 @@
 Each grid point (n, coverage or size, shape factor g, averaging time t, flow-speed scale,
 rotation) becomes one task: the Monte Carlo of :mod:`noisekit.study.montecarlo` on the test split
 and its noise-free floor (the same array with ``noise=False``), summarised to one row per
-estimator variant. Tasks run on a local process pool (default) or on a Dask distributed
-cluster (``scheduler="tcp://..."``, or a ``distributed.Client``). The noise of a task depends
-only on the seed and n, never on the worker, the order or the grid, so every back end gives
-identical tables. A ``cache_dir`` keeps each finished task as JSON, keyed by a hash of its
-inputs, so an interrupted sweep resumes where it stopped.
+estimator variant. Tasks run through ``reprokit.tasks.run_tasks``: in this process, on a
+local pool of spawned processes (default) or on a Dask distributed cluster
+(``scheduler="tcp://..."``, or a ``distributed.Client``). The noise of a task depends only on
+the seed and n, never on the worker, the order or the grid, so every back end gives
+identical tables. A ``cache_dir`` keeps each finished design as a checksummed entry, keyed
+(``design_key``) by its inputs and the code fingerprint of the modules it imports, so an
+interrupted sweep resumes where it stopped.
 """
 
 from __future__ import annotations
@@ -17,16 +19,23 @@ import hashlib
 import json
 import math
 import os
-import warnings
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from reprokit.tasks import (
+    SCHEDULER_SCHEMES,
+    THREAD_VARS,
+    TaskStore,
+    run_tasks,
+    submit_task,
+    task_key,
+)
+
+from ..sensor.constants import REFERENCE_COUNT, REFERENCE_COVERAGE, REFERENCE_SHAPE, ROBOT_RADIUS
 from ..sensor.design import Fluid, SensorDesign
-from ..storage import write_text_atomic
 from ..validation import (
     require_bool,
     require_count,
@@ -36,8 +45,8 @@ from ..validation import (
 )
 
 __all__ = ["DesignPoint", "SweepConfig", "design_grid", "default_grid", "run_design", "run_sweep",
-           "shortest_times", "limit_blas_threads", "process_pool", "submit_designs",
-           "sweep_table", "FLOOR_METRICS", "TARGETS"]
+           "shortest_times", "limit_blas_threads", "submit_designs", "design_key",
+           "design_store", "sweep_table", "check_parallel", "FLOOR_METRICS", "TARGETS"]
 
 FLOOR_METRICS = ("wall_direction_mean_error_deg", "motion_direction_correct_fraction",
                  "rp_rms", "diameter_rms", "distance_rms", "omega_mean_abs_error",
@@ -54,7 +63,6 @@ TARGETS = (
     ("rp_rms_van_trees", 0.05), ("rp_rms_van_trees", 0.1), ("diameter_rms_van_trees", 0.5),
     ("speed_mean_rel_error", 0.2),
 )
-ROBOT_RADIUS = 1e-6  # m
 #: Columns of a design record that describe the design, not an estimator.
 DESIGN_KEYS = ("sensor_size", "realizations", "seed", "snr_analytic", "snr_analytic_db",
                "snr_mc", "snr_mc_low", "snr_mc_high", "distance_travelled_um",
@@ -67,9 +75,9 @@ class DesignPoint:
 
     n: int
     time: float
-    coverage: float | None = 0.5
+    coverage: float | None = REFERENCE_COVERAGE
     size: float | None = None
-    shape: float = 8.0
+    shape: float = REFERENCE_SHAPE
     speed_scale: float = 1.0
     rotation: bool = True
 
@@ -121,7 +129,9 @@ class SweepConfig:
 DEFAULT_TIMES = (1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0,
                  50.0)
 DEFAULT_COUNTS = (15, 20, 30, 45, 60, 90)
-REFERENCE = dict(n=30, coverage=0.5, shape=8.0, speed_scale=1.0)  # the paper's SNR design
+#: The paper's reference design as a grid point's fields (``SensorDesign.reference``).
+REFERENCE = dict(n=REFERENCE_COUNT, coverage=REFERENCE_COVERAGE, shape=REFERENCE_SHAPE,
+                 speed_scale=1.0)
 
 
 def default_grid(times=DEFAULT_TIMES) -> list[DesignPoint]:
@@ -130,14 +140,15 @@ def default_grid(times=DEFAULT_TIMES) -> list[DesignPoint]:
     scale at the reference design; all over ``times``."""
     rot = (True, False)
     pts = design_grid(n=DEFAULT_COUNTS, time=times, rotation=rot)
-    pts += design_grid(n=(30,), coverage=(0.1, 0.25, 1.0), time=times, rotation=rot)
-    pts += design_grid(n=(30,), shape=(16.0 / 3.0, 3.0 * math.pi), time=times, rotation=rot)
-    pts += design_grid(n=(30,), speed_scale=(0.5, 2.0, 5.0), time=times, rotation=rot)
+    pts += design_grid(coverage=(0.1, 0.25, 1.0), time=times, rotation=rot)
+    pts += design_grid(shape=(16.0 / 3.0, 3.0 * math.pi), time=times, rotation=rot)
+    pts += design_grid(speed_scale=(0.5, 2.0, 5.0), time=times, rotation=rot)
     return pts
 
 
-def design_grid(n=(30,), time=(5e-3,), coverage=(0.5,), shape=(8.0,), speed_scale=(1.0,),
-                rotation=(True,), size=None) -> list[DesignPoint]:
+def design_grid(n=(REFERENCE_COUNT,), time=(5e-3,), coverage=(REFERENCE_COVERAGE,),
+                shape=(REFERENCE_SHAPE,), speed_scale=(1.0,), rotation=(True,),
+                size=None) -> list[DesignPoint]:
     """All combinations (``size`` values, if given, replace the coverages)."""
     n, time, shape, speed_scale, rotation = (
         _grid_values(k, v) for k, v in [("n", n), ("time", time), ("shape", shape),
@@ -171,63 +182,42 @@ def _flow(path):
     return _FLOW_CACHE[path]
 
 
-#: The noisekit sources a design's records can depend on: the layers up to the studies
-#: (tests/test_layers.py: they never import the presentation layer or the command line, so
-#: an edit to a report page or the CLI keeps the sweep's cache).
-DIGEST_SOURCES = ("validation.py", "storage.py", "sensor", "estimation", "study")
+#: The module of the design task: a cache key holds the code of every module it imports
+#: (the layers up to the studies and the flowdata loaders they use; tests/test_layers.py:
+#: never the presentation layer or the command line, so an edit to a report page or the
+#: CLI keeps the sweep's cache).
+SWEEP_ROOTS = ("noisekit.study.sweep",)
+CACHE_FORMAT = "noisekit-sweep-v2"
 
 
 @functools.cache
-def code_digest() -> str:
-    """SHA-256 of the noisekit sources of ``DIGEST_SOURCES``: a cached result is reused only
-    by the same code."""
-    package = Path(__file__).resolve().parents[1]
-    h = hashlib.sha256()
-    for path in sorted(p for name in DIGEST_SOURCES
-                       for p in ([package / name] if name.endswith(".py")
-                                 else (package / name).rglob("*.py"))):
-        h.update(path.relative_to(package).as_posix().encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()
+def code_key() -> str:
+    """The run part of every design's key: the format, the package versions and the code
+    fingerprint of every module the design task imports (``reprokit.tasks.task_key``)."""
+    return task_key(CACHE_FORMAT, {}, SWEEP_ROOTS)
 
 
-def task_key(point: DesignPoint, config: SweepConfig) -> str:
-    """Cache key of one task: every input (the design, the configuration, the SHA-256 of the
-    stored flow set it reads) and the code that computes it."""
+def design_key(point: DesignPoint, config: SweepConfig) -> str:
+    """Cache key of one design: every input (the design, the configuration, the SHA-256 of
+    the stored flow set it reads) and the code that computes it (``code_key``)."""
     blob = json.dumps({"point": asdict(point), "config": asdict(config),
                        "flow_sha256": _flow(config.flow_path).meta.get("sha256"),
-                       "code": code_digest()}, sort_keys=True, default=str)
+                       "code": code_key()}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
-CACHE_SCHEMA = 1
+def design_store(cache_dir) -> TaskStore:
+    """The sweep's entries in ``cache_dir``: ``design_<key>.json``, one per design."""
+    return TaskStore(Path(cache_dir), CACHE_FORMAT, code_key(), "design", "design sweep")
 
 
-def _records_digest(records: list[dict]) -> str:
-    return hashlib.sha256(json.dumps(records, sort_keys=True).encode()).hexdigest()
+def encode_records(records: list[dict]) -> bytes:
+    """A design's records as JSON (numpy scalars as floats; NaN kept, as the table has it)."""
+    return json.dumps(records, default=float).encode()
 
 
-def read_cache_entry(path: Path, key: str) -> list[dict] | None:
-    """The records of a finished task, or None when the entry is missing or not intact.
-
-    An entry is intact when it parses, has this schema and key, and its records match their
-    SHA-256; anything else (truncated, edited, another version) is reported with a warning
-    and recomputed, never trusted and never blocking.
-    """
-    if not path.exists():
-        return None
-    try:
-        entry = json.loads(path.read_text())
-        intact = (isinstance(entry, dict) and entry.get("schema") == CACHE_SCHEMA
-                  and entry.get("key") == key and isinstance(entry.get("records"), list)
-                  and entry.get("sha256") == _records_digest(entry["records"]))
-    except (ValueError, TypeError, OSError, UnicodeDecodeError):
-        intact = False
-    if intact:
-        return entry["records"]
-    warnings.warn(f"sweep cache entry {path} is damaged or stale; recomputing it",
-                  RuntimeWarning, stacklevel=3)
-    return None
+def _is_records(payload) -> bool:
+    return isinstance(payload, list) and all(isinstance(r, dict) for r in payload)
 
 
 def bound_records(points, config: SweepConfig) -> list[dict]:
@@ -288,59 +278,61 @@ def run_design(point: DesignPoint, config: SweepConfig, bound: dict | None = Non
     return records
 
 
-def _run_cached(point: DesignPoint, config: SweepConfig, cache_dir: str | None,
-                bound: dict | None = None) -> list[dict]:
-    if cache_dir is None:
-        return run_design(point, config, bound)
-    key = task_key(point, config)
-    path = Path(cache_dir) / f"{key}.json"
-    records = read_cache_entry(path, key)
-    if records is not None:
-        return records
-    # JSON round trip first, so that the digest covers exactly what a later read parses
-    records = json.loads(json.dumps(run_design(point, config, bound), default=float))
-    write_text_atomic(path, json.dumps({"schema": CACHE_SCHEMA, "key": key,
-                                        "point": asdict(point), "records": records,
-                                        "sha256": _records_digest(records)}))
-    return records
-
-
 def run_sweep(points, config: SweepConfig = SweepConfig(), *, workers: int | None = None,
               scheduler=None, cache_dir: str | None = None, progress: bool = True
               ) -> pd.DataFrame:
     """Run every design of ``points``; the table has one row per (design, variant), in the
-    order of ``points``. ``workers``: local processes (default: CPU count; 1 runs in this
-    process); ``scheduler``: a Dask scheduler address or ``distributed.Client``."""
+    order of ``points``. ``workers``: local spawned processes (default: CPU count; the table
+    is bit-identical for any count; 0 runs in this process, for debugging: its BLAS may
+    differ in the last bits); ``scheduler``: a Dask scheduler address or
+    ``distributed.Client``;
+    ``cache_dir``: finished designs kept there (``reprokit.tasks``), so a rerun resumes."""
     points = list(points)
     if not points or not all(isinstance(p, DesignPoint) for p in points):
         raise ValueError("points must hold at least one DesignPoint, and only DesignPoints")
     if not isinstance(config, SweepConfig):
         raise ValueError(f"config must be a SweepConfig; got {type(config).__name__}")
-    workers = check_parallel(workers, scheduler)
-    if scheduler is not None:  # connect first: an unreachable scheduler fails before any work
-        results = _run_dask(points, config, scheduler, cache_dir, progress,
-                            lambda: _bounds_to_compute(points, config, cache_dir))
-    else:
-        results = _run_local(points, config, workers, cache_dir, progress,
-                             _bounds_to_compute(points, config, cache_dir))
-    return sweep_table(results)
+    workers = 0 if workers == 0 else check_parallel(workers, scheduler)
+    keys, tasks = _design_tasks(points, config)
+    store = None if cache_dir is None else design_store(cache_dir)
+    records = {}
+    if store is not None:
+        records, todo = store.open().load(list(tasks), _is_records)
+        tasks = {k: tasks[k] for k in todo}
+
+    def with_bounds(todo):  # the bound rows, batched here once connected (one per design)
+        rows = bound_records([tasks[k][0] for k in todo], config)
+        return {k: (*tasks[k][:2], row) for k, row in zip(todo, rows, strict=True)}
+
+    records.update(run_tasks(run_design, list(tasks.items()), store=store, workers=workers,
+                             scheduler=scheduler, progress=progress, desc="design sweep",
+                             unit="design", encode=encode_records, resume=False,
+                             prepare=with_bounds))
+    return sweep_table([records[k] for k in keys])
 
 
-def _bounds_to_compute(points, config: SweepConfig, cache_dir: str | None) -> list:
-    """The bound rows of the designs without a cache entry, batched here in one go (a design
-    whose entry turns out damaged computes its own; the rows do not depend on the batch)."""
-    todo = [i for i, p in enumerate(points) if cache_dir is None
-            or not (Path(cache_dir) / f"{task_key(p, config)}.json").exists()]
-    bounds: list = [None] * len(points)
+def _design_tasks(points, config) -> tuple[list, dict]:
+    """The key of every point (in order) and one task per distinct key."""
+    keys = [design_key(p, config) for p in points]
+    return keys, {k: (p, config, None) for k, p in zip(keys, points, strict=True)}
+
+
+def submit_designs(pool, points, config: SweepConfig, cache_dir: str | None):
+    """Submit the designs of ``points`` without a cache entry to ``pool`` (a
+    ``reprokit.tasks.worker_pool``, which may run other tasks too), their bound rows
+    batched here first. Returns ``(keys, records, futures)``: every point's design key in
+    order, the cached records by key, and {future: key} of the submitted designs (a
+    future's result is the design's payload, ``json.loads`` gives its records)."""
+    keys, tasks = _design_tasks(points, config)
+    store = None if cache_dir is None else design_store(cache_dir).open()
+    records, todo = ({}, list(tasks)) if store is None else store.load(list(tasks), _is_records)
+    futures = {}
     if todo:
-        for i, row in zip(todo, bound_records([points[i] for i in todo], config), strict=True):
-            bounds[i] = row
-    return bounds
-
-
-SCHEDULER_SCHEMES = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
-#: Seconds to wait for a Dask scheduler before giving up with a clear error.
-CONNECT_TIMEOUT = 10
+        rows = bound_records([tasks[k][0] for k in todo], config)
+        futures = {submit_task(pool, run_design, k, (*tasks[k][:2], row), store,
+                               encode_records): k
+                   for k, row in zip(todo, rows, strict=True)}
+    return keys, records, futures
 
 
 def check_parallel(workers, scheduler) -> int:
@@ -358,66 +350,9 @@ def check_parallel(workers, scheduler) -> int:
     return workers
 
 
-def _bar(total: int, progress: bool, desc: str):
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, disable=not progress, desc=desc, unit="design")
-
-
-def _run_local(points, config, workers, cache_dir, progress, bounds):
-    results = [None] * len(points)
-    with _bar(len(points), progress, "design sweep") as bar:
-        if workers == 1:
-            for i, p in enumerate(points):
-                results[i] = _run_cached(p, config, cache_dir, bounds[i])
-                bar.update()
-            return results
-        from concurrent.futures import as_completed
-
-        with process_pool(workers) as pool:
-            futures = submit_designs(pool, points, config, cache_dir, bounds)
-            index = {fut: i for i, fut in enumerate(futures)}
-            for fut in as_completed(futures):
-                results[index[fut]] = fut.result()
-                bar.update()
-    return results
-
-
-def submit_designs(pool, points, config: SweepConfig, cache_dir: str | None,
-                   bounds: list | None = None) -> list:
-    """Submit every design of ``points`` to ``pool`` (a :func:`process_pool`, which may run
-    other tasks too); returns one future per design, in the order of ``points``, whose result
-    is that design's records (:func:`run_design`, through the cache). ``bounds``: the batched
-    bound rows (default: computed here, in this process, for the designs without an entry)."""
-    if bounds is None:
-        bounds = _bounds_to_compute(points, config, cache_dir)
-    return [pool.submit(_run_cached, p, config, cache_dir, bounds[i])
-            for i, p in enumerate(points)]
-
-
 def sweep_table(results) -> pd.DataFrame:
     """The sweep table from each design's records, in the order of the designs."""
     return pd.DataFrame([r for res in results for r in res])
-
-
-@contextmanager
-def process_pool(workers: int):
-    """A pool of ``workers`` spawned processes with one BLAS thread each.
-
-    One BLAS thread per worker process: the tasks are small matrix products, for which a
-    multithreaded BLAS on top of process parallelism only oversubscribes the cores
-    (measured: 2.6x the CPU time for the same work, benchmarks/bench_design.py). Spawned,
-    not forked, so that a worker starts from a clean interpreter whatever threads this
-    process runs.
-    """
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
-    from flowdata.taskcache import single_threaded_workers
-
-    with single_threaded_workers(), ProcessPoolExecutor(
-            max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        yield pool
 
 
 #: Thread-count setters of the OpenBLAS builds that numpy and scipy bundle (and a system one).
@@ -439,8 +374,6 @@ def limit_blas_threads(threads: int = 1) -> list[str]:
     import ctypes
 
     threads = require_count("threads", threads)
-    from flowdata.taskcache import THREAD_VARS
-
     os.environ.update(dict.fromkeys(THREAD_VARS, str(threads)))
     import numpy.linalg  # noqa: F401  (load both bundled BLAS libraries, then set them)
     import scipy.linalg  # noqa: F401
@@ -464,37 +397,6 @@ def limit_blas_threads(threads: int = 1) -> list[str]:
                 done.append(path)
                 break
     return done
-
-
-def _run_dask(points, config, scheduler, cache_dir, progress, bounds):
-    """``bounds``: a callable giving the batched bound rows, called once connected."""
-    try:
-        from distributed import Client, as_completed
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ValueError("scheduler needs the optional dependency dask[distributed] "
-                         "(pip install 'noisekit[cluster]')") from exc
-    if isinstance(scheduler, Client):
-        client = scheduler
-    else:
-        try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
-        except (OSError, TimeoutError) as exc:
-            raise OSError(f"scheduler {scheduler} is unreachable (no answer within "
-                          f"{CONNECT_TIMEOUT} s): {exc}") from None
-    try:
-        bounds = bounds()
-        futures = client.map(_run_cached, points, [config] * len(points),
-                             [cache_dir] * len(points), bounds, pure=False)
-        index = {f.key: i for i, f in enumerate(futures)}
-        results = [None] * len(points)
-        with _bar(len(points), progress, "design sweep (dask)") as bar:
-            for fut in as_completed(futures):
-                results[index[fut.key]] = fut.result()
-                bar.update()
-        return results
-    finally:
-        if client is not scheduler:
-            client.close()
 
 
 def shortest_times(table: pd.DataFrame, targets: dict | None = None) -> pd.DataFrame:

@@ -103,9 +103,13 @@ def test_generate_checks_every_option_before_writing(capsys, tmp_path):
                        (["--workers", "0"], "--workers"), (["--workers", "1000"], "--workers"),
                        (["--seed", "-1"], "--seed"), (["--seed", "nan"], "--seed"),
                        (["--out", str(tmp_path)], "--out"),
-                       (["--out", str(tmp_path / "s.csv")], "--out")):
+                       (["--out", str(tmp_path / "s.csv")], "--out"),
+                       (["--out", ""], "--out must be the output .parquet path")):
         _fails(capsys, ["generate", "--samples", "2", "--motion-pairs", "0",
                         "--out", str(tmp_path / "d" / "s.parquet")] + argv, name)
+    # no default output: the stored set inside the package is never the target by default
+    for command in ("generate", "sensitivities"):
+        _fails(capsys, [command], "--out")
     assert list(tmp_path.iterdir()) == []
 
 

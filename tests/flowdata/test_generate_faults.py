@@ -7,6 +7,7 @@ Fixed seeds: kill points from ``numpy.random.default_rng(KILL_SEED)``, damaged e
 ``numpy.random.default_rng(CORRUPT_SEED)``; the data seed is 7.
 """
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -22,11 +23,11 @@ import pytest
 
 import flowdata
 from flowdata.generate import (
-    CacheEntryError,
+    EntryError,
     cache_dir,
     cache_key,
     generate,
-    read_task,
+    task_store,
 )
 from flowdata.store import DatasetError
 
@@ -153,25 +154,27 @@ KINDS = {"truncate": "truncated|header|payload bytes", "flip": "SHA-256|header",
          "edit": "SHA-256|payload bytes", "no-checksum": "no SHA-256", "empty": "no header"}
 
 
-def test_read_task_refuses_every_kind_of_damage(reference, tmp_path):
+def test_an_entry_with_any_kind_of_damage_is_refused(reference, tmp_path):
     ref_out, _, _ = reference
     key = cache_key(4, 1, 7, CHEAP)
-    src = cache_dir(ref_out, 7, key) / "task_00004.json"  # the motion pair
-    good = read_task(src, key, 4)
+    src = task_store(ref_out, 7, key).path(4)  # the motion pair
+    assert src == cache_dir(ref_out, 7, key) / "task_00004.json"
+    good = task_store(ref_out, 7, key).read(4)
     assert [r["split"] for r in good] == ["motion_t0", "motion_t1"]
     rng = np.random.default_rng(CORRUPT_SEED)
+    store = task_store(tmp_path / "s.parquet", 7, key).open()
     for how, reason in KINDS.items():
-        p = tmp_path / f"{how}.json"
+        p = store.path(4)
         p.write_bytes(src.read_bytes())
         _damage(p, how, rng)
-        with pytest.raises(CacheEntryError, match=reason):
-            read_task(p, key, 4)
-    p = tmp_path / "copy.json"
-    p.write_bytes(src.read_bytes())
-    with pytest.raises(CacheEntryError, match="task"):  # another task's entry
-        read_task(p, key, 3)
-    with pytest.raises(CacheEntryError, match="key"):  # another run's entry
-        read_task(p, cache_key(5, 1, 7, CHEAP), 4)
+        with pytest.raises(EntryError, match=reason):
+            store.read(4)
+    store.path(3).write_bytes(src.read_bytes())
+    with pytest.raises(EntryError, match="id"):  # another task's entry
+        store.read(3)
+    store.path(4).write_bytes(src.read_bytes())
+    with pytest.raises(EntryError, match="key"):  # another run's entry
+        dataclasses.replace(store, key=cache_key(5, 1, 7, CHEAP)).read(4)
 
 
 def test_damaged_cache_entries_are_recomputed_with_a_warning(reference, tmp_path):
@@ -201,7 +204,7 @@ def test_damaged_cache_entries_are_recomputed_with_a_warning(reference, tmp_path
     assert len([w for w in rec if "recomputing" in str(w.message)]) == 5
     assert meta["sha256"] == ref_sha and _sha(out) == ref_sha
     for k in range(5):
-        read_task(dst / f"task_{k:05d}.json", key, k)  # repaired
+        task_store(out, 7, key).read(k)  # repaired
     assert not list(dst.glob("*.partial*"))
     assert len(list(dst.glob(f"{blocked.name}.broken-*"))) == 1  # moved aside, not deleted
 
@@ -225,11 +228,16 @@ def test_cache_is_keyed_on_every_setting(tmp_path):
 
 
 def test_cache_key_follows_the_code(monkeypatch):
-    import flowdata.generate as g
+    import reprokit.tasks as t
+    from flowdata.generate import COMPUTE_ROOTS
 
-    before = g.cache_key(3, 1, 7, CHEAP)
-    monkeypatch.setattr(g, "code_digest", lambda: "0" * 64)
-    assert g.cache_key(3, 1, 7, CHEAP) != before
+    before = cache_key(3, 1, 7, CHEAP)
+    seen = []
+    monkeypatch.setattr(t, "code_fingerprint", lambda mods: seen.extend(mods) or "0" * 64)
+    assert cache_key(3, 1, 7, CHEAP) != before
+    # the modules of the solve are fingerprinted, found from the task's own module
+    assert {*COMPUTE_ROOTS, "flowdata.solver", "flowdata.sampling", "flowdata.geometry",
+            "flowdata.quadrature", "flowdata.vessel"} <= set(seen)
 
 
 def test_options_are_checked_before_anything_is_written(tmp_path):

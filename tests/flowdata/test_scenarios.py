@@ -213,10 +213,13 @@ def _fails(capsys, argv, text):
 
 
 def test_cli_scenario_errors(capsys, tmp_path):
-    _fails(capsys, ["scenario", "nope"], "NAME must be one of")
-    _fails(capsys, ["scenario"], "NAME")
-    _fails(capsys, ["scenario", "ellipse", "--workers", "0"], "--workers")
-    _fails(capsys, ["scenario", "ellipse", "--workers", "x"], "--workers")
+    out = ["--out", str(tmp_path / "o")]
+    _fails(capsys, ["scenario", "nope", *out], "NAME must be one of")
+    _fails(capsys, ["scenario", *out], "NAME")
+    _fails(capsys, ["scenario", "ellipse"], "--out")  # required: never the package's folder
+    _fails(capsys, ["scenario", "ellipse", "--out", ""], "--out must be the output directory")
+    _fails(capsys, ["scenario", "ellipse", "--workers", "0", *out], "--workers")
+    _fails(capsys, ["scenario", "ellipse", "--workers", "x", *out], "--workers")
     f = tmp_path / "file"
     f.write_text("x")
     _fails(capsys, ["scenario", "ellipse", "--out", str(f)], "--out")
@@ -230,6 +233,6 @@ def test_cli_scenario_help_names_every_option(capsys):
         main(["scenario", "--help"])
     assert exc.value.code == 0
     out = " ".join(capsys.readouterr().out.split())
-    for text in ("NAME", "--out", "flowdata/data/scenarios/", "--workers", "default 2",
+    for text in ("NAME", "--out", "required", "installed package", "--workers", "default 2",
                  "--json", *STORED):
         assert text in out

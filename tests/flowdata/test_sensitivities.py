@@ -178,33 +178,24 @@ def test_cli_help_and_option_errors(capsys, tmp_path):
     with pytest.raises(SystemExit):
         main(["sensitivities", "--help"])
     text = capsys.readouterr().out
-    for word in ("--out", "--workers", "--json", "default", "um", "sensitivities.parquet"):
+    for word in ("--out", "--workers", "--json", "default", "um", ".parquet"):
         assert word in text
-    assert main(["sensitivities", "--workers", "0", "--json"]) == 2
+    assert main(["sensitivities", "--workers", "0", "--out", str(tmp_path / "s.parquet"),
+                 "--json"]) == 2
     assert "workers" in json.loads(capsys.readouterr().out)["error"]
     assert main(["sensitivities", "--out", str(tmp_path / "x.csv")]) == 2
     assert ".parquet" in capsys.readouterr().err
 
 
 def test_cache_key_covers_the_modules_that_compute_an_entry():
-    """Every flowdata module imported by a COMPUTE_SOURCES module (except the pipeline's own
-    storage and loader imports, whose output is keyed otherwise) is in COMPUTE_SOURCES."""
-    import ast
-    from pathlib import Path
+    """The key fingerprints every flowdata module the task imports, found from its own
+    module (reprokit.fingerprint.import_closure), not from a hand-kept list."""
+    from flowdata.sensitivities import COMPUTE_ROOTS
+    from reprokit.fingerprint import import_closure
 
-    from flowdata.sensitivities import COMPUTE_SOURCES
-
-    pkg = Path(flowdata.__file__).parent
-    keyed_otherwise = {"__init__.py", "store.py", "dataset.py", "sampling.py"}  # version,
-    # storage, the sample set (its SHA-256) and N_PHI are keyed by value
-    for name in COMPUTE_SOURCES:
-        tree = ast.parse((pkg / name).read_text())
-        for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom) and node.level == 1:
-                mod = f"{node.module}.py" if node.module else "__init__.py"
-                allowed = COMPUTE_SOURCES + tuple(keyed_otherwise if name ==
-                                                  "sensitivities.py" else ())
-                assert mod in allowed, (name, mod)
+    found = set(import_closure(COMPUTE_ROOTS, ("flowdata", "reprokit")))
+    assert {"flowdata.sensitivities", "flowdata.vessel", "flowdata.solver", "flowdata.geometry",
+            "flowdata.quadrature", "flowdata.stokes", "flowdata.sampling"} <= found
 
 
 def _pool_workers(pid: int) -> list[int]:

@@ -21,15 +21,19 @@ def test_sweep_is_independent_of_workers_order_and_backend(tmp_path):
     cfg = SweepConfig(realizations=3, max_samples=20, seed=4)
     one = run_sweep(pts, cfg, workers=1, progress=False)
     two = run_sweep(pts, cfg, workers=2, progress=False)
-    pd.testing.assert_frame_equal(one, two)
-    rev = run_sweep(pts[::-1], cfg, workers=1, progress=False)
+    pd.testing.assert_frame_equal(one, two, check_exact=True)  # spawned workers, any count
+    rev = run_sweep(pts[::-1], cfg, workers=2, progress=False)
     key = ["n", "time", "variant"]
     pd.testing.assert_frame_equal(one.sort_values(key).reset_index(drop=True),
-                                  rev.sort_values(key).reset_index(drop=True))
-    cached = run_sweep(pts, cfg, workers=1, progress=False, cache_dir=str(tmp_path))
+                                  rev.sort_values(key).reset_index(drop=True),
+                                  check_exact=True)
+    cached = run_sweep(pts, cfg, workers=2, progress=False, cache_dir=str(tmp_path))
     again = run_sweep(pts, cfg, workers=1, progress=False, cache_dir=str(tmp_path))
-    pd.testing.assert_frame_equal(one, cached)
-    pd.testing.assert_frame_equal(one, again)
+    pd.testing.assert_frame_equal(one, cached, check_exact=True)
+    pd.testing.assert_frame_equal(one, again, check_exact=True)
+    # in this process (workers=0, for debugging) the same numbers to rounding
+    here = run_sweep(pts, cfg, workers=0, progress=False)
+    pd.testing.assert_frame_equal(one, here, rtol=1e-6)  # 4-ulp moves: <= 1e-7 (test_ties)
 
 
 def test_sweep_on_a_dask_local_cluster_matches_the_local_run():
@@ -142,27 +146,17 @@ print(len(done))
     assert int(run.stdout) >= 1
 
 
-def test_code_digest_covers_the_layers_below_the_pages_and_nothing_above():
-    """The sweep's cache key follows every source a design's records can depend on (the
-    layers up to the studies) and no page or command-line module, whose edits keep the
-    cache (the layer rule, tests/test_layers.py, keeps the studies from importing them)."""
-    import hashlib
-    from pathlib import Path
+def test_cache_key_covers_the_layers_below_the_pages_and_nothing_above():
+    """The sweep's cache key fingerprints every module a design's records can depend on
+    (found from the design task's module through its imports: the layers up to the
+    studies and the flowdata loaders) and no page or command-line module, whose edits keep
+    the cache (the layer rule, tests/test_layers.py, keeps the studies from importing
+    them)."""
+    from noisekit.study.sweep import SWEEP_ROOTS
+    from reprokit.fingerprint import import_closure
 
-    import noisekit
-    from noisekit.study.sweep import DIGEST_SOURCES, code_digest
-
-    package = Path(noisekit.__file__).parent
-    covered = {p.relative_to(package).as_posix() for name in DIGEST_SOURCES
-               for p in ([package / name] if name.endswith(".py")
-                         else (package / name).rglob("*.py"))}
-    every = {p.relative_to(package).as_posix() for p in package.rglob("*.py")}
-    left_out = every - covered
-    assert all(p.startswith("report/") or p in ("cli.py", "__init__.py") for p in left_out)
-    assert {"study/sweep.py", "study/montecarlo.py", "estimation/efficient.py",
-            "sensor/theory.py", "validation.py"} <= covered
-    h = hashlib.sha256()  # the digest is that of exactly the covered files, in path order
-    for rel in sorted(covered):
-        h.update(rel.encode())
-        h.update((package / rel).read_bytes())
-    assert code_digest() == h.hexdigest()
+    covered = set(import_closure(SWEEP_ROOTS, ("noisekit", "flowdata", "reprokit")))
+    assert {"noisekit.study.sweep", "noisekit.study.montecarlo",
+            "noisekit.estimation.efficient", "noisekit.sensor.theory", "noisekit.validation",
+            "flowdata.dataset"} <= covered
+    assert not [m for m in covered if m.startswith(("noisekit.report", "noisekit.cli"))]

@@ -29,7 +29,7 @@ import pytest
 from noisekit.report.tables import TableError, load_table
 from noisekit.storage import file_sha256
 from noisekit.study.flow import load_flow
-from noisekit.study.sweep import SweepConfig, design_grid, read_cache_entry, run_sweep, task_key
+from noisekit.study.sweep import SweepConfig, design_grid, design_key, design_store, run_sweep
 
 ARGS = ["design", "--n", "15", "--time", "1e-2,0.1,1", "--rotation", "off",
         "--realizations", "1", "--max-samples", "3", "--workers", "1", "--quiet", "--json"]
@@ -92,13 +92,19 @@ def test_killed_sweeps_resume_to_the_identical_table(tmp_path):
         assert _digest(out / name) == digest, name
 
 
-CORRUPTIONS = {
+def _head_and_payload(text: str) -> tuple[dict, str]:
+    head, _, payload = text.partition("\n")
+    return json.loads(head), payload
+
+
+CORRUPTIONS = {  # an entry is a JSON header line (format, key, id, bytes, sha256), then records
     "truncate": lambda text: text[: len(text) // 2],
     "flip a byte": lambda text: text[:40] + chr(ord(text[40]) ^ 1) + text[41:],
-    "edit a value": lambda text: json.dumps({**json.loads(text), "records": [
-        {**r, "rp_rms": 0.0} for r in json.loads(text)["records"]]}),
+    "edit a value": lambda text: text.partition("\n")[0] + "\n" + json.dumps([
+        {**r, "rp_rms": 0.0} for r in json.loads(_head_and_payload(text)[1])]),
     "delete the checksum": lambda text: json.dumps(
-        {k: v for k, v in json.loads(text).items() if k != "sha256"}),
+        {k: v for k, v in _head_and_payload(text)[0].items() if k != "sha256"}) + "\n"
+        + _head_and_payload(text)[1],
     "garbage": lambda text: "not json at all",
 }
 
@@ -108,25 +114,25 @@ def test_a_damaged_cache_entry_is_recomputed_with_a_warning(tmp_path, how):
     points = design_grid(n=(15,), time=(1e-2, 0.1), rotation=(False,))
     config = SweepConfig(realizations=1, max_samples=3)
     cache = tmp_path / "cache"
-    first = run_sweep(points, config, workers=1, progress=False, cache_dir=str(cache))
+    first = run_sweep(points, config, workers=0, progress=False, cache_dir=str(cache))
     entry = sorted(cache.glob("*.json"))[0]
     entry.write_text(CORRUPTIONS[how](entry.read_text()))
-    with pytest.warns(RuntimeWarning, match="damaged or stale"):
-        again = run_sweep(points, config, workers=1, progress=False, cache_dir=str(cache))
+    with pytest.warns(UserWarning, match="recomputing"):
+        again = run_sweep(points, config, workers=0, progress=False, cache_dir=str(cache))
     pd.testing.assert_frame_equal(first, again)
     # the entry was rewritten intact: a third run reads it without a warning
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        third = run_sweep(points, config, workers=1, progress=False, cache_dir=str(cache))
+        third = run_sweep(points, config, workers=0, progress=False, cache_dir=str(cache))
     pd.testing.assert_frame_equal(first, third)
 
 
 def test_damaged_table_files_are_refused(tmp_path):
     points = design_grid(n=(15,), time=(1e-2,), rotation=(False,))
     config = SweepConfig(realizations=1, max_samples=3)
-    table = run_sweep(points, config, workers=1, progress=False)
+    table = run_sweep(points, config, workers=0, progress=False)
     from noisekit.report.tables import write_table
 
     path = write_table(table, tmp_path / "t")
@@ -204,22 +210,23 @@ def test_a_sweep_killed_after_its_first_cache_entry_resumes_from_it(reference, t
 def sweep_case(tmp_path_factory):
     """``POINTS`` swept in this process with a cache: (table, {entry name: bytes})."""
     cache = tmp_path_factory.mktemp("cache")
-    table = run_sweep(POINTS, CONFIG, workers=1, cache_dir=str(cache), progress=False)
+    table = run_sweep(POINTS, CONFIG, workers=0, cache_dir=str(cache), progress=False)
     return table, {p.name: p.read_bytes() for p in cache.glob("*.json")}
 
 
 def _flip_in_records(data: bytes, rng, other: bytes) -> bytes:
     """One random byte inside the records XORed with a random nonzero value."""
-    start, end = data.index(b'"records"') + 12, data.index(b'"sha256"') - 3
+    start, end = data.index(b"\n") + 1, len(data)
     buf = bytearray(data)
     buf[int(rng.integers(start, end))] ^= int(rng.integers(1, 256))
     return bytes(buf)
 
 
 def _other_schema(data: bytes, rng, other: bytes) -> bytes:
-    entry = json.loads(data)
-    entry["schema"] += 1
-    return json.dumps(entry).encode()
+    head, _, payload = data.partition(b"\n")
+    entry = json.loads(head)
+    entry["format"] = "noisekit-sweep-v1"
+    return json.dumps(entry).encode() + b"\n" + payload
 
 
 ENTRY_DAMAGE = {
@@ -240,18 +247,19 @@ def test_more_damaged_cache_entries_are_recomputed_and_rewritten(sweep_case, tmp
     victim = names[int(rng.integers(len(names)))]
     other = pristine[names[1 - names.index(victim)]]
     (tmp_path / victim).write_bytes(ENTRY_DAMAGE[damage](pristine[victim], rng, other))
-    with pytest.warns(RuntimeWarning, match="damaged or stale; recomputing"):
-        again = run_sweep(POINTS, CONFIG, workers=1, cache_dir=str(tmp_path), progress=False)
+    with pytest.warns(UserWarning, match="recomputing"):
+        again = run_sweep(POINTS, CONFIG, workers=0, cache_dir=str(tmp_path), progress=False)
     pd.testing.assert_frame_equal(again, table, check_exact=True)
     assert (tmp_path / victim).read_bytes() == pristine[victim]  # rewritten byte for byte
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert read_cache_entry(tmp_path / victim, victim.removesuffix(".json")) is not None
+        ident = victim.removeprefix("design_").removesuffix(".json")
+        assert design_store(tmp_path).read(ident) is not None
 
 
-def test_cache_entries_are_named_by_their_task_keys(sweep_case):
+def test_cache_entries_are_named_by_their_design_keys(sweep_case):
     _, pristine = sweep_case
-    assert sorted(pristine) == sorted(f"{task_key(p, CONFIG)}.json" for p in POINTS)
+    assert sorted(pristine) == sorted(f"design_{design_key(p, CONFIG)}.json" for p in POINTS)
 
 
 def _flip_any(data: bytes, rng) -> bytes:
@@ -328,6 +336,6 @@ def test_a_damaged_flow_set_is_refused_by_load_flow_and_the_sweep(tmp_path, dama
     cache = tmp_path / "cache"
     config = SweepConfig(realizations=1, max_samples=3, flow_path=str(copy))
     with pytest.raises(ValueError):
-        run_sweep(POINTS[:1], config, workers=1, cache_dir=str(cache), progress=False)
+        run_sweep(POINTS[:1], config, workers=0, cache_dir=str(cache), progress=False)
     assert not cache.exists() or not list(cache.iterdir())
     assert (file_sha256(parquet), file_sha256(sidecar)) == before

@@ -1,0 +1,131 @@
+"""The task runner: keyed checksummed entries, resume, and the same records on every back
+end (in process, a pool of spawned processes)."""
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from reprokit.tasks import EntryError, TaskStore, encode_record, plain, run_tasks, task_key
+
+
+def noisy_sum(seed: int, n: int) -> dict:
+    """A task with a matrix product, so that BLAS runs: its record depends on the seed only."""
+    rng = np.random.default_rng(seed)
+    a = rng.standard_normal((n, n))
+    return {"seed": seed, "value": float((a @ a.T).sum()), "row": a[0],
+            "flag": np.bool_(seed % 2 == 0), "count": np.int64(n)}
+
+
+def failing(k: int) -> dict:
+    if k == 2:
+        raise ArithmeticError("task 2 fails")
+    return {"k": k}
+
+
+TASKS = [(k, (k, 40)) for k in range(5)]
+
+
+def test_plain_keeps_types_json_can_hold():
+    rec = plain(noisy_sum(1, 3))
+    assert isinstance(rec["flag"], bool) and isinstance(rec["count"], int)
+    assert isinstance(rec["row"], list) and all(isinstance(x, float) for x in rec["row"])
+    assert json.loads(encode_record(rec)) == rec
+    with pytest.raises(ValueError):
+        encode_record({"x": float("nan")})
+
+
+def test_every_back_end_gives_the_same_records(tmp_path):
+    serial = run_tasks(noisy_sum, TASKS, workers=1)
+    pooled = run_tasks(noisy_sum, TASKS, workers=2)
+    assert serial == pooled
+    assert set(serial) == {k for k, _ in TASKS}
+    for k, (seed, n) in TASKS:  # and the same as a direct call, after the JSON round trip
+        assert serial[k] == json.loads(encode_record(noisy_sum(seed, n)))
+
+
+def test_a_rerun_reads_every_entry_and_resumes_a_missing_one(tmp_path):
+    store = TaskStore(tmp_path / "c", "test-v1", "k" * 64)
+    first = run_tasks(noisy_sum, TASKS, store=store, workers=2)
+    stamps = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "c").iterdir()}
+    assert sorted(stamps) == [f"task_{k:05d}.json" for k in range(5)]
+    store.path(3).unlink()
+    calls = []
+    again = run_tasks(noisy_sum, TASKS, store=store, prepare=lambda todo: calls.append(todo)
+                      or {})
+    assert again == first and calls == [[3]]
+    for p in (tmp_path / "c").iterdir():
+        if p.name != "task_00003.json":
+            assert p.stat().st_mtime_ns == stamps[p.name]
+
+
+@pytest.mark.parametrize("damage, reason", [
+    (lambda b: b[: len(b) // 2], "truncated|header|bytes"),
+    (lambda b: b[:-3] + bytes([b[-3] ^ 1]) + b[-2:], "SHA-256"),
+    (lambda b: b"", "no header"),
+    (lambda b: b.replace(b'"format": "test-v1"', b'"format": "test-v0"'), "format"),
+])
+def test_a_damaged_entry_is_refused_then_recomputed_with_a_warning(tmp_path, damage, reason):
+    store = TaskStore(tmp_path, "test-v1", "k" * 64)
+    first = run_tasks(noisy_sum, TASKS, store=store)
+    good = store.path(1).read_bytes()
+    store.path(1).write_bytes(damage(good))
+    with pytest.raises(EntryError, match=reason):
+        store.read(1)
+    with pytest.warns(UserWarning, match="recomputing"):
+        again = run_tasks(noisy_sum, TASKS, store=store)
+    assert again == first and store.path(1).read_bytes() == good
+
+
+def test_another_runs_or_tasks_entry_is_refused(tmp_path):
+    store = TaskStore(tmp_path, "test-v1", "k" * 64)
+    run_tasks(noisy_sum, TASKS[:2], store=store)
+    with pytest.raises(EntryError, match="key"):
+        TaskStore(tmp_path, "test-v1", "j" * 64).read(0)
+    store.path(1).write_bytes(store.path(0).read_bytes())
+    with pytest.raises(EntryError, match="id"):
+        store.read(1)
+
+
+def test_a_folder_in_place_of_an_entry_is_moved_aside(tmp_path):
+    store = TaskStore(tmp_path, "test-v1", "k" * 64)
+    store.path(0).mkdir()
+    with pytest.warns(UserWarning, match="recomputing"):
+        run_tasks(noisy_sum, TASKS[:1], store=store)
+    assert store.read(0)["seed"] == 0
+    assert len(list(tmp_path.glob("task_00000.json.broken-*"))) == 1
+
+
+def test_partial_files_of_dead_writers_are_removed(tmp_path):
+    stale = tmp_path / "task_00000.json.partial999999999"
+    stale.parent.mkdir(exist_ok=True)
+    stale.write_bytes(b"half")
+    TaskStore(tmp_path, "test-v1", "k" * 64).open()
+    assert not stale.exists()
+
+
+def test_a_failing_task_raises_its_error_and_keeps_the_finished_ones(tmp_path):
+    store = TaskStore(tmp_path, "test-v1", "k" * 64)
+    for workers in (1, 2):
+        with pytest.raises(ArithmeticError, match="task 2 fails"):
+            run_tasks(failing, [(k, (k,)) for k in range(4)], store=store, workers=workers)
+    assert store.read(0) == {"k": 0}
+    assert not store.path(2).exists()
+
+
+def test_the_key_follows_settings_versions_and_code():
+    base = task_key("f-v1", {"n": 3}, ["flowdata.solver"])
+    assert base == task_key("f-v1", {"n": 3}, ["flowdata.solver"])
+    assert len({base, task_key("f-v2", {"n": 3}, ["flowdata.solver"]),
+                task_key("f-v1", {"n": 4}, ["flowdata.solver"]),
+                task_key("f-v1", {"n": 3}, ["flowdata.geometry"]),
+                task_key("f-v1", {"n": 3}, ["flowdata.solver"], {"flowdata": "9"})}) == 5
+
+
+def test_the_cache_stays_quiet_when_intact(tmp_path):
+    store = TaskStore(tmp_path, "test-v1", "k" * 64)
+    run_tasks(noisy_sum, TASKS, store=store)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        run_tasks(noisy_sum, TASKS, store=store)
