@@ -252,14 +252,17 @@ def worker_pool(workers: int):
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
+    # the pool starts its processes at the first submit, not here: the thread variables stay
+    # set for the pool's whole life (measured: unset by then, the results changed in the
+    # last bits)
     with single_threaded_workers():
         pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=mp.get_context("spawn"))
-    try:
-        yield pool
-    except BaseException:
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
+        try:
+            yield pool
+        except BaseException:
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
 
 
 def _execute(func, args, store: TaskStore | None, ident, encode) -> bytes:

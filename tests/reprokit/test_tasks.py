@@ -129,3 +129,21 @@ def test_the_cache_stays_quiet_when_intact(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         run_tasks(noisy_sum, TASKS, store=store)
+
+
+def thread_settings(_: int) -> dict:
+    """What a worker's BLAS was started with."""
+    import os
+
+    from threadpoolctl import threadpool_info
+
+    return {"env": os.environ.get("OPENBLAS_NUM_THREADS"),
+            "threads": sorted({i["num_threads"] for i in threadpool_info()
+                               if i["user_api"] == "blas"})}
+
+
+def test_workers_start_with_one_blas_thread_whenever_they_start():
+    """The pool starts its processes at the first submit: they must still see the thread
+    variables (a worker started with more threads computes other last bits)."""
+    out = run_tasks(thread_settings, [(k, (k,)) for k in range(3)], workers=2)
+    assert all(r == {"env": "1", "threads": [1]} for r in out.values()), out
