@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg
 
 from flowdata import FINE, PRODUCTION, solve_vessel
-from flowdata.vessel import MIN_SOLVE_GAP, NEAR_CONTACT_GAP
+from flowdata.vessels.straight import MIN_SOLVE_GAP, NEAR_CONTACT_GAP
 
 CASES = [(5.0, -1.0, "d=5, gap 0.5"), (6.0, -1.7, "paper example"),
          (10.0, 3.5, "d=10, gap 0.5"), (10.0, 0.0, "d=10, centred")]
@@ -114,7 +114,7 @@ def main() -> None:
               + ", ".join(f"{r:.1e}" for r in rel) + " |")
     print(f"production resolution: {PRODUCTION}")
     if a.regenerate:
-        from flowdata.generate import generate
+        from flowdata.datasets.generate import generate
 
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()

@@ -4,22 +4,34 @@ Units: micrometres, micrometres per second, pascal seconds; stresses come out in
 See ``../shared/DESIGN.md`` (flow problem, angle and stress-sign conventions) and
 ``flowdata/README.md`` (method, validation, stored schema).
 
-Public API: ``solve_vessel`` (one geometry), ``solve_boundaries`` (general bodies and walls),
-``load`` (stored sample set), ``generate`` (regenerate it), ``load_sensitivities`` (stored
-derivatives of the patterns in rp and d, ``flowdata.sensitivities``), ``solve_scene`` (several
-bodies in a straight vessel), ``read_scenario`` / ``generate_scenario`` / ``SCENARIOS`` (the
-paper's generalization scenarios, ``flowdata.scenarios``), ``CurvedVessel`` /
-``solve_curved`` (the finite curved vessel with a bump, ``flowdata.channel``).
+Sub-packages, bottom up (a module imports its own sub-package and those below it,
+``tests/test_layers.py``):
+
+* ``flowdata.bie``: boundary-integral kernels, quadrature, bodies and the solver;
+* ``flowdata.vessels``: the straight vessel (``solve_vessel``), scenes of several bodies
+  (``solve_scene``) and the curved vessel (``solve_curved``);
+* ``flowdata.sphere``: the room of the 3D solver (empty until it lands);
+* ``flowdata.datasets``: the stored sample set (``load``; its pipeline
+  ``flowdata.datasets.generate.generate``), the pattern sensitivities
+  (``load_sensitivities``) and the scenarios (``read_scenario``, ``SCENARIOS``,
+  ``generate_scenario``);
+* ``flowdata.fourier``, ``flowdata.plot``, ``flowdata.cli``: features, figures, commands.
+
+Public API here: the names of ``__all__``.
 """
 
 __version__ = "0.1.0"
 
-from .channel import PAPER_VESSEL, CurvedVessel, solve_curved  # noqa: E402
-from .dataset import DatasetError, SampleSet, load  # noqa: E402
-from .scenario_store import ScenarioError, read_scenario  # noqa: E402
-from .scene import StraightVessel, solve_scene  # noqa: E402
-from .sensitivities import SensitivityError, SensitivitySet, load_sensitivities  # noqa: E402
-from .vessel import (  # noqa: E402
+from flowdata.datasets.samples import DatasetError, SampleSet, load  # noqa: E402
+from flowdata.datasets.scenarios.store import ScenarioError, read_scenario  # noqa: E402
+from flowdata.datasets.sensitivities import (  # noqa: E402
+    SensitivityError,
+    SensitivitySet,
+    load_sensitivities,
+)
+from flowdata.vessels.curved import PAPER_VESSEL, CurvedVessel, solve_curved  # noqa: E402
+from flowdata.vessels.scene import StraightVessel, solve_scene  # noqa: E402
+from flowdata.vessels.straight import (  # noqa: E402
     FINE,
     PRODUCTION,
     Resolution,
@@ -31,7 +43,7 @@ from .vessel import (  # noqa: E402
 
 def __getattr__(name):  # the scenario registry loads on first use (it imports every plan)
     if name in ("SCENARIOS", "generate_scenario"):
-        from . import scenarios
+        from flowdata.datasets import scenarios
 
         return getattr(scenarios, name)
     raise AttributeError(f"module 'flowdata' has no attribute {name!r}")

@@ -95,7 +95,7 @@ def _real(allowed: str):
 
 def _check_solve_options(a) -> None:
     """Ranges of solve's options, named as on the command line (before any work)."""
-    from .vessel import D_MAX, MIN_SOLVE_GAP, RADIUS, U_MAX, U_MIN, X_MAX
+    from flowdata.vessels.straight import D_MAX, MIN_SOLVE_GAP, RADIUS, U_MAX, U_MIN, X_MAX
 
     d_lo = 2 * RADIUS + 2 * MIN_SOLVE_GAP
     if not d_lo <= a.diameter <= D_MAX:
@@ -125,8 +125,8 @@ def _solve_memory(points: int, n_nodes: int) -> tuple[float, float]:
 
 
 def _cmd_solve(a) -> int:
-    from .fourier import relative_magnitudes
-    from .vessel import FINE, PRODUCTION, robot_nodes, solve_vessel
+    from flowdata.fourier import relative_magnitudes
+    from flowdata.vessels.straight import FINE, PRODUCTION, robot_nodes, solve_vessel
 
     _check_solve_options(a)
     res = FINE if a.fine else PRODUCTION
@@ -167,8 +167,8 @@ def _cmd_solve(a) -> int:
 
 
 def _cmd_generate(a) -> int:
-    from .generate import generate, validate_options
-    from .vessel import PRODUCTION
+    from flowdata.datasets.generate import generate, validate_options
+    from flowdata.vessels.straight import PRODUCTION
 
     out = Path(a.out) if a.out else None
     validate_options(a.samples, a.motion_pairs, a.seed, a.workers, out, PRODUCTION,
@@ -180,7 +180,7 @@ def _cmd_generate(a) -> int:
 
 
 def _cmd_sensitivities(a) -> int:
-    from .sensitivities import compute_sensitivities, validate_options
+    from flowdata.datasets.sensitivities import compute_sensitivities, validate_options
 
     out = validate_options(a.workers, Path(a.out) if a.out else None,
                            names={"workers": "--workers", "out": "--out"})
@@ -191,7 +191,7 @@ def _cmd_sensitivities(a) -> int:
 
 
 def _cmd_scenario(a) -> int:
-    from .scenarios import generate_scenario, validate_scenario_options
+    from flowdata.datasets.scenarios import generate_scenario, validate_scenario_options
 
     validate_scenario_options(a.name, a.workers, Path(a.out) if a.out else None,
                               names={"name": "NAME", "workers": "--workers", "out": "--out"})
@@ -203,7 +203,7 @@ def _cmd_scenario(a) -> int:
 
 
 def _cmd_info(a) -> int:
-    from .dataset import load
+    from flowdata.datasets.samples import load
 
     s = load(a.path)
     tab = s.samples
@@ -239,9 +239,9 @@ def _plot_target(out: str, sample: int) -> Path:
 
 
 def _cmd_plot(a) -> int:
-    from .dataset import load
-    from .plot import flow_figure
-    from .vessel import solve_vessel
+    from flowdata.datasets.samples import load
+    from flowdata.plot import flow_figure
+    from flowdata.vessels.straight import solve_vessel
 
     s = load(a.path)
     row = s.samples.loc[s._row(a.sample)["sample_id"]]
@@ -255,8 +255,14 @@ def _cmd_plot(a) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .generate import DEFAULT_SEED, MAX_PAIRS, MAX_SAMPLES, MAX_SEED, MAX_WORKERS
-    from .vessel import D_MAX, MIN_SOLVE_GAP, PRODUCTION, RADIUS, U_MAX, X_MAX
+    from flowdata.datasets.generate import (
+        DEFAULT_SEED,
+        MAX_PAIRS,
+        MAX_SAMPLES,
+        MAX_SEED,
+        MAX_WORKERS,
+    )
+    from flowdata.vessels.straight import D_MAX, MIN_SOLVE_GAP, PRODUCTION, RADIUS, U_MAX, X_MAX
 
     d_lo = 2 * RADIUS + 2 * MIN_SOLVE_GAP
     p = _Parser(
@@ -326,7 +332,7 @@ def _parser() -> argparse.ArgumentParser:
                         "cache go beside it; nothing is written inside the installed "
                         "package: to refresh the stored set of a source checkout, name "
                         "flowdata/data/samples.parquet)")
-    from .sensitivities import H_D, H_RP, MIN_STENCIL_GAP, SPLITS
+    from flowdata.datasets.sensitivities import H_D, H_RP, MIN_STENCIL_GAP, SPLITS
 
     se = sub.add_parser(
         "sensitivities", help="derivatives of the stored patterns in rp and d (resumable)",
@@ -351,8 +357,8 @@ def _parser() -> argparse.ArgumentParser:
     se.add_argument("--workers", type=_integer(1, MAX_WORKERS), default=2,
                     help=f"worker processes, an integer in [1, {MAX_WORKERS}] (default 2); "
                          "the output does not depend on it")
-    from .scenarios import MAX_WORKERS as SC_MAX_WORKERS
-    from .scenarios import SCENARIOS
+    from flowdata.datasets.scenarios import SCENARIOS
+    from flowdata.datasets.scenarios.pipeline import MAX_WORKERS as SC_MAX_WORKERS
 
     sc = sub.add_parser(
         "scenario", help="compute and store one of the paper's generalization scenarios",

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .fourier import relative_magnitudes
-from .vessel import VesselSolution
+from flowdata.fourier import relative_magnitudes
+from flowdata.vessels.straight import VesselSolution
 
 __all__ = ["flow_figure"]
 

@@ -6,7 +6,9 @@ module may import its own layer and the ones below it, never a higher one, and `
 imports nothing of ``noisekit``. The checker is a plain function of a source tree, so the
 second test plants violations in a copy of the tree and sees each of them reported.
 ``reprokit`` (the environment fingerprint and tolerant comparison of stored tables) lies
-below both packages and imports neither.
+below both packages and imports neither. Within ``flowdata`` the sub-packages are layers too
+(``FLOWDATA_LAYERS``): the boundary integrals, then the vessels and the 3D room, then the
+datasets, then the features, figures and command line.
 """
 
 from __future__ import annotations
@@ -24,6 +26,20 @@ LAYERS = ("foundation", "sensor", "estimation", "study", "report", "top")
 FOUNDATION = {"noisekit.validation", "noisekit.storage"}
 #: What each layer may import besides the layers below it and itself.
 EXTRA = {"study": {"flowdata"}, "report": {"flowdata"}, "top": {"flowdata"}}
+#: flowdata's layers, bottom up (a rank each; equal ranks may not import each other).
+FLOWDATA_LAYERS = {"bie": 0, "vessels": 1, "sphere": 1, "datasets": 2}
+
+
+def flowdata_layer(module: str) -> str:
+    """The sub-package of a flowdata module ("top" for the facade, features, figures, CLI)."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 and parts[1] in FLOWDATA_LAYERS else "top"
+
+
+def flowdata_ok(own: str, other: str) -> bool:
+    a, b = flowdata_layer(own), flowdata_layer(other)
+    rank = {**FLOWDATA_LAYERS, "top": 3}
+    return a == b or rank[b] < rank[a] or other in ("flowdata", "flowdata.__version__")
 
 
 def layer_of(module: str) -> str | None:
@@ -74,6 +90,12 @@ def violations(root: Path) -> list[str]:
         reported = set()  # one report per import statement
         for line, target in imported_modules(path, module, is_package):
             other = layer_of(target)
+            if own == other == "flowdata" and line not in reported \
+                    and not flowdata_ok(module, target):
+                reported.add(line)
+                found.append(f"{rel}.py:{line}: {module} ({flowdata_layer(module)}) imports "
+                             f"{target} ({flowdata_layer(target)})")
+                continue
             if other is None or other == own or line in reported:
                 continue
             if other == "reprokit":
@@ -111,7 +133,12 @@ def test_every_layer_is_a_package_and_holds_modules():
     ("noisekit/study/montecarlo.py", "from ..cli import main", "top"),
     ("noisekit/sensor/design.py", "import flowdata", "flowdata"),
     ("noisekit/validation.py", "from .sensor import design", "sensor"),
-    ("flowdata/solver.py", "from noisekit.sensor.design import Fluid", "sensor"),
+    ("flowdata/bie/solver.py", "from noisekit.sensor.design import Fluid", "sensor"),
+    ("flowdata/bie/geometry.py", "from flowdata.vessels.straight import RADIUS", "vessels"),
+    ("flowdata/vessels/scene.py", "from flowdata.datasets.store import sha256_file",
+     "datasets"),
+    ("flowdata/datasets/sampling.py", "from flowdata.cli import main", "top"),
+    ("flowdata/vessels/straight.py", "from flowdata.sphere import x", "sphere"),
     ("reprokit/compare.py", "import flowdata", "flowdata"),
     ("reprokit/environment.py", "from noisekit.sensor import design", "sensor"),
 ])

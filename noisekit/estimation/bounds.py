@@ -54,8 +54,9 @@ samples from it, or over uniform samples with importance weights p_smooth / p_un
 periodic: its prior information is 0 (the bound then applies to errors small compared with
 pi; side flips are the subject of :mod:`noisekit.estimation.side_flip`).
 
-The stored set's recipe (flowdata.sampling) is not a box: d ~ U[5, 10] um, |u| ~ U[200, 1000]
-um/s with a random sign, and given d, |y_c| ~ U[0, d/2 - r - gap], i.e. rp ~ U[0, R(d)] with
+The stored set's recipe (flowdata.datasets.sampling) is not a box: d ~ U[5, 10] um,
+|u| ~ U[200, 1000] um/s with a random sign, and given d, |y_c| ~ U[0, d/2 - r - gap], i.e.
+rp ~ U[0, R(d)] with
 R(d) = 1 - gap / (d/2 - r) (0.67 at d = 5 um, 0.875 at 10 um). :func:`recipe_prior_information`
 smooths it as p(rp, d, u) = c_d(d) q(rp / R(d)) / R(d) c_u(|u|) / 2, with c_d, c_u the
 cosine-squared densities of d and |u| and q that of rho = rp / R on [0, 1]. Its scores give

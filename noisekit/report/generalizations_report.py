@@ -325,7 +325,7 @@ def _cell_shape(meta):
                   ch.get("cell")):
         if isinstance(where, dict) and all(isinstance(where.get(k), (int, float))
                                            for k in ("kappa", "lam", "rim", "tau")):
-            from flowdata.shapes import CellShape
+            from flowdata.bie.shapes import CellShape
 
             return CellShape(*(float(where[k]) for k in ("kappa", "lam", "rim", "tau")))
     kw = tuple((k, float(ch[k])) for k in ("volume", "area", "max_radius")
@@ -336,7 +336,7 @@ def _cell_shape(meta):
 @lru_cache(maxsize=4)
 def _fitted_cell(kw: tuple):
     try:
-        from flowdata.shapes import cell_shape
+        from flowdata.bie.shapes import cell_shape
 
         return cell_shape(**dict(kw))
     except Exception:  # noqa: BLE001 - the drawing falls back to a circle of the contact radius

@@ -8,7 +8,7 @@ noise-free snapshot readings of the 800 training geometries, n = 30 sensors, M =
 the efficient ones (:class:`~noisekit.estimation.efficient.EfficientEstimator`) by
 :func:`~noisekit.estimation.fitting.fit_efficient_on_readings` on the same readings.
 
-Readings. A stored state (``flowdata.scenario_store``) holds f_n, f_t at 720 polar angles
+Readings. A stored state (``flowdata.datasets.scenarios.store``) holds f_n, f_t at 720 polar angles
 phi_j = 2 pi j / 720 about the body's centre, vessel frame. Sensor j of a robot with
 orientation ``angle`` sits at the polar angle angle + 2 pi j / n; its reading is the stored
 pattern there by trigonometric interpolation of all 720 samples (359 modes; exact for a
@@ -467,8 +467,8 @@ def locomotion_analysis(df: pd.DataFrame, est: ScenarioEstimators,
                         design: SensorDesign | None = None) -> dict:
     """The locomotion numbers (paper, section "Locomotion"), from the stored scenario.
 
-    Cases (``flowdata.scenarios.plan_locomotion``): static solves at one geometry (one time,
-    one actuation: ``static_x0`` passive, ``static_x0.5``, ``x1``, ``x2``); trajectories with
+    Cases (``flowdata.datasets.scenarios.locomotion``): static solves at one geometry (one
+    time, one actuation: ``static_x0`` passive, ``static_x0.5``, ``x1``, ``x2``); trajectories with
     states every 0.5 ms: the two-measurement protocol (a run at 2x the intended actuation A
     for T, then a run at 0.5x for T; each run holds its own boundary states) and
     switch-off (passive for 2T); a companion ``<case>_passive`` holds the passive solve at
@@ -697,8 +697,8 @@ class ScenarioResult:
 
 
 def load_scenario(name: str, folder=None):
-    """(table, sidecar) of a stored scenario through ``flowdata.scenario_store``."""
-    from flowdata.scenario_store import read_scenario
+    """(table, sidecar) of a stored scenario through ``flowdata.datasets.scenarios.store``."""
+    from flowdata.datasets.scenarios.store import read_scenario
 
     df, meta = read_scenario(name, folder)
     # plain Python strings: pandas' arrow-backed strings make row access slow
@@ -711,7 +711,7 @@ def run_scenarios(folder=None, est: ScenarioEstimators | None = None, *, names=S
                   curved_noise_times=CURVED_NOISE_TIMES) -> dict[str, ScenarioResult]:
     """Every scenario from the stored data in ``folder`` (default flowdata's); a scenario
     whose file is missing or damaged gets ``missing`` set instead of failing."""
-    from flowdata.scenario_store import ScenarioError
+    from flowdata.datasets.scenarios.store import ScenarioError
 
     est = est if est is not None else fit_scenario_estimators()
     out = {}

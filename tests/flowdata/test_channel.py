@@ -1,5 +1,5 @@
-"""Known answers for the curved vessel (flowdata.channel) and its scenario
-(flowdata.curved_plan).
+"""Known answers for the curved vessel (flowdata.vessels.curved) and its scenario
+(flowdata.datasets.scenarios.curved_path).
 
 Default tests use a compact vessel (a few seconds per solve); the paper's vessel and the
 pipeline runs are marked slow.
@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from flowdata.channel import (
+from flowdata.vessels.curved import (
     PAPER_VESSEL,
     CurvedVessel,
     EmptyResolution,
@@ -21,7 +21,7 @@ from flowdata.channel import (
     section_flux,
     solve_curved,
 )
-from flowdata.vessel import PRODUCTION, solve_vessel
+from flowdata.vessels.straight import PRODUCTION, solve_vessel
 
 # compact vessel: same bump and diameter as the paper's, shorter sections, 45 deg bend
 SMALL = CurvedVessel(x_in=-16.0, x_bump=6.0, x_bend=14.0, bend_radius=20.0,
@@ -163,7 +163,7 @@ def test_flux_through_every_cross_section_with_robot(small_empty):
 # -- limits and convergence ----------------------------------------------------------------
 
 def test_straight_limit_is_the_straight_vessel():
-    # zero curvature, no bump: the box of flowdata.vessel (|x - x_c| <= 5 d, same data)
+    # zero curvature, no bump: the box of flowdata.vessels.straight (|x - x_c| <= 5 d, same data)
     v = CurvedVessel(bump_height=0.0, bend_angle=0.0, x_in=-40.0, x_bend=20.0,
                      outlet_length=20.0)
     s = solve_curved(0.0, -1.5, v)
@@ -220,8 +220,8 @@ def test_outlet_condition_far_from_robot():
 def test_pipeline_resumes_and_ignores_worker_count(tmp_path):
     """A short path (1 ms) in the compact vessel: 1 and 2 workers give identical tables; a
     rerun reads every solve from the cache (same table); a damaged entry is recomputed."""
-    from flowdata.curved_plan import curved_path, plan_curved
-    from flowdata.scenarios import compute_plan
+    from flowdata.datasets.scenarios import compute_plan
+    from flowdata.datasets.scenarios.curved_path import curved_path, plan_curved
 
     def curved_scenario(out, workers):
         curved_path.cache_clear()  # replay the path from the cache on disk, not from memory
@@ -244,14 +244,14 @@ def test_pipeline_resumes_and_ignores_worker_count(tmp_path):
 
 
 def test_curved_is_registered():
-    from flowdata.scenarios import SCENARIOS
+    from flowdata.datasets.scenarios import SCENARIOS
 
     assert "curved" in SCENARIOS
 
 
 @pytest.fixture(scope="module")
 def stored():
-    from flowdata.scenario_store import read_scenario
+    from flowdata.datasets.scenarios.store import read_scenario
 
     return read_scenario("curved")
 

@@ -7,9 +7,9 @@ import math
 import pytest
 
 import flowdata
-import flowdata.vessel as V
+import flowdata.vessels.straight as V
 from flowdata.cli import POINTS_LIMIT, main
-from flowdata.generate import generate
+from flowdata.datasets.generate import generate
 
 
 def _strict(text):

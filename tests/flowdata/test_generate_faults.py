@@ -22,14 +22,14 @@ import pandas as pd
 import pytest
 
 import flowdata
-from flowdata.generate import (
+from flowdata.datasets.generate import (
     EntryError,
     cache_dir,
     cache_key,
     generate,
     task_store,
 )
-from flowdata.store import DatasetError
+from flowdata.datasets.store import DatasetError
 
 CHEAP = flowdata.Resolution(n_robot=32, grading=1.2, h_max_over_d=1.5, n_gl=8,
                             length_over_d=3.0)
@@ -41,7 +41,7 @@ REPO = Path(__file__).resolve().parents[2]
 _SCRIPT = """
 import sys
 from flowdata import Resolution
-from flowdata.generate import generate
+from flowdata.datasets.generate import generate
 if __name__ == "__main__":
     res = Resolution(n_robot=32, grading=1.2, h_max_over_d=1.5, n_gl=8, length_over_d=3.0)
     generate(4, 1, seed=7, workers=1, out=sys.argv[1], resolution=res, progress=False)
@@ -229,15 +229,16 @@ def test_cache_is_keyed_on_every_setting(tmp_path):
 
 def test_cache_key_follows_the_code(monkeypatch):
     import reprokit.tasks as t
-    from flowdata.generate import COMPUTE_ROOTS
+    from flowdata.datasets.generate import COMPUTE_ROOTS
 
     before = cache_key(3, 1, 7, CHEAP)
     seen = []
     monkeypatch.setattr(t, "code_fingerprint", lambda mods: seen.extend(mods) or "0" * 64)
     assert cache_key(3, 1, 7, CHEAP) != before
     # the modules of the solve are fingerprinted, found from the task's own module
-    assert {*COMPUTE_ROOTS, "flowdata.solver", "flowdata.sampling", "flowdata.geometry",
-            "flowdata.quadrature", "flowdata.vessel"} <= set(seen)
+    assert {*COMPUTE_ROOTS, "flowdata.bie.solver", "flowdata.datasets.sampling",
+            "flowdata.bie.geometry", "flowdata.bie.quadrature",
+            "flowdata.vessels.straight"} <= set(seen)
 
 
 def test_options_are_checked_before_anything_is_written(tmp_path):

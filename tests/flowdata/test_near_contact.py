@@ -12,10 +12,10 @@ import time
 import numpy as np
 import pytest
 
-import flowdata.vessel as V
+import flowdata.vessels.straight as V
 from flowdata import FINE, PRODUCTION, Resolution, solve_vessel
-from flowdata.geometry import cluster_angle, cluster_parameter
-from flowdata.vessel import MIN_SOLVE_GAP, NEAR_CONTACT_GAP, SolveError, robot_nodes
+from flowdata.bie.geometry import cluster_angle, cluster_parameter
+from flowdata.vessels.straight import MIN_SOLVE_GAP, NEAR_CONTACT_GAP, SolveError, robot_nodes
 
 D = 6.0
 MU = 1e-3

@@ -1,6 +1,6 @@
-"""Stored scenarios (flowdata.scenario_store, flowdata.scenarios): round trip, refusals of a
-wrong version or an altered file, the pipeline's resume and worker independence, the
-regeneration of stored cases, and the ``flowdata scenario`` CLI's errors."""
+"""Stored scenarios (flowdata.datasets.scenarios): round trip, refusals of a wrong version or
+an altered file, the pipeline's resume and worker independence, the regeneration of stored
+cases, and the ``flowdata scenario`` CLI's errors."""
 
 import json
 import math
@@ -10,9 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from flowdata import scenarios as S
 from flowdata.cli import main
-from flowdata.scenario_store import (
+from flowdata.datasets import scenarios as S
+from flowdata.datasets.scenarios import tasks as T
+from flowdata.datasets.scenarios.store import (
     SCENARIO_COLUMNS,
     SCENARIO_SCHEMA_VERSION,
     ScenarioError,
@@ -84,7 +85,7 @@ def _tiny_plan():
     tasks = []
     for k, (y, b1) in enumerate(((-0.5, 0.0), (0.8, 100.0), (1.2, 50.0))):
         spec = S.BodySpec("circle", 0.0, y, 0.3 * k, actuation=b1)
-        tasks.append(S.Task(f"c{k}", S.static_task, ("tiny", f"c{k}", [spec.to_dict()], 6.0,
+        tasks.append(S.Task(f"c{k}", T.static_task, ("tiny", f"c{k}", [spec.to_dict()], 6.0,
                                                      1000.0)))
     return S.ScenarioPlan("tiny", tuple(tasks), {"description": "test", "choices": {}})
 
@@ -125,7 +126,7 @@ def test_rows_hold_the_truth_columns():
     assert row["wall_direction"] == pytest.approx(math.pi / 2)
     assert row["wall_distance"] == pytest.approx(3.0 - 0.8)
     assert row["local_diameter"] == 6.0 and row["contact_radius"] == pytest.approx(1.0)
-    assert row["actuation"] == 100.0 and len(row["fn"]) == S.N_PHI
+    assert row["actuation"] == 100.0 and len(row["fn"]) == T.N_PHI
 
 
 @pytest.mark.parametrize("name", STORED)
@@ -133,7 +134,7 @@ def test_stored_scenarios_load_and_are_complete(name):
     df, meta = read_scenario(name)
     assert set(df["scenario"]) == {name}
     assert meta["choices"] and meta["description"]
-    assert {len(v) for v in df["fn"]} == {S.N_PHI}
+    assert {len(v) for v in df["fn"]} == {T.N_PHI}
     assert np.isfinite(df[["vx", "vy", "omega", "x_c", "y_c", "angle"]].to_numpy()).all()
     free = df[df["free"]]
     assert free["force_residual"].max() < 1e-8 and free["torque_residual"].max() < 1e-8

@@ -1,4 +1,5 @@
-"""Known answers of general scenes in a straight vessel (flowdata.scene, flowdata.solver slip).
+"""Known answers of general scenes in a straight vessel (flowdata.vessels.scene,
+flowdata.bie.solver slip).
 
 Every expected value comes from theory, a limit or a second method:
 Jeffery's 2D rotation rate, the 2D squirmer's swimming speed and traction, exponential decay
@@ -13,12 +14,12 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq, minimize_scalar
 
-from flowdata.geometry import circle_body
-from flowdata.scene import StraightVessel, solve_scene
-from flowdata.shapes import cell_shape, ellipse_body
-from flowdata.solver import slip_traction
-from flowdata.stokes import stokeslet
-from flowdata.vessel import FINE, MU, PRODUCTION, solve_vessel
+from flowdata.bie.geometry import circle_body
+from flowdata.bie.shapes import cell_shape, ellipse_body
+from flowdata.bie.solver import slip_traction
+from flowdata.bie.stokes import stokeslet
+from flowdata.vessels.scene import StraightVessel, solve_scene
+from flowdata.vessels.straight import FINE, MU, PRODUCTION, solve_vessel
 
 A_ELL, B_ELL = 1.3, 1.0 / math.sqrt(1.3)  # the paper's ellipse, b = r^1.5 / sqrt(a)
 

@@ -1,4 +1,4 @@
-"""Pattern sensitivities (flowdata.sensitivities): stored table, loader, pipeline, symmetry.
+"""Pattern sensitivities (flowdata.datasets.sensitivities): table, loader, pipeline, symmetry.
 
 Tiny runs use two stored samples (ids 800, test, and 1000, motion_t0) at a cheap resolution
 (``CHEAP``: 32 robot nodes, coarse walls; about 0.1 s per solve); the checks of the stored
@@ -20,7 +20,7 @@ import pytest
 
 import flowdata
 from flowdata.cli import main
-from flowdata.sensitivities import (
+from flowdata.datasets.sensitivities import (
     H_D,
     H_RP,
     MIN_STENCIL_GAP,
@@ -41,7 +41,7 @@ REPO = Path(__file__).resolve().parents[2]
 _KILL_SCRIPT = """
 import sys
 from flowdata import Resolution
-from flowdata.sensitivities import compute_sensitivities
+from flowdata.datasets.sensitivities import compute_sensitivities
 if __name__ == "__main__":
     res = Resolution(n_robot=32, grading=1.2, h_max_over_d=1.5, n_gl=8, length_over_d=3.0)
     compute_sensitivities(sys.argv[1], 2, sample_ids=[801, 802, 803, 804, 1002, 1004],
@@ -190,12 +190,13 @@ def test_cli_help_and_option_errors(capsys, tmp_path):
 def test_cache_key_covers_the_modules_that_compute_an_entry():
     """The key fingerprints every flowdata module the task imports, found from its own
     module (reprokit.fingerprint.import_closure), not from a hand-kept list."""
-    from flowdata.sensitivities import COMPUTE_ROOTS
+    from flowdata.datasets.sensitivities import COMPUTE_ROOTS
     from reprokit.fingerprint import import_closure
 
     found = set(import_closure(COMPUTE_ROOTS, ("flowdata", "reprokit")))
-    assert {"flowdata.sensitivities", "flowdata.vessel", "flowdata.solver", "flowdata.geometry",
-            "flowdata.quadrature", "flowdata.stokes", "flowdata.sampling"} <= found
+    assert {"flowdata.datasets.sensitivities", "flowdata.vessels.straight", "flowdata.bie.solver",
+            "flowdata.bie.geometry", "flowdata.bie.quadrature", "flowdata.bie.stokes",
+            "flowdata.datasets.sampling"} <= found
 
 
 def _pool_workers(pid: int) -> list[int]:

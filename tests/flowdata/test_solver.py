@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from flowdata import FINE, PRODUCTION, solve_vessel
+from flowdata.bie.geometry import vessel_box
+from flowdata.bie.quadrature import graded_rule, kress_weights, trig_interpolate
+from flowdata.bie.solver import solve_boundaries
+from flowdata.bie.stokes import poiseuille_velocity
 from flowdata.fourier import relative_magnitudes
-from flowdata.geometry import vessel_box
-from flowdata.quadrature import graded_rule, kress_weights, trig_interpolate
-from flowdata.solver import solve_boundaries
-from flowdata.stokes import poiseuille_velocity
-from flowdata.vessel import MU, poiseuille_wall_shear
+from flowdata.vessels.straight import MU, poiseuille_wall_shear
 
 GAP_TOL = 1e-4
 

@@ -36,9 +36,9 @@ def est(flow):
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
     """An 'ellipse' scenario holding only its circle case (d = 8, y_c = 1.86, u = 1000)."""
-    from flowdata.geometry import circle_body
-    from flowdata.scenario_store import write_scenario
-    from flowdata.scene import StraightVessel, solve_scene
+    from flowdata.bie.geometry import circle_body
+    from flowdata.datasets.scenarios.store import write_scenario
+    from flowdata.vessels.scene import StraightVessel, solve_scene
 
     folder = tmp_path_factory.mktemp("scenarios")
     sol = solve_scene([circle_body((0.0, 1.86), 1.0, 128)], StraightVessel(8.0, 1000.0))

@@ -60,14 +60,14 @@ def test_a_string_used_as_a_value_counts():
 
 
 def test_import_closure_follows_imports_at_any_depth():
-    """flowdata.generate imports sampling at module level, and sampling the solver: both
+    """flowdata.datasets.generate imports sampling at module level, and sampling the solver: both
     are found; the package's __init__, imported from inside it, is kept, but its
     re-exports are not followed."""
-    found = import_closure(["flowdata.generate"], ["flowdata"])
-    assert {"flowdata.generate", "flowdata.sampling", "flowdata.solver",
-            "flowdata.vessel"} <= set(found)
+    found = import_closure(["flowdata.datasets.generate"], ["flowdata"])
+    assert {"flowdata.datasets.generate", "flowdata.datasets.sampling", "flowdata.bie.solver",
+            "flowdata.vessels.straight"} <= set(found)
     assert "flowdata" in found  # from . import __version__
-    assert "flowdata.channel" not in found  # re-exported by flowdata/__init__ only
+    assert "flowdata.vessels.curved" not in found  # re-exported by flowdata/__init__ only
     assert all(m.split(".")[0] == "flowdata" for m in found)
 
 
@@ -75,13 +75,13 @@ def test_a_facade_imported_from_outside_is_followed():
     """noisekit.study.flow imports flowdata inside a function and calls flowdata.load: the
     facade's imports are followed, so the loader's module is found."""
     found = set(import_closure(["noisekit.study.flow"], ["noisekit", "flowdata"]))
-    assert {"flowdata", "flowdata.dataset", "flowdata.store"} <= found
+    assert {"flowdata", "flowdata.datasets.samples", "flowdata.datasets.store"} <= found
 
 
 def test_code_fingerprint_is_order_free_and_names_matter():
-    a = code_fingerprint(["flowdata.solver", "flowdata.geometry"])
-    assert a == code_fingerprint(["flowdata.geometry", "flowdata.solver"])
-    assert a != code_fingerprint(["flowdata.solver"])
+    a = code_fingerprint(["flowdata.bie.solver", "flowdata.bie.geometry"])
+    assert a == code_fingerprint(["flowdata.bie.geometry", "flowdata.bie.solver"])
+    assert a != code_fingerprint(["flowdata.bie.solver"])
 
 
 def test_an_unknown_module_is_an_error():

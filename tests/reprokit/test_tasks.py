@@ -115,12 +115,12 @@ def test_a_failing_task_raises_its_error_and_keeps_the_finished_ones(tmp_path):
 
 
 def test_the_key_follows_settings_versions_and_code():
-    base = task_key("f-v1", {"n": 3}, ["flowdata.solver"])
-    assert base == task_key("f-v1", {"n": 3}, ["flowdata.solver"])
-    assert len({base, task_key("f-v2", {"n": 3}, ["flowdata.solver"]),
-                task_key("f-v1", {"n": 4}, ["flowdata.solver"]),
-                task_key("f-v1", {"n": 3}, ["flowdata.geometry"]),
-                task_key("f-v1", {"n": 3}, ["flowdata.solver"], {"flowdata": "9"})}) == 5
+    base = task_key("f-v1", {"n": 3}, ["flowdata.bie.solver"])
+    assert base == task_key("f-v1", {"n": 3}, ["flowdata.bie.solver"])
+    assert len({base, task_key("f-v2", {"n": 3}, ["flowdata.bie.solver"]),
+                task_key("f-v1", {"n": 4}, ["flowdata.bie.solver"]),
+                task_key("f-v1", {"n": 3}, ["flowdata.bie.geometry"]),
+                task_key("f-v1", {"n": 3}, ["flowdata.bie.solver"], {"flowdata": "9"})}) == 5
 
 
 def test_the_cache_stays_quiet_when_intact(tmp_path):

@@ -1,14 +1,14 @@
 """The straight-vessel estimators on scenario records (noisekit.study.scenarios).
 
 Records are built here in flowdata's stored scenario format from fresh solves
-(``flowdata.scene.solve_scene``), so every check is independent of the stored scenario data:
+(``flowdata.vessels.scene.solve_scene``), so every check is independent of the stored scenario data:
 
 * a circle in a straight vessel at a stored test geometry reproduces the reproduction's
   noise-free estimates (a second path: a new solve, the 720-angle polar pattern, the
   scenario code; against the stored set's modes and the reproduction's readings);
 * the generalised radius is 1 for a circle and, for an ellipse, the centre-to-surface
   distance along the estimated wall direction, both by the analytic formula and by root
-  finding on the solver's own curve (``flowdata.shapes.contact_distance``);
+  finding on the solver's own curve (``flowdata.bie.shapes.contact_distance``);
 * the magnitude plausibility ratio scales exactly with the pattern (Stokes linearity: the
   estimates are scale-free), so a pattern 40x too weak is flagged;
 * linear extrapolation of the stresses at 2x and 0.5x actuation to zero recovers the passive
@@ -41,7 +41,7 @@ def polar_pattern(sol, i: int, shape: str, angle: float, axes=ELLIPSE):
     interpolation of the node values; for a circle the solver's own ``pattern``."""
     if shape != "ellipse":
         return sol.pattern(i, PHI)
-    from flowdata.quadrature import trig_interpolate
+    from flowdata.bie.quadrature import trig_interpolate
 
     a, b = axes
     loc = PHI - angle
@@ -52,7 +52,7 @@ def polar_pattern(sol, i: int, shape: str, angle: float, axes=ELLIPSE):
 
 def scene_rows(sol, scenario, case, state, time, angles, shapes, actuation=0.0):
     """Rows of the stored scenario format for every body of a straight-vessel solve."""
-    from flowdata.shapes import contact_distance
+    from flowdata.bie.shapes import contact_distance
 
     d, u = sol.vessel.d, sol.vessel.u
     rows = []
@@ -88,8 +88,8 @@ def est(flow):
 @pytest.fixture(scope="module")
 def circle_case(flow):
     """A stored test geometry solved again as a one-circle scene."""
-    from flowdata.geometry import circle_body
-    from flowdata.scene import StraightVessel, solve_scene
+    from flowdata.bie.geometry import circle_body
+    from flowdata.vessels.scene import StraightVessel, solve_scene
 
     s = flow.split("test").iloc[3]
     sol = solve_scene([circle_body((0.0, s["y_c"]), 1.0, 128)], StraightVessel(s["d"], s["u"]))
@@ -142,7 +142,7 @@ def test_magnitude_ratio_scales_with_the_pattern(est, circle_case):
 
 
 def test_ellipse_radius_is_the_contact_distance():
-    from flowdata.shapes import contact_distance, ellipse_body
+    from flowdata.bie.shapes import contact_distance, ellipse_body
 
     a, b = ELLIPSE
     assert sc.ellipse_radius(0.0, a, b) == pytest.approx(a)
@@ -159,8 +159,8 @@ def test_ellipse_record_uses_its_contact_distance(est):
     """A solved ellipse: the radius in its relative-position formula is the centre-to-surface
     distance along its *estimated* wall direction (root finding on the curve), and the
     record's own truth is consistent with it at the true direction."""
-    from flowdata.scene import StraightVessel, solve_scene
-    from flowdata.shapes import contact_distance, ellipse_body
+    from flowdata.bie.shapes import contact_distance, ellipse_body
+    from flowdata.vessels.scene import StraightVessel, solve_scene
 
     a, b = ELLIPSE
     angle = math.radians(45.0)
@@ -201,8 +201,8 @@ def test_time_interpolated_pairs_in_a_straight_vessel(est, circle_case):
 
 
 def test_extrapolation_without_drift_recovers_the_passive_stresses(est):
-    from flowdata.geometry import circle_body
-    from flowdata.scene import StraightVessel, solve_scene
+    from flowdata.bie.geometry import circle_body
+    from flowdata.vessels.scene import StraightVessel, solve_scene
 
     vessel = StraightVessel(8.0, 1000.0)
     rows = []

@@ -320,9 +320,9 @@ FLOW_DAMAGE = {
 @pytest.mark.parametrize("damage", list(FLOW_DAMAGE))
 def test_a_damaged_flow_set_is_refused_by_load_flow_and_the_sweep(tmp_path, damage):
     """A damaged copy of the stored flow set (the stored files are only read)."""
-    import flowdata.dataset
+    import flowdata.datasets.samples
 
-    parquet = Path(flowdata.dataset.DEFAULT_PATH)
+    parquet = Path(flowdata.datasets.samples.DEFAULT_PATH)
     sidecar = parquet.with_suffix(".json")
     before = file_sha256(parquet), file_sha256(sidecar)
     copy = tmp_path / parquet.name

@@ -1,11 +1,11 @@
-"""Scenario (a) of the paper's section "Curved Vessels": a free robot carried through the
-curved vessel of ``flowdata.channel``, as the ``flowdata.scenarios`` plan that
-``flowdata scenario curved`` runs (``python -m flowdata.curved`` is an alias of that command),
-stored as ``flowdata/data/scenarios/curved.parquet``.
+"""The computing half of scenario (a) (paper, section "Curved Vessels"; the plan and its
+texts are ``flowdata.datasets.scenarios.curved``): a free robot carried through the curved
+vessel of ``flowdata.vessels.curved``, stored as ``flowdata/data/scenarios/curved.parquet``
+by ``flowdata scenario curved``.
 
 Motion. The robot (circle, r = 1 um) starts at (``X0``, ``Y0``) with its front along +x and is
 moved quasi-statically: d(x_c, y_c, angle)/dt = (v_x, v_y, omega)(x_c, y_c), the free robot's
-motion from ``channel.solve_curved`` (the circle's solve does not depend on its angle).
+motion from ``vessels.curved.solve_curved`` (the circle's solve does not depend on its angle).
 Integrated with scipy's adaptive RK45 (``RTOL``, ``ATOL``, at most ``MAX_STEP`` per step) from
 t = 0 to ``T_END``; the states are stored every ``DT_STORE`` from the integrator's dense
 output. The path is sequential (each RK45 stage needs the solve at the previous stages), so
@@ -19,7 +19,7 @@ the plan is made in two parts:
   the integrator replays the same states and reads them from the cache. A finished path
   replays in about a second (once per process). Key (``cache_key``): SHA-256 of every
   setting, the versions and the code fingerprint of the modules the solve imports.
-* ``plan_curved``: one task per stored state (``curved_state_task``: motion, f_n and f_t at
+* ``curved.plan_curved``: one task per stored state (``curved_state_task``: motion, f_n and f_t at
   720 polar angles by ``scene.pattern``, truth columns by ``CurvedVessel.truth``),
   independent, run, cached and assembled by the scenarios pipeline (spawned single-threaded
   workers, so the table does not depend on the worker count).
@@ -34,15 +34,21 @@ from pathlib import Path
 
 import numpy as np
 
+from flowdata import __version__
+from flowdata.vessels.curved import (
+    EMPTY_PRODUCTION,
+    PAPER_VESSEL,
+    CurvedVessel,
+    EmptyResolution,
+    solve_curved,
+)
+from flowdata.vessels.straight import MU, PRODUCTION, RADIUS, Resolution
 from reprokit.paths import user_cache_dir
 from reprokit.tasks import TaskStore, run_tasks, task_key, worker_pool
 
-from . import __version__
-from .channel import EMPTY_PRODUCTION, PAPER_VESSEL, CurvedVessel, EmptyResolution, solve_curved
-from .curved_choices import CHOICES, DESCRIPTION
-from .vessel import MU, PRODUCTION, RADIUS, Resolution
+from .tasks import TaskResult
 
-__all__ = ["plan_curved", "curved_path", "curved_state_task", "cache_key", "X0", "Y0",
+__all__ = ["curved_path", "curved_state_task", "curved_settings", "cache_key", "X0", "Y0",
            "ANGLE0", "T_END", "DT_STORE", "RTOL", "ATOL", "MAX_STEP", "N_PHI"]
 
 X0, Y0, ANGLE0 = 0.0, -1.5, 0.0  # um, um, rad
@@ -54,11 +60,11 @@ MAX_STEP = 5e-3  # s
 N_PHI = 720
 CACHE_FORMAT = "flowdata-curved-v2"
 #: The module of a right-hand side's task: the key holds the code of every module it imports.
-COMPUTE_ROOTS = ("flowdata.curved_plan",)
+COMPUTE_ROOTS = ("flowdata.datasets.scenarios.curved_path",)
 _PHI = 2.0 * np.pi * np.arange(N_PHI) / N_PHI
 
 
-def _settings(vessel, resolution, empty_resolution, t_end, dt_store) -> dict:
+def curved_settings(vessel, resolution, empty_resolution, t_end, dt_store) -> dict:
     return {"vessel": asdict(vessel), "resolution": asdict(resolution),
             "empty_resolution": asdict(empty_resolution), "x0": X0, "y0": Y0,
             "angle0": ANGLE0, "t_end": float(t_end), "dt_store": float(dt_store),
@@ -70,7 +76,7 @@ def cache_key(vessel=PAPER_VESSEL, resolution=PRODUCTION, empty_resolution=EMPTY
               t_end=T_END, dt_store=DT_STORE) -> str:
     """SHA-256 of every setting that changes the output, the versions and the code of every
     module the solve imports (``reprokit.tasks.task_key``)."""
-    s = _settings(vessel, resolution, empty_resolution, t_end, dt_store)
+    s = curved_settings(vessel, resolution, empty_resolution, t_end, dt_store)
     return task_key(CACHE_FORMAT, s, COMPUTE_ROOTS, {"flowdata": __version__})
 
 
@@ -131,8 +137,6 @@ def curved_state_task(k: int, t: float, x: float, y: float, angle: float, setup:
     """TaskResult with the row of stored state k at time t (s): the robot at (x, y) (um) with
     front ``angle`` (rad), solved afresh (motion, f_n and f_t at ``N_PHI`` polar angles, truth
     columns); ``setup``: the vessel and the resolutions as dicts (``asdict``)."""
-    from .scenarios import TaskResult
-
     vessel = CurvedVessel(**setup["vessel"])
     resolution = Resolution(**setup["resolution"])
     empty_resolution = EmptyResolution(**setup["empty_resolution"])
@@ -149,36 +153,3 @@ def curved_state_task(k: int, t: float, x: float, y: float, angle: float, setup:
            "torque_residual": s.torque_residual, "spectral_tail": s.spectral_tail,
            "fn": fn, "ft": ft}
     return TaskResult(rows=[row], info={})
-
-
-def plan_curved(vessel: CurvedVessel = PAPER_VESSEL, resolution: Resolution = PRODUCTION,
-                empty_resolution: EmptyResolution = EMPTY_PRODUCTION, t_end: float = T_END,
-                dt_store: float = DT_STORE, cache_dir: str | None = None):
-    """The ``flowdata.scenarios`` plan of scenario (a) (the registry's ``curved``: the
-    paper's vessel and settings); integrates (or replays) the path first (``curved_path``,
-    its cache in ``cache_dir``)."""
-    from .scenarios import ScenarioPlan, Task
-
-    states, stats = curved_path(vessel, resolution, empty_resolution, t_end, dt_store,
-                                None if cache_dir is None else str(cache_dir))
-    setup = {"vessel": asdict(vessel), "resolution": asdict(resolution),
-             "empty_resolution": asdict(empty_resolution)}
-    tasks = tuple(Task("robot", curved_state_task, s + (setup,)) for s in states)
-    walls = vessel.polylines(1500)
-    meta = {"description": DESCRIPTION,
-            "choices": CHOICES,
-            "settings": _settings(vessel, resolution, empty_resolution, t_end, dt_store),
-            "integrator": {"method": "RK45", "rtol": RTOL, "atol": ATOL,
-                           "max_step": MAX_STEP, "steps": stats["steps"],
-                           "t_final": stats["t_final"]},
-            "walls": {k: np.round(v, 10).tolist() for k, v in walls.items()},
-            "caps": {"inlet": [[vessel.x_in, -0.5 * vessel.d], [vessel.x_in, 0.5 * vessel.d]],
-                     "outlet": [(vessel.outlet_center - 0.5 * vessel.d
-                                 * vessel.outlet_normal).tolist(),
-                                (vessel.outlet_center + 0.5 * vessel.d
-                                 * vessel.outlet_normal).tolist()]}}
-    # the rows depend on flowdata.channel and this module too: their settings and sources
-    # are in cache_key
-    return ScenarioPlan("curved", tasks, meta,
-                        key_extra=cache_key(vessel, resolution, empty_resolution, t_end,
-                                            dt_store))

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .vessel import PRODUCTION, RADIUS, Resolution, SolveError, solve_vessel
+from flowdata.vessels.straight import PRODUCTION, RADIUS, Resolution, SolveError, solve_vessel
 
 __all__ = ["Geometry", "draw_geometry", "sample_streams", "compute_sample", "compute_motion_pair",
            "MOTION_DT", "N_PHI", "MIN_GAP"]

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .quadrature import trig_interpolate
+from flowdata.bie.quadrature import trig_interpolate
+
 from .store import DATA_DIR, DatasetError, read_dataset
 
 __all__ = ["SampleSet", "load", "DEFAULT_PATH"]

@@ -79,9 +79,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from flowdata import __version__
+from flowdata.vessels.straight import (
+    NEAR_CONTACT_GAP,
+    PRODUCTION,
+    RADIUS,
+    Resolution,
+    solve_vessel,
+    validate_resolution,
+)
 from reprokit.tasks import EntryError, TaskStore, plain, run_tasks, task_key
 
-from . import __version__
 from .sampling import N_PHI
 from .store import (
     DATA_DIR,
@@ -91,14 +99,6 @@ from .store import (
     read_sidecar,
     read_table,
     write_table,
-)
-from .vessel import (
-    NEAR_CONTACT_GAP,
-    PRODUCTION,
-    RADIUS,
-    Resolution,
-    solve_vessel,
-    validate_resolution,
 )
 
 __all__ = ["SCHEMA_VERSION", "SPLITS", "H_RP", "H_D", "MIN_STENCIL_GAP", "DEFAULT_PATH",
@@ -114,10 +114,12 @@ H_D = 0.0125  # um: stored step in d (the step study's finest)
 SOLVER_ACCURACY = 1e-10  # relative accuracy of one production solve (README "Validation")
 MIN_STENCIL_GAP = 0.25  # um: smallest robot-wall gap of any solve of a central stencil
 CACHE_FORMAT = "flowdata-sensitivity-v2"
+#: The table format's name in every sidecar (the stored files' identity, not a module path).
+GENERATOR = "flowdata.sensitivities"
 MAX_WORKERS = 64
 DEFAULT_PATH = DATA_DIR / "sensitivities.parquet"
 #: The module of the task function: the key holds the code of every module it imports.
-COMPUTE_ROOTS = ("flowdata.sensitivities",)
+COMPUTE_ROOTS = ("flowdata.datasets.sensitivities",)
 ARRAY_COLUMNS = ["d_fn_drp", "d_ft_drp", "d_fn_dd", "d_ft_dd"]
 MOTION_COLUMNS = ["d_vx_drp", "d_vy_drp", "d_omega_drp", "d_vx_dd", "d_vy_dd", "d_omega_dd"]
 SCALAR_COLUMNS = ["sample_id", "split", "u", "d", "y_c", "relative_position", "h_rp", "h_d",
@@ -371,7 +373,7 @@ def compute_sensitivities(out: str | Path | None = None, workers: int = 2, *,
 
     All options are checked before anything is written (ValueError naming the option).
     """
-    from .dataset import load
+    from .samples import load
 
     out = validate_options(workers, out)
     _check_steps(h_rp, h_d)
@@ -411,7 +413,7 @@ def compute_sensitivities(out: str | Path | None = None, workers: int = 2, *,
     df["sample_id"] = df["sample_id"].astype(np.int64)
     secs = [float(records[i]["seconds"]) for i in ids]
     meta = {
-        "generator": "flowdata.sensitivities", "package_version": __version__,
+        "generator": GENERATOR, "package_version": __version__,
         "n_phi": N_PHI, "splits": list(SPLITS), "complete": sample_ids is None,
         "samples_sha256": s.meta["sha256"], "h_rp": float(h_rp), "h_d_um": float(h_d),
         "min_stencil_gap_um": MIN_STENCIL_GAP,
@@ -476,7 +478,7 @@ def load_sensitivities(path: str | Path | None = None,
     its SHA-256, and every row's sample id, split, u, d, y_c and rp must match, and a complete
     table must hold exactly the ids of the splits SPLITS.
     """
-    from .dataset import load
+    from .samples import load
 
     path = Path(path) if path is not None else DEFAULT_PATH
     side = path.with_suffix(".json")
@@ -487,10 +489,10 @@ def load_sensitivities(path: str | Path | None = None,
             raise SensitivityError(f"{f} is not a regular file")
     meta = read_sidecar(side, SensitivityError)
     ver = meta.get("schema_version")
-    if ver != SCHEMA_VERSION or meta.get("generator") != "flowdata.sensitivities":
+    if ver != SCHEMA_VERSION or meta.get("generator") != GENERATOR:
         raise SensitivityError(f"{side}: schema_version {ver!r} of generator "
                                f"{meta.get('generator')!r} is not supported (this flowdata "
-                               f"reads flowdata.sensitivities version {SCHEMA_VERSION})")
+                               f"reads flowdata.datasets.sensitivities version {SCHEMA_VERSION})")
     check_sha256(path, meta.get("sha256"), SensitivityError)
     df = read_table(path, SCALAR_COLUMNS + ARRAY_COLUMNS, meta.get("n_rows"), SensitivityError)
     n_phi = meta.get("n_phi")

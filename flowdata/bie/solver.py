@@ -273,7 +273,7 @@ def slip_traction(body: Body, mu: float) -> np.ndarray:
     uniform = np.angle(np.exp(1j * (phi - phi[0] - 2.0 * np.pi * np.arange(N) / N)))
     if np.ptp(radius) > 1e-9 * a or np.abs(uniform).max() > 1e-9 or N % 2:
         raise ValueError("surface slip is supported only on circles sampled uniformly in the "
-                         "polar angle with an even node count (flowdata.geometry.circle_body)")
+                         "polar angle with an even node count (flowdata.bie.geometry.circle_body)")
     c = np.fft.rfft(body.slip)
     k = np.arange(len(c))
     c[0] = 0.0  # rigid rotation: no stress

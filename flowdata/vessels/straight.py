@@ -17,16 +17,16 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .geometry import (
+from flowdata.bie.geometry import (
     circle_body,
     cluster_angle,
     cluster_parameter,
     clustered_circle_body,
     vessel_box,
 )
-from .quadrature import trig_interpolate
-from .solver import BoundarySolution, solve_boundaries
-from .stokes import poiseuille_stress, poiseuille_velocity
+from flowdata.bie.quadrature import trig_interpolate
+from flowdata.bie.solver import BoundarySolution, solve_boundaries
+from flowdata.bie.stokes import poiseuille_stress, poiseuille_velocity
 
 __all__ = ["Resolution", "VesselSolution", "solve_vessel", "validate_geometry", "MU",
            "RADIUS", "PRODUCTION", "FINE", "NEAR_CONTACT_GAP", "MIN_SOLVE_GAP", "U_MAX",

@@ -23,12 +23,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from flowdata import __version__
+from flowdata.vessels.straight import PRODUCTION, RADIUS, Resolution, validate_resolution
 from reprokit.tasks import EntryError, TaskStore, run_tasks, task_key
 
-from . import __version__
-from .sampling import MOTION_DT, N_PHI, compute_motion_pair, compute_sample, sample_streams
+from .sampling import (
+    MOTION_DT,
+    N_PHI,
+    compute_motion_pair,
+    compute_sample,
+    sample_streams,
+)
 from .store import check_parquet_path, write_dataset
-from .vessel import PRODUCTION, RADIUS, Resolution, validate_resolution
 
 __all__ = ["generate", "DEFAULT_SEED", "task_records", "cache_key", "cache_dir",
            "task_store", "EntryError", "CACHE_FORMAT", "COMPUTE_ROOTS", "MAX_SAMPLES",
@@ -37,7 +43,7 @@ __all__ = ["generate", "DEFAULT_SEED", "task_records", "cache_key", "cache_dir",
 DEFAULT_SEED = 20240531
 CACHE_FORMAT = "flowdata-task-v2"
 #: The module of the task function: the key holds the code of every module it imports.
-COMPUTE_ROOTS = ("flowdata.generate",)
+COMPUTE_ROOTS = ("flowdata.datasets.generate",)
 MAX_SAMPLES = 100_000  # about 14 h of solves on 2 cores
 MAX_PAIRS = 100_000
 MAX_WORKERS = 64
@@ -138,7 +144,8 @@ def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED
     mean_solve = float(df["solve_seconds"].mean())
     df = df[SCALAR_COLUMNS + ["fn", "ft"]].sort_values("sample_id").reset_index(drop=True)
     meta = {
-        "generator": "flowdata.generate", "package_version": __version__, "seed": seed,
+        "generator": "flowdata.generate",  # the format's name, not a module path
+        "package_version": __version__, "seed": seed,
         "n_samples": n_samples, "n_motion_pairs": n_pairs,
         "n_train": int(0.8 * n_samples), "n_test": n_samples - int(0.8 * n_samples),
         "n_phi": N_PHI, "motion_dt_s": MOTION_DT, "resolution": asdict(resolution),

@@ -23,10 +23,10 @@ difference that the outlet condition makes). Solved in two stages:
 2. ``solve_curved``: the free robot, in disturbance form about the empty flow: the background
    is the empty solution (a Stokes flow throughout the vessel, smooth inside the robot), so
    the disturbance vanishes on every wall and cross-section and decays away from the robot;
-   wall panels are graded by the distance to the robot as in ``flowdata.vessel``. With zero
-   curvature and no bump this is the straight box of ``flowdata.vessel`` (test).
+   wall panels are graded by the distance to the robot as in ``flowdata.vessels.straight``.
+   With zero curvature and no bump this is the straight box of ``flowdata.vessels.straight`` (test).
 
-Conventions as ``flowdata.scene``: phi from +x counterclockwise (vessel frame), traction
+Conventions as ``flowdata.vessels.scene``: phi from +x counterclockwise (vessel frame), traction
 f = sigma . n_out on the robot, mean normal stress removed, omega > 0 counterclockwise.
 """
 
@@ -40,11 +40,12 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import brentq
 
-from .geometry import Curve, Segment, Wall, circle_body, graded_breakpoints
-from .quadrature import gauss_legendre
+from flowdata.bie.geometry import Curve, Segment, Wall, circle_body, graded_breakpoints
+from flowdata.bie.quadrature import gauss_legendre
+from flowdata.bie.solver import BoundarySolution, solve_boundaries
+
 from .scene import pattern
-from .solver import BoundarySolution, solve_boundaries
-from .vessel import (
+from .straight import (
     MIN_SOLVE_GAP,
     MU,
     NEAR_CONTACT_GAP,
@@ -540,8 +541,8 @@ def solve_curved(x_c: float, y_c: float, vessel: CurvedVessel = PAPER_VESSEL, *,
     """Solve the free circular robot of ``radius`` at (x_c, y_c) (um) in ``vessel``.
 
     Raises ValueError if the robot is outside the vessel or closer than MIN_SOLVE_GAP to a
-    wall, or closer than NEAR_CONTACT_GAP (the near-contact layout of ``flowdata.vessel`` is
-    not implemented here), and SolveError for a non-finite result.
+    wall, or closer than NEAR_CONTACT_GAP (the near-contact layout of
+    ``flowdata.vessels.straight`` is not implemented here), and SolveError for a non-finite result.
     """
     for name, v in (("x_c", x_c), ("y_c", y_c), ("radius", radius)):
         if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) \

@@ -25,7 +25,7 @@ contact_radius         um: centre to the body's surface along wall_direction
 force_residual, ...    solver force/torque residuals and spectral tail (accuracy proxies)
 fn, ft                 list<float64> of length n_phi: f_n, f_t (Pa) at the polar angles
                        phi_j = 2 pi j / n_phi about the centre, vessel frame
-                       (``flowdata.scene.pattern``; mean normal stress removed)
+                       (``flowdata.vessels.scene.pattern``; mean normal stress removed)
 =====================  ========================================================================
 
 Sidecar: ``schema_version``, ``scenario``, ``sha256``, ``n_rows``, ``n_phi``, ``bytes``,
@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .store import DATA_DIR, read_table, sha256_file, write_table
+from flowdata.datasets.store import DATA_DIR, read_table, sha256_file, write_table
 
 __all__ = ["SCENARIO_SCHEMA_VERSION", "SCENARIO_DIR", "SCENARIO_COLUMNS", "ScenarioError",
            "write_scenario", "read_scenario", "scenario_path"]

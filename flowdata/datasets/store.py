@@ -39,7 +39,7 @@ __all__ = ["SCHEMA_VERSION", "DatasetError", "DATA_DIR", "write_dataset", "write
            "read_sidecar", "check_sha256", "read_table"]
 
 SCHEMA_VERSION = 1
-DATA_DIR = Path(__file__).resolve().parent / "data"
+DATA_DIR = Path(__file__).resolve().parents[1] / "data"  # flowdata/data
 SCALAR_COLUMNS = ["sample_id", "split", "pair_id", "u", "d", "segment_length", "x_c", "y_c",
                   "psi", "time", "vx", "vy", "omega", "relative_position", "distance_to_wall",
                   "force_residual", "torque_residual", "spectral_tail"]

@@ -1,11 +1,11 @@
 """Several bodies (robots, cells; circles, ellipses, curves; free, prescribed or with slip)
 in a straight vessel, solved together: the general geometry of the paper's section
-"Generalizations". The curved vessel is ``flowdata.channel``.
+"Generalizations". The curved vessel is ``flowdata.vessels.curved``.
 
 Straight vessel: plane Poiseuille flow of signed maximum speed u between walls y = +-d/2,
 in disturbance form, truncated at ``length_over_d`` * d beyond the outermost body on either
 side (``Resolution.length_over_d``) and closed by cross-sections where the disturbance is
-set to zero (as ``flowdata.vessel``; with one circular robot ``solve_scene`` reproduces
+set to zero (as ``flowdata.vessels.straight``; with one circular robot ``solve_scene`` reproduces
 ``solve_vessel``). Wall panels are graded by the distance to the nearest body.
 
 A body's stress pattern is reported at polar angles phi (rad, vessel frame, from +x,
@@ -24,12 +24,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from .geometry import Body, vessel_box
-from .quadrature import trig_interpolate
-from .shapes import body_distance
-from .solver import BoundarySolution, solve_boundaries
-from .stokes import poiseuille_velocity
-from .vessel import MU, PRODUCTION, Resolution, SolveError, spectral_tail
+from flowdata.bie.geometry import Body, vessel_box
+from flowdata.bie.quadrature import trig_interpolate
+from flowdata.bie.shapes import body_distance
+from flowdata.bie.solver import BoundarySolution, solve_boundaries
+from flowdata.bie.stokes import poiseuille_velocity
+
+from .straight import MU, PRODUCTION, Resolution, SolveError, spectral_tail
 
 __all__ = ["StraightVessel", "SceneSolution", "solve_scene", "pattern", "polar_parameter",
            "min_gap"]
@@ -94,7 +95,7 @@ def _dense(B: Body, factor: int = 4) -> np.ndarray:
 
 def solve_scene(bodies, vessel: StraightVessel, *, resolution: Resolution = PRODUCTION,
                 mu: float = MU, R0: float | None = None) -> SceneSolution:
-    """Solve ``bodies`` (``flowdata.geometry.Body``, built by ``circle_body``,
+    """Solve ``bodies`` (``flowdata.bie.geometry.Body``, built by ``circle_body``,
     ``shapes.ellipse_body``, ``shapes.CellShape.body``) in the straight ``vessel``.
 
     Raises ValueError if a body crosses a wall or another body (gap below 0.001 um), and
@@ -104,7 +105,8 @@ def solve_scene(bodies, vessel: StraightVessel, *, resolution: Resolution = PROD
     if not bodies:
         raise ValueError("need at least one body")
     if not isinstance(vessel, StraightVessel):
-        raise ValueError("vessel must be a StraightVessel (curved vessels: flowdata.channel)")
+        raise ValueError("vessel must be a StraightVessel (curved vessels: "
+                         "flowdata.vessels.curved)")
     gap = min_gap(bodies, vessel.d)
     if gap < 1e-3:
         raise ValueError(f"bodies overlap each other or a wall (smallest gap {gap:.3g} um; "

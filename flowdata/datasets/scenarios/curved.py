@@ -1,10 +1,33 @@
-"""The curved-vessel scenario's descriptive texts (sidecar ``description`` and ``choices``).
-
-Kept apart from ``flowdata.curved`` so that editing a sentence does not change the cache key
-of its solves (``curved.cache_key`` hashes the computing sources only).
+"""The plan of scenario (a) "curved" (paper, section "Curved Vessels"): a free robot carried
+through the curved vessel of ``flowdata.vessels.curved``, integrated (or replayed) by
+``curved_path`` first, one task per stored state; and the sidecar's descriptive texts
+(``DESCRIPTION``, ``CHOICES``). The texts are not in any cache key: the tasks' module,
+``curved_path``, does not import this one.
 """
 
-__all__ = ["DESCRIPTION", "CHOICES"]
+from __future__ import annotations
+
+from dataclasses import asdict
+
+import numpy as np
+
+from flowdata.vessels.curved import EMPTY_PRODUCTION, PAPER_VESSEL, CurvedVessel, EmptyResolution
+from flowdata.vessels.straight import PRODUCTION, Resolution
+
+from .curved_path import (
+    ATOL,
+    DT_STORE,
+    MAX_STEP,
+    RTOL,
+    T_END,
+    cache_key,
+    curved_path,
+    curved_settings,
+    curved_state_task,
+)
+from .tasks import ScenarioPlan, Task
+
+__all__ = ["plan_curved", "DESCRIPTION", "CHOICES"]
 
 DESCRIPTION = ("Free circular robot (r = 1 um) carried through a finite curved vessel with a "
                "bump (paper, section 'Curved Vessels'), u = 1000 um/s at the inlet; "
@@ -44,3 +67,34 @@ CHOICES = {
              "excluded); local_diameter: chord through the centre along that direction, wall "
              "to wall; contact_radius: 1 um (circle)",
 }
+
+
+def plan_curved(vessel: CurvedVessel = PAPER_VESSEL, resolution: Resolution = PRODUCTION,
+                empty_resolution: EmptyResolution = EMPTY_PRODUCTION, t_end: float = T_END,
+                dt_store: float = DT_STORE, cache_dir: str | None = None):
+    """The ``flowdata.datasets.scenarios`` plan of scenario (a) (the registry's ``curved``: the
+    paper's vessel and settings); integrates (or replays) the path first (``curved_path``,
+    its cache in ``cache_dir``)."""
+    states, stats = curved_path(vessel, resolution, empty_resolution, t_end, dt_store,
+                                None if cache_dir is None else str(cache_dir))
+    setup = {"vessel": asdict(vessel), "resolution": asdict(resolution),
+             "empty_resolution": asdict(empty_resolution)}
+    tasks = tuple(Task("robot", curved_state_task, s + (setup,)) for s in states)
+    walls = vessel.polylines(1500)
+    meta = {"description": DESCRIPTION,
+            "choices": CHOICES,
+            "settings": curved_settings(vessel, resolution, empty_resolution, t_end, dt_store),
+            "integrator": {"method": "RK45", "rtol": RTOL, "atol": ATOL,
+                           "max_step": MAX_STEP, "steps": stats["steps"],
+                           "t_final": stats["t_final"]},
+            "walls": {k: np.round(v, 10).tolist() for k, v in walls.items()},
+            "caps": {"inlet": [[vessel.x_in, -0.5 * vessel.d], [vessel.x_in, 0.5 * vessel.d]],
+                     "outlet": [(vessel.outlet_center - 0.5 * vessel.d
+                                 * vessel.outlet_normal).tolist(),
+                                (vessel.outlet_center + 0.5 * vessel.d
+                                 * vessel.outlet_normal).tolist()]}}
+    # the rows depend on flowdata.vessels.curved and this module too: their settings and sources
+    # are in cache_key
+    return ScenarioPlan("curved", tasks, meta,
+                        key_extra=cache_key(vessel, resolution, empty_resolution, t_end,
+                                            dt_store))
