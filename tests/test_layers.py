@@ -151,3 +151,18 @@ def test_a_planted_violation_is_reported(tmp_path, where, line, layer):
     target.write_text(target.read_text() + f"\n\ndef _planted():\n    {line}\n")
     found = violations(tmp_path)
     assert len(found) == 1 and where in found[0] and f"({layer})" in found[0], found
+
+
+@pytest.mark.parametrize("package", ["noisekit/sensor", "noisekit/estimation", "noisekit/study",
+                                     "noisekit/report", "flowdata/bie", "flowdata/vessels",
+                                     "flowdata/datasets", "flowdata/datasets/scenarios",
+                                     "reprokit"])
+def test_every_package_docstring_names_its_modules(package):
+    """A reader finds every module of a package from its docstring."""
+    folder = ROOT / package
+    doc = ast.get_docstring(ast.parse((folder / "__init__.py").read_text())) or ""
+    modules = sorted(p.stem for p in folder.glob("*.py") if p.stem != "__init__")
+    modules += sorted(p.name for p in folder.iterdir()
+                      if p.is_dir() and (p / "__init__.py").exists())
+    missing = [m for m in modules if f"``{m}``" not in doc and f"reprokit.{m}`" not in doc]
+    assert missing == [], f"{package}/__init__.py does not name {missing}"

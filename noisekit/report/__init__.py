@@ -1,8 +1,9 @@
 """Layer 4, presentation: pages, figures, table files and the paper's reported values.
 
-``tables`` (parquet + CSV + checksummed sidecar), ``markdown``, ``paper_values``,
-``reproduction_report``, ``design_report``, ``finite_time_report``, ``main_report`` (the
-main job, ``noisekit report``).
+``tables`` (parquet + CSV + checksummed sidecar), ``markdown`` (table and number
+formatting), ``figures``, ``paper_values`` (the paper's reported numbers),
+``reproduction_report``, ``design_report``, ``finite_time_report``, ``information_report``,
+``generalizations_report``, ``main_report`` (the main job, ``noisekit report``).
 
 May import every lower layer; only ``noisekit.cli`` imports it.
 """
