@@ -239,6 +239,24 @@ def single_threaded_workers():
                 os.environ[v] = val
 
 
+#: Seconds between a worker's checks that its parent process still exists.
+PARENT_POLL = 1.0
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Pool initializer: a daemon thread ends this worker once its parent is gone (the
+    worker is then re-parented, so ``os.getppid()`` changes)."""
+    import threading
+    import time
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 @contextmanager
 def worker_pool(workers: int):
     """A pool of ``workers`` spawned processes with one BLAS thread each: the one place in
@@ -247,7 +265,9 @@ def worker_pool(workers: int):
     Spawned, not forked, so a worker starts from a clean interpreter whatever threads this
     process runs; one BLAS thread, because the tasks are small matrix work for which a
     threaded BLAS on top of process parallelism only oversubscribes the cores. On an error
-    (or Ctrl-C) the queued tasks are cancelled before the pool is shut down.
+    (or Ctrl-C) the queued tasks are cancelled before the pool is shut down. A worker whose
+    parent is gone (killed, by SIGKILL too) ends itself within ``PARENT_POLL`` seconds
+    instead of computing for nobody.
     """
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
@@ -256,7 +276,8 @@ def worker_pool(workers: int):
     # set for the pool's whole life (measured: unset by then, the results changed in the
     # last bits)
     with single_threaded_workers():
-        pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=mp.get_context("spawn"))
+        pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=mp.get_context("spawn"),
+                                   initializer=_exit_with_parent, initargs=(os.getpid(),))
         try:
             yield pool
         except BaseException:

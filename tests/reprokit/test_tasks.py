@@ -147,3 +147,57 @@ def test_workers_start_with_one_blas_thread_whenever_they_start():
     variables (a worker started with more threads computes other last bits)."""
     out = run_tasks(thread_settings, [(k, (k,)) for k in range(3)], workers=2)
     assert all(r == {"env": "1", "threads": [1]} for r in out.values()), out
+
+
+_ORPHAN_SCRIPT = """
+import os, sys, time
+from reprokit.tasks import run_tasks
+def main():
+    run_tasks(time.sleep, [(k, (60,)) for k in range(2)], workers=2)
+if __name__ == "__main__":
+    main()
+"""
+
+
+def _children(pid: int) -> list[int]:
+    from pathlib import Path
+
+    try:
+        return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def test_workers_end_when_their_parent_is_killed(tmp_path):
+    """SIGKILL the parent of a busy pool: its workers end within a few PARENT_POLLs instead
+    of running on (they used to outlive it, 0.2-0.5 GB each)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    if not Path("/proc/self/task").exists():
+        pytest.skip("needs Linux /proc")
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    parent = subprocess.Popen([sys.executable, "-c", _ORPHAN_SCRIPT], env=env, cwd=tmp_path)
+    deadline = time.monotonic() + 60
+    workers = []
+    while time.monotonic() < deadline and len(workers) < 2:
+        workers = [c for c in _children(parent.pid) if b"spawn_main" in
+                   Path(f"/proc/{c}/cmdline").read_bytes()] if parent.poll() is None else []
+        time.sleep(0.2)
+    assert len(workers) == 2, "the pool did not start"
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait()
+    deadline = time.monotonic() + 20
+    alive = workers
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.5)
+        alive = [w for w in workers if Path(f"/proc/{w}").exists()
+                 and "Z" not in Path(f"/proc/{w}/stat").read_text().split()[2]]
+    for w in alive:  # pragma: no cover - clean up after a failure
+        os.kill(w, signal.SIGKILL)
+    assert alive == [], f"workers {alive} outlived their killed parent"
