@@ -337,6 +337,8 @@ def test_reproduce(argv):
     run_cli(argv)
 
 
+@pytest.mark.slow  # a long validation (python3 -m pytest -m slow): 28 s (each example
+# spawns a sweep worker); tests/study/test_sweep.py's CLI checks stay in the default run
 @fuzz_settings("design")
 @given(argv_of("design", opt("--n", (15, 16), omit=False),
                opt("--time", ("1e-2", "0.1", "1e-2,0.1", "1e-12", "1e6"), omit=False),

@@ -149,6 +149,8 @@ def test_worker_count_invariance_and_resume(tiny, tmp_path):
     assert m3["sha256"] == meta["sha256"] and m3["computed_this_run"] == 1
 
 
+@pytest.mark.slow  # a long validation (python3 -m pytest -m slow): 17 s; the stored table's
+# fresh central-difference check stays in the default run
 def test_step_halving_near_the_wall():
     """Fast version of the README step study at its worst geometries (0.5 um gap): the
     stored step against twice it, relative change (max over angles / max |D|) <= 1e-4,

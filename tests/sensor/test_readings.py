@@ -68,6 +68,8 @@ def test_em_matches_theory_below_two_default_steps(t):
     check_readings(r, OSC, 1.0, t, "rest")
 
 
+@pytest.mark.slow  # a long validation (python3 -m pytest -m slow): 34 s; the CLI's EM-vs-theory
+# checks (tests/test_cli.py) and the short-time ones here stay in the default run
 @pytest.mark.parametrize("start", ["rest", "equilibrium"])
 def test_em_matches_theory_paper_sensor_5ms(start):
     # The paper's design and averaging time at the default step (7e6 steps per reading).

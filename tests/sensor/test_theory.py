@@ -125,8 +125,9 @@ def test_reading_mean_from_equilibrium_is_the_stress():
         assert reading_mean(osc, 2.5, t, "equilibrium") == pytest.approx(2.5, rel=1e-12)
 
 
-@pytest.mark.parametrize("regime", list(REGIMES))
-def test_history_mean_matches_ode(regime):
+@pytest.mark.parametrize("regime", [pytest.param(r, marks=pytest.mark.slow)
+                                    if r != "critical" else r for r in REGIMES])
+def test_history_mean_matches_ode(regime):  # under- and overdamped: slow (31 s)
     # Piecewise-linear stress history: exact propagation through every piece vs an ODE solve.
     osc = osc_for(regime)
     t = 12.0 * osc.relaxation_time

@@ -181,6 +181,8 @@ def reference(tmp_path_factory):
     return {"out": out, "tables": _tables(out), "entries": _entries(out)}
 
 
+@pytest.mark.slow  # a long validation (python3 -m pytest -m slow): 53 s; the damaged-entry
+# tests stay in the default run
 def test_a_sweep_killed_after_its_first_cache_entry_resumes_from_it(reference, tmp_path):
     """Killed (SIGKILL) as soon as one entry exists, then run again: the tables are those of
     the uninterrupted run, and the finished entry is reused as it is. Nothing here depends on
