@@ -166,3 +166,31 @@ def test_every_package_docstring_names_its_modules(package):
                       if p.is_dir() and (p / "__init__.py").exists())
     missing = [m for m in modules if f"``{m}``" not in doc and f"reprokit.{m}`" not in doc]
     assert missing == [], f"{package}/__init__.py does not name {missing}"
+
+
+def test_flowdata_has_no_import_circle():
+    """No chain of imports (at any depth of the code) leads from a flowdata module back to
+    itself; a package's ``__init__`` counts only through the names it imports."""
+    graph = {}
+    for path in sorted((ROOT / "flowdata").rglob("*.py")):
+        parts = list(path.relative_to(ROOT).with_suffix("").parts)
+        is_package = parts[-1] == "__init__"
+        module = ".".join(parts[:-1] if is_package else parts)
+        graph[module] = {t for _, t in imported_modules(path, module, is_package)}
+    graph = {m: {t for t in ts if t in graph and t != m and not m.startswith(t + ".")}
+             for m, ts in graph.items()}  # "from flowdata import __version__" is no edge
+
+    def cycle_from(start):
+        stack, seen = [(start, [start])], set()
+        while stack:
+            node, path = stack.pop()
+            for nxt in graph[node]:
+                if nxt == start:
+                    return path + [start]
+                if nxt not in seen:
+                    seen.add(nxt)
+                    stack.append((nxt, path + [nxt]))
+        return None
+
+    circles = [c for m in graph if (c := cycle_from(m))]
+    assert circles == [], circles[:3]
