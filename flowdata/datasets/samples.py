@@ -9,7 +9,6 @@ samples. The stored patterns are band-limited to machine precision well below 36
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -17,19 +16,15 @@ import pandas as pd
 
 from flowdata.bie.quadrature import trig_interpolate
 
-from .store import DATA_DIR, DatasetError, read_dataset
+from .store import DATA_DIR, DatasetError, StoredTable, read_dataset
 
 __all__ = ["SampleSet", "load", "DEFAULT_PATH"]
 
 DEFAULT_PATH = DATA_DIR / "samples.parquet"
 
 
-@dataclass(frozen=True)
-class SampleSet:
+class SampleSet(StoredTable):
     """The stored samples. ``table`` has one row per solved state (schema: ``store``)."""
-
-    table: pd.DataFrame
-    meta: dict
 
     @property
     def samples(self) -> pd.DataFrame:

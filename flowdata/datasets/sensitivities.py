@@ -73,7 +73,7 @@ from __future__ import annotations
 import math
 import platform
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -94,6 +94,7 @@ from .sampling import N_PHI
 from .store import (
     DATA_DIR,
     DatasetError,
+    StoredTable,
     check_parquet_path,
     check_sha256,
     read_sidecar,
@@ -444,12 +445,8 @@ def write_sensitivities(df: pd.DataFrame, meta: dict, path: Path) -> dict:
 
 # --------------------------------------------------------------------------- loader
 
-@dataclass(frozen=True)
-class SensitivitySet:
+class SensitivitySet(StoredTable):
     """The stored sensitivity table (schema: module docstring) and its metadata."""
-
-    table: pd.DataFrame
-    meta: dict
 
     @property
     def phi(self) -> np.ndarray:

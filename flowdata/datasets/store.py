@@ -26,6 +26,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -34,8 +35,8 @@ import pandas as pd
 from reprokit import numerical_environment
 from reprokit.tasks import write_atomic
 
-__all__ = ["SCHEMA_VERSION", "DatasetError", "DATA_DIR", "write_dataset", "write_table",
-           "read_dataset", "sha256_file", "check_parquet_path", "check_output_files",
+__all__ = ["SCHEMA_VERSION", "StoredTable", "DatasetError", "DATA_DIR", "write_dataset",
+           "write_table", "read_dataset", "sha256_file", "check_parquet_path", "check_output_files",
            "read_sidecar", "check_sha256", "read_table"]
 
 SCHEMA_VERSION = 1
@@ -43,6 +44,15 @@ DATA_DIR = Path(__file__).resolve().parents[1] / "data"  # flowdata/data
 SCALAR_COLUMNS = ["sample_id", "split", "pair_id", "u", "d", "segment_length", "x_c", "y_c",
                   "psi", "time", "vx", "vy", "omega", "relative_position", "distance_to_wall",
                   "force_residual", "torque_residual", "spectral_tail"]
+
+
+@dataclass(frozen=True)
+class StoredTable:
+    """A stored table, verified when loaded, and its sidecar metadata (``meta``: the
+    sidecar's JSON object, with its schema version and SHA-256)."""
+
+    table: pd.DataFrame
+    meta: dict
 
 
 class DatasetError(ValueError):

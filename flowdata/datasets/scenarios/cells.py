@@ -1,6 +1,7 @@
-"""The plan of scenario (c) "cells" (paper, section "Generalizations"): its tasks, and the
-sidecar's description and choices (not in any cache key: the tasks' module does not import
-this one)."""
+"""Scenario (c) "cells" (paper, section "Vessels With Cells Near the Robot"): a robot between
+two bullet-shaped red cells (spaced for hematocrit 0.25), and the same robot position
+without the cells, each with its state 5 ms earlier. The plan's texts go into the sidecar
+and into no cache key."""
 
 from __future__ import annotations
 

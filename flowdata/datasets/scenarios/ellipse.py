@@ -1,6 +1,7 @@
-"""The plan of scenario (b) "ellipse" (paper, section "Generalizations"): its tasks, and the
-sidecar's description and choices (not in any cache key: the tasks' module does not import
-this one)."""
+"""Scenario (b) "ellipse" (paper, section "Elongated Robots"): a free ellipse with a = 1.3 um,
+b = r^1.5 / sqrt(a) at orientations 90, 45 and 0 deg, and a free circle r = 1 um at the same
+position, each with its state 5 ms earlier. The plan's texts go into the sidecar and into no
+cache key."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
-"""The plan of scenario (d) "group" (paper, section "Generalizations"): its tasks, and the
-sidecar's description and choices (not in any cache key: the tasks' module does not import
-this one)."""
+"""Scenario (d) "group" (paper, section "Vessels With Multiple Robots"): four free robots
+solved together in a 9 um vessel, and each alone at the same position, each with its state 5
+ms earlier. The plan's texts go into the sidecar and into no cache key."""
 
 from __future__ import annotations
 

@@ -1,6 +1,8 @@
-"""The plan of scenario (e) "locomotion" (paper, section "Generalizations"): its tasks, and the
-sidecar's description and choices (not in any cache key: the tasks' module does not import
-this one)."""
+"""Scenario (e) "locomotion" (paper, section "Locomotion"): a circle with treadmill slip B_1
+sin(theta - angle): static cases at one geometry and k x the intended B_1, the two-
+measurement protocol (2x for T, then 0.5x for T, extrapolated to zero) and the switch-off
+protocol, for windows T = 5 and 20 ms. The plan's texts go into the sidecar and into no
+cache key."""
 
 from __future__ import annotations
 
