@@ -114,8 +114,10 @@ def test_an_installed_wheel_finds_its_data_and_writes_nothing(wheel, tmp_path):
     run = subprocess.run([str(env_dir / "bin" / "noisekit"), "scenarios", "--json"], cwd=work,
                          env=env, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
-    scenarios = json.loads(run.stdout)
-    assert len(scenarios) == 5, scenarios
+    found = json.loads(run.stdout)
+    assert found["missing"] == {}, found["missing"]  # a wheel without them listed all five
+    assert {r["scenario"] for r in found["comparison"]} == {"ellipse", "cells", "group"}
+    assert found["locomotion"]
     info = subprocess.run([str(env_dir / "bin" / "flowdata"), "info", "--json"], cwd=work,
                           env=env, capture_output=True, text=True)
     assert info.returncode == 0, info.stderr
