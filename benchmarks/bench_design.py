@@ -22,6 +22,7 @@ import platform
 import time
 
 import numpy as np
+from _rows import print_rows
 
 
 def best_of(fn, repeats=3):
@@ -126,14 +127,7 @@ def main():
     load = os.getloadavg()[0]
     print(f"Machine: {platform.machine()}, {os.cpu_count()} cores, load average {load:.2f}; "
           f"R = {r} realizations x 200 test geometries")
-    if args.markdown:
-        print("| what | rate | unit | ratio to the row's baseline |")
-        print("|---|---:|---|---:|")
-        for what, rate, unit, ratio in rows:
-            print(f"| {what} | {rate:.3g} | {unit} | {ratio:.3g} |")
-    else:
-        for what, rate, unit, ratio in rows:
-            print(f"{what:<60} {rate:10.3g} {unit:<12} ratio {ratio:.3g}")
+    print_rows(rows, "ratio to the row's baseline", args.markdown)
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ import argparse
 import time
 
 import numpy as np
+from _rows import print_rows
 
 from noisekit.estimation.bounds import benchmark_bounds
 from noisekit.estimation.fourier import fourier_coefficients
@@ -152,14 +153,7 @@ def main(argv=None) -> None:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"load average {load:.2f}, OPENBLAS_NUM_THREADS="
           f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}")
-    if args.markdown:
-        print("| measurement | value | unit | ratio to the paper's direction |")
-        print("|---|---|---|---|")
-        for name, value, unit, ratio in rows:
-            print(f"| {name} | {value:.3g} | {unit} | {ratio:.3g} |")
-    else:
-        for name, value, unit, ratio in rows:
-            print(f"{name:62s} {value:10.3g} {unit:12s} {ratio:8.3g}")
+    print_rows(rows, "ratio to the paper's direction", args.markdown, width=62)
     for note in notes:
         print(f"- {note}")
 

@@ -254,6 +254,13 @@ def _cmd_plot(a) -> int:
     return 0
 
 
+def _workers_option(parser, most: int, note: str = "") -> None:
+    """The ``--workers`` option of a pipeline command (spawned processes, default 2)."""
+    parser.add_argument("--workers", type=_integer(1, most), default=2,
+                        help=f"worker processes, an integer in [1, {most}] (default 2; "
+                             f"{note}the output does not depend on it)")
+
+
 def _parser() -> argparse.ArgumentParser:
     from flowdata.datasets.generate import (
         DEFAULT_SEED,
@@ -324,9 +331,7 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--seed", type=_integer(0, MAX_SEED), default=DEFAULT_SEED,
                    help=f"random seed, an integer in [0, 2^64 - 1] (default {DEFAULT_SEED}, "
                         "the stored set's)")
-    g.add_argument("--workers", type=_integer(1, MAX_WORKERS), default=2,
-                   help=f"worker processes, an integer in [1, {MAX_WORKERS}] (default 2); the "
-                        "output does not depend on it")
+    _workers_option(g, MAX_WORKERS)
     g.add_argument("--out", required=True,
                    help="output .parquet path (required; the .json sidecar and the resumable "
                         "cache go beside it; nothing is written inside the installed "
@@ -354,9 +359,7 @@ def _parser() -> argparse.ArgumentParser:
                          "resumable cache go beside it; nothing is written inside the "
                          "installed package: to refresh the stored table of a source "
                          "checkout, name flowdata/data/sensitivities.parquet)")
-    se.add_argument("--workers", type=_integer(1, MAX_WORKERS), default=2,
-                    help=f"worker processes, an integer in [1, {MAX_WORKERS}] (default 2); "
-                         "the output does not depend on it")
+    _workers_option(se, MAX_WORKERS)
     from flowdata.datasets.scenarios import SCENARIOS
     from flowdata.datasets.scenarios.pipeline import MAX_WORKERS as SC_MAX_WORKERS
 
@@ -377,10 +380,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="output directory (required; created if missing; nothing is "
                          "written inside the installed package: to refresh the stored "
                          "scenarios of a source checkout, name flowdata/data/scenarios)")
-    sc.add_argument("--workers", type=_integer(1, SC_MAX_WORKERS), default=2,
-                    help=f"worker processes, an integer in [1, {SC_MAX_WORKERS}] (default "
-                         "2; one case per worker at a time); the output does not depend on "
-                         "it")
+    _workers_option(sc, SC_MAX_WORKERS, "one case per worker at a time; ")
     i = sub.add_parser("info", help="summarise and verify the stored sample set",
                        description="Verify the schema version and SHA-256 of a sample set "
                                    "and print its splits and parameter ranges.")
