@@ -119,16 +119,24 @@ def _as_float(name: str, value: float) -> float:
 def require_real_array(name: str, value):
     """Return ``value`` as a float array if it holds real numbers (integers or floats);
     strings, booleans, complex numbers, ragged lists and other objects are refused."""
+    return require_numeric_array(name, value, complex_ok=False).astype(float, copy=False)
+
+
+def require_numeric_array(name: str, value, complex_ok: bool = True):
+    """Return ``value`` as an array if it holds numbers (integers, floats and, with
+    ``complex_ok``, complex numbers); strings, booleans, ragged lists and other objects are
+    refused, naming ``name``."""
     import numpy as np
 
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError):  # a ragged nesting
         arr = None
-    if arr is None or arr.dtype.kind not in "iuf":
+    if arr is None or arr.dtype.kind not in ("iufc" if complex_ok else "iuf"):
         what = "a ragged sequence" if arr is None else f"{type(value).__name__} of {arr.dtype}"
-        raise ValueError(f"{name} must be an array of real numbers; got {what}")
-    return arr.astype(float, copy=False)
+        kind = "numbers" if complex_ok else "real numbers"
+        raise ValueError(f"{name} must be an array of {kind}; got {what}")
+    return arr
 
 
 def require_stress_array(name: str, value, n_min: int = 1):

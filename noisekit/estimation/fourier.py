@@ -11,7 +11,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..validation import require_count, require_real_array, require_stress_array
+from ..validation import (
+    require_count,
+    require_numeric_array,
+    require_real_array,
+    require_stress_array,
+)
 from .ties import TIE_RTOL
 
 __all__ = [
@@ -54,23 +59,16 @@ def _coefficients(f: np.ndarray, modes: int) -> np.ndarray:
 
 def check_coefficients(c) -> np.ndarray:
     """Return ``c`` as an array if it has shape (..., 2, M + 1), M >= 1, and is finite."""
-    c = _numeric_array("c", c)
-    if c.ndim < 2 or c.shape[-2] != 2 or c.shape[-1] < 2:
-        raise ValueError(f"c must have shape (..., 2, M + 1) with M >= 1; got shape {c.shape}")
-    if not np.all(np.isfinite(c)):
-        raise ValueError("c must be finite (no NaN or inf)")
-    return c
+    return _two_components("c", require_numeric_array("c", c), 2, "(..., 2, M + 1)")
 
 
-def _numeric_array(name: str, value) -> np.ndarray:
-    """``value`` as an array of real or complex numbers (no strings, booleans or objects)."""
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError):  # a ragged nesting
-        arr = None
-    if arr is None or arr.dtype.kind not in "iufc":
-        what = "a ragged sequence" if arr is None else f"{type(value).__name__} of {arr.dtype}"
-        raise ValueError(f"{name} must be an array of numbers; got {what}")
+def _two_components(name: str, arr: np.ndarray, smallest: int, shape: str) -> np.ndarray:
+    """``arr`` if its last two axes are (2 components, at least ``smallest``) and it is
+    finite; ValueError naming ``name`` and the ``shape`` it must have otherwise."""
+    if arr.ndim < 2 or arr.shape[-2] != 2 or arr.shape[-1] < smallest:
+        raise ValueError(f"{name} must have shape {shape} with M >= 1; got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite (no NaN or inf)")
     return arr
 
 
@@ -136,12 +134,7 @@ def _relative_magnitudes(c: np.ndarray) -> np.ndarray:
 
 def feature_vector(m) -> np.ndarray:
     """Flatten relative magnitudes (..., 2, M) to (..., 2M): normal k=1..M, then tangential."""
-    m = require_real_array("m", m)
-    if m.ndim < 2 or m.shape[-2] != 2 or m.shape[-1] < 1:
-        raise ValueError(f"m must have shape (..., 2, M) with M >= 1; got shape {m.shape}")
-    if not np.all(np.isfinite(m)):
-        raise ValueError("m must be finite (no NaN or inf)")
-    return _feature_vector(m)
+    return _feature_vector(_two_components("m", require_real_array("m", m), 1, "(..., 2, M)"))
 
 
 def _feature_vector(m: np.ndarray) -> np.ndarray:
@@ -167,7 +160,7 @@ def maximise_trigonometric(b, grid: int | None = None, iterations: int = 6):
     squares each step, so 6 steps reach rounding), and the best refined point wins, so two
     lobes of nearly equal height are both examined. Returns (theta in [0, 2 pi), g(theta)).
     """
-    b = _numeric_array("b", b)
+    b = require_numeric_array("b", b)
     if b.ndim < 1 or b.shape[-1] < 1 or not np.all(np.isfinite(b)):
         raise ValueError(f"b must be a finite array of shape (..., K + 1), K >= 0; got shape "
                          f"{b.shape}" + ("" if np.all(np.isfinite(b)) else " with NaN or inf"))
