@@ -1,7 +1,6 @@
 """The ``flowdata`` CLI: options checked before any work or write, one-line errors (exit 2,
 ``{"error": ...}`` with --json), strict JSON, the --points guard, plot --out."""
 
-import json
 import math
 
 import pytest
@@ -10,29 +9,7 @@ import flowdata
 import flowdata.vessels.straight as V
 from flowdata.cli import POINTS_LIMIT, main
 from flowdata.datasets.generate import generate
-
-
-def _strict(text):
-    """Parse JSON refusing NaN / Infinity (Python's json accepts them by default)."""
-    def bad(c):
-        raise AssertionError(f"non-standard JSON constant {c}")
-
-    return json.loads(text, parse_constant=bad)
-
-
-def _fails(capsys, argv, name):
-    """argv exits 2 with one stderr line naming ``name``; with --json also one JSON error."""
-    assert main(argv) == 2
-    cap = capsys.readouterr()
-    lines = cap.err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("flowdata: error: ") and name in lines[0]
-    assert "Traceback" not in cap.err and cap.out == ""
-    assert main(argv + ["--json"]) == 2
-    cap = capsys.readouterr()
-    err = _strict(cap.out)["error"]
-    assert name in err and "\n" not in err
-    return err
-
+from tests.flowdata._cli import fails, strict_json
 
 SOLVE = ["solve", "--diameter", "6", "--yc", "0", "--u", "1000"]
 
@@ -51,25 +28,25 @@ def test_solve_refuses_extreme_numbers_naming_the_option(capsys, option, value):
         argv[argv.index(option) + 1] = value
     else:
         argv += [option, value]
-    _fails(capsys, argv, option)
+    fails(capsys, argv, option)
 
 
 def test_solve_refusals_state_the_range_and_the_gap(capsys):
-    err = _fails(capsys, ["solve", "--diameter", "6", "--yc", "1.999", "--u", "1"], "--yc")
+    err = fails(capsys, ["solve", "--diameter", "6", "--yc", "1.999", "--u", "1"], "--yc")
     assert "gap 0.001 um" in err and "0.01 um" in err
-    err = _fails(capsys, ["solve", "--diameter", "2.01", "--yc", "0", "--u", "1"],
+    err = fails(capsys, ["solve", "--diameter", "2.01", "--yc", "0", "--u", "1"],
                  "--diameter")
     assert "[2.02, 1000]" in err
-    err = _fails(capsys, SOLVE[:-2] + ["--u", "1e300"], "--u")
+    err = fails(capsys, SOLVE[:-2] + ["--u", "1e300"], "--u")
     assert "1e+06" in err
 
 
 def test_points_guard_states_memory_and_alternative_and_force_overrides(capsys):
-    err = _fails(capsys, SOLVE + ["--points", "100000000"], "--points")
+    err = fails(capsys, SOLVE + ["--points", "100000000"], "--points")
     assert f"[4, {POINTS_LIMIT}]" in err and "MB of memory" in err and "--force" in err
     assert "--points 720" in err
     assert main(SOLVE + ["--points", str(POINTS_LIMIT + 1), "--force", "--json"]) == 0
-    out = _strict(capsys.readouterr().out)
+    out = strict_json(capsys.readouterr().out)
     assert len(out["fn"]) == POINTS_LIMIT + 1 and all(map(math.isfinite, out["fn"]))
 
 
@@ -77,7 +54,7 @@ def test_near_contact_solve_prints_finite_strict_json(capsys):
     """The issue's case (d = 6, y_c = 1.97, gap 0.03 um) printed bare NaN; now it solves."""
     assert main(["solve", "--diameter", "6", "--yc", "1.97", "--u", "1000", "--points", "30",
                  "--json"]) == 0
-    out = _strict(capsys.readouterr().out)
+    out = strict_json(capsys.readouterr().out)
     assert math.isclose(out["gap"], 0.03, rel_tol=1e-9)
     assert 150 < out["vx"] < 300 and out["omega"] > 0 and 5 < out["max_abs_f"] < 100
 
@@ -91,10 +68,10 @@ def test_non_finite_output_is_an_error_never_printed(capsys, monkeypatch):
         return dataclasses.replace(real(*a, **k), vx=float("nan"))
 
     monkeypatch.setattr(V, "solve_vessel", nan_solution)
-    err = _fails(capsys, SOLVE + ["--points", "8"], "non-finite")
+    err = fails(capsys, SOLVE + ["--points", "8"], "non-finite")
     assert "vx = nan" in err
     monkeypatch.setattr(V, "solve_vessel", lambda *a, **k: (_ for _ in ()).throw(MemoryError()))
-    _fails(capsys, SOLVE, "out of memory")
+    fails(capsys, SOLVE, "out of memory")
 
 
 def test_generate_checks_every_option_before_writing(capsys, tmp_path):
@@ -105,11 +82,11 @@ def test_generate_checks_every_option_before_writing(capsys, tmp_path):
                        (["--out", str(tmp_path)], "--out"),
                        (["--out", str(tmp_path / "s.csv")], "--out"),
                        (["--out", ""], "--out must be the output .parquet path")):
-        _fails(capsys, ["generate", "--samples", "2", "--motion-pairs", "0",
+        fails(capsys, ["generate", "--samples", "2", "--motion-pairs", "0",
                         "--out", str(tmp_path / "d" / "s.parquet")] + argv, name)
     # no default output: the stored set inside the package is never the target by default
     for command in ("generate", "sensitivities"):
-        _fails(capsys, [command], "--out")
+        fails(capsys, [command], "--out")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -124,15 +101,15 @@ def tiny_set(tmp_path_factory):
 
 def test_plot_into_a_directory_reports_the_file_it_wrote(capsys, tiny_set, tmp_path):
     assert main(["plot", "1", "--path", str(tiny_set), "--out", str(tmp_path), "--json"]) == 0
-    out = _strict(capsys.readouterr().out)
+    out = strict_json(capsys.readouterr().out)
     written = tmp_path / "flow_sample1.png"
     assert out["out"] == str(written) and written.stat().st_size > 10_000
     assert sorted(p.name for p in tmp_path.iterdir()) == ["flow_sample1.png"]
     for argv, name in (([str(tmp_path / "f.pdf")], "--out"),
                        ([str(tmp_path / "missing" / "f.png")], "--out")):
-        _fails(capsys, ["plot", "1", "--path", str(tiny_set), "--out"] + argv, name)
-    _fails(capsys, ["plot", "99", "--path", str(tiny_set), "--out", str(tmp_path)], "sample_id")
-    _fails(capsys, ["plot", "1e300", "--path", str(tiny_set), "--out", str(tmp_path)], "sample")
+        fails(capsys, ["plot", "1", "--path", str(tiny_set), "--out"] + argv, name)
+    fails(capsys, ["plot", "99", "--path", str(tiny_set), "--out", str(tmp_path)], "sample_id")
+    fails(capsys, ["plot", "1e300", "--path", str(tiny_set), "--out", str(tmp_path)], "sample")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["flow_sample1.png"]
 
 
@@ -140,11 +117,11 @@ def test_info_refuses_a_damaged_set_in_one_line(capsys, tiny_set, tmp_path):
     p = tmp_path / "s.parquet"
     p.write_bytes(tiny_set.read_bytes()[:-10])
     p.with_suffix(".json").write_bytes(tiny_set.with_suffix(".json").read_bytes())
-    _fails(capsys, ["info", "--path", str(p)], "SHA-256")
+    fails(capsys, ["info", "--path", str(p)], "SHA-256")
     assert main(["info", "--path", str(tiny_set), "--json"]) == 0
-    assert _strict(capsys.readouterr().out)["rows"] == 2
+    assert strict_json(capsys.readouterr().out)["rows"] == 2
 
 
 def test_usage_errors_are_one_line(capsys):
-    _fails(capsys, ["solve", "--diameter", "6", "--u", "1"], "--yc")
-    _fails(capsys, ["frobnicate"], "invalid choice")
+    fails(capsys, ["solve", "--diameter", "6", "--u", "1"], "--yc")
+    fails(capsys, ["frobnicate"], "invalid choice")

@@ -21,6 +21,7 @@ from flowdata.datasets.scenarios.store import (
     write_scenario,
 )
 from reprokit import TableMismatch, assert_tables_close, numerical_environment, same_environment
+from tests.flowdata._cli import fails
 
 STORED = ("ellipse", "cells", "group", "locomotion")
 
@@ -202,30 +203,19 @@ def test_stored_ellipse_scenario_regenerates(tmp_path):
                         what="the ellipse scenario")
 
 
-def _fails(capsys, argv, text):
-    assert main(argv) == 2
-    cap = capsys.readouterr()
-    lines = cap.err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("flowdata: error: ") and text in lines[0]
-    assert "Traceback" not in cap.err and cap.out == ""
-    assert main(argv + ["--json"]) == 2
-    cap = capsys.readouterr()
-    assert text in json.loads(cap.out)["error"]
-
-
 def test_cli_scenario_errors(capsys, tmp_path):
     out = ["--out", str(tmp_path / "o")]
-    _fails(capsys, ["scenario", "nope", *out], "NAME must be one of")
-    _fails(capsys, ["scenario", *out], "NAME")
-    _fails(capsys, ["scenario", "ellipse"], "--out")  # required: never the package's folder
-    _fails(capsys, ["scenario", "ellipse", "--out", ""], "--out must be the output directory")
-    _fails(capsys, ["scenario", "ellipse", "--workers", "0", *out], "--workers")
-    _fails(capsys, ["scenario", "ellipse", "--workers", "x", *out], "--workers")
+    fails(capsys, ["scenario", "nope", *out], "NAME must be one of")
+    fails(capsys, ["scenario", *out], "NAME")
+    fails(capsys, ["scenario", "ellipse"], "--out")  # required: never the package's folder
+    fails(capsys, ["scenario", "ellipse", "--out", ""], "--out must be the output directory")
+    fails(capsys, ["scenario", "ellipse", "--workers", "0", *out], "--workers")
+    fails(capsys, ["scenario", "ellipse", "--workers", "x", *out], "--workers")
     f = tmp_path / "file"
     f.write_text("x")
-    _fails(capsys, ["scenario", "ellipse", "--out", str(f)], "--out")
+    fails(capsys, ["scenario", "ellipse", "--out", str(f)], "--out")
     (tmp_path / "d" / "ellipse.parquet").mkdir(parents=True)
-    _fails(capsys, ["scenario", "ellipse", "--out", str(tmp_path / "d")], "not a regular file")
+    fails(capsys, ["scenario", "ellipse", "--out", str(tmp_path / "d")], "not a regular file")
     assert not list(tmp_path.glob("d/.scenario-*"))  # nothing written before the checks
 
 
