@@ -5,11 +5,10 @@ import math
 
 import pytest
 
-import flowdata
 import flowdata.vessels.straight as V
 from flowdata.cli import POINTS_LIMIT, main
 from flowdata.datasets.generate import generate
-from tests.flowdata._cli import fails, strict_json
+from tests.flowdata._shared import CHEAP, fails, strict_json
 
 SOLVE = ["solve", "--diameter", "6", "--yc", "0", "--u", "1000"]
 
@@ -93,9 +92,7 @@ def test_generate_checks_every_option_before_writing(capsys, tmp_path):
 @pytest.fixture(scope="module")
 def tiny_set(tmp_path_factory):
     out = tmp_path_factory.mktemp("cli") / "s.parquet"
-    cheap = flowdata.Resolution(n_robot=32, grading=1.2, h_max_over_d=1.5, n_gl=8,
-                                length_over_d=3.0)
-    generate(2, 0, seed=3, workers=1, out=out, resolution=cheap, progress=False)
+    generate(2, 0, seed=3, workers=1, out=out, resolution=CHEAP, progress=False)
     return out
 
 

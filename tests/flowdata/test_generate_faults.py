@@ -30,9 +30,8 @@ from flowdata.datasets.generate import (
     task_store,
 )
 from flowdata.datasets.store import DatasetError
+from tests.flowdata._shared import CHEAP
 
-CHEAP = flowdata.Resolution(n_robot=32, grading=1.2, h_max_over_d=1.5, n_gl=8,
-                            length_over_d=3.0)
 KILL_SEED = 20261215
 CORRUPT_SEED = 515
 N_KILLS = 4

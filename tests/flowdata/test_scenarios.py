@@ -21,7 +21,7 @@ from flowdata.datasets.scenarios.store import (
     write_scenario,
 )
 from reprokit import TableMismatch, assert_tables_close, numerical_environment, same_environment
-from tests.flowdata._cli import fails
+from tests.flowdata._shared import fails
 
 STORED = ("ellipse", "cells", "group", "locomotion")
 

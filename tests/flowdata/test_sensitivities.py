@@ -32,9 +32,8 @@ from flowdata.datasets.sensitivities import (
     step_study,
     write_sensitivities,
 )
+from tests.flowdata._shared import CHEAP
 
-CHEAP = flowdata.Resolution(n_robot=32, grading=1.2, h_max_over_d=1.5, n_gl=8,
-                            length_over_d=3.0)
 TINY_IDS = [800, 1000]
 KILL_IDS = [801, 802, 803, 804, 1002, 1004]
 REPO = Path(__file__).resolve().parents[2]

@@ -1,8 +1,15 @@
-"""What the flowdata command-line tests share: strict JSON and the one-line error rule."""
+"""What the flowdata tests share: a cheap resolution, strict JSON and the CLI's one-line
+error rule."""
 
 import json
 
+import flowdata
 from flowdata.cli import main
+
+#: About 0.1 s a solve (32 robot nodes, coarse walls): for pipeline and fault tests, whose
+#: claims (resume, keys, worker independence) do not depend on the resolution.
+CHEAP = flowdata.Resolution(n_robot=32, grading=1.2, h_max_over_d=1.5, n_gl=8,
+                            length_over_d=3.0)
 
 
 def strict_json(text):
