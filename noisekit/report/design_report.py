@@ -363,6 +363,13 @@ def answer_table(table: pd.DataFrame, rotation: bool, times=(5e-3, 2e-2, 0.1),
     return "\n".join(lines)
 
 
+def answer_block(table: pd.DataFrame, shortest: pd.DataFrame, rotation: bool) -> list[str]:
+    """The page lines of the answer at the reference design: its three-column table and
+    the shortest times to each target, each followed by a blank line."""
+    return [answer_table(table, rotation=rotation), "",
+            shortest_table(shortest, rotation=rotation), ""]
+
+
 def shortest_table(shortest: pd.DataFrame, rotation: bool = False) -> str:
     """Markdown: for the reference design, the shortest time to each target in the three
     families, and whether it falls within the one- and two-diameter horizons."""
@@ -533,10 +540,7 @@ def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
         "",
         "## Robot turning during the average",
         "",
-        answer_table(table, rotation=True),
-        "",
-        shortest_table(shortest, rotation=True),
-        "",
+        *answer_block(table, shortest, rotation=True),
         "## Findings (computed from the table)",
         "",
         *[f"- {line}" for line in findings(table, shortest)],

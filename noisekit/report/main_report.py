@@ -24,7 +24,7 @@ from ..study.sweep import (
     sweep_table,
 )
 from ..study.tracking import tracking_study
-from .design_report import answer, answer_table, shortest_table, write_design_report
+from .design_report import answer, answer_block, write_design_report
 from .finite_time_report import write_finite_time_report
 from .generalizations_report import write_generalizations_report
 from .information_report import write_information_report
@@ -159,10 +159,7 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
         "over the 200 stored test geometries. Three columns: the paper's estimators, the "
         "efficient estimators, and what any estimator could reach (information bound).",
         "",
-        answer_table(table, rotation=False),
-        "",
-        shortest_table(shortest, rotation=False),
-        "",
+        *answer_block(table, shortest, rotation=False),
         "While the robot turns during a single average, the pattern is smeared and every "
         "family loses the direction at long times (the design page's 'Robot turning' "
         "section); tracking over a sequence of short windows is the way out.",
