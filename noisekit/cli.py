@@ -529,14 +529,15 @@ def build_parser() -> argparse.ArgumentParser:
                     "writes nothing. "
                     "Lists are comma-separated, e.g. --n 15,30,60 --time 1e-3,1e-2,1e-1.")
     g = d.add_argument_group("grid (comma-separated lists)")
-    g.add_argument("--n", type=_ints, default=(30,), help="sensor counts (default 30)")
-    g.add_argument("--coverage", type=_floats, default=(0.5,),
-                   help="surface coverage lambda in (0, 1] (default 0.5)")
+    g.add_argument("--n", type=_ints, default=(REFERENCE_COUNT,),
+                   help=f"sensor counts (default {REFERENCE_COUNT})")
+    g.add_argument("--coverage", type=_floats, default=(REFERENCE_COVERAGE,),
+                   help=f"surface coverage lambda in (0, 1] (default {REFERENCE_COVERAGE:g})")
     g.add_argument("--size", type=_floats, default=None,
                    help="explicit sensor sizes s, m (replace --coverage)")
-    g.add_argument("--shape", type=_shapes, default=(8.0,),
+    g.add_argument("--shape", type=_shapes, default=(REFERENCE_SHAPE,),
                    help="shape factors g: numbers or sphere | disk-face-on | disk-edge-on "
-                        "(default 8)")
+                        f"(default {REFERENCE_SHAPE:g})")
     g.add_argument("--time", type=_floats, default=(1e-3, 5e-3, 2e-2, 0.1, 0.5, 2.0),
                    help="averaging times t, s (default 1e-3,5e-3,2e-2,0.1,0.5,2)")
     g.add_argument("--speed-scale", type=_floats, default=(1.0,),
