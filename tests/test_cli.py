@@ -50,7 +50,9 @@ def test_simulate_exact_agrees_with_theory(capsys, start, time):
 
 
 @pytest.mark.parametrize("start", ["rest", "equilibrium"])
-@pytest.mark.parametrize("time, trials", [("1e-7", "20000"), ("3e-8", "20000"), ("5e-3", "48")])
+@pytest.mark.parametrize("time, trials", [
+    ("1e-7", "20000"), ("3e-8", "20000"),
+    pytest.param("5e-3", "48", marks=pytest.mark.slow)])  # 5 ms: 16 s each, slow
 def test_simulate_em_agrees_with_theory(capsys, start, time, trials):
     # Default step (1 % stationary-variance bias): the reading's own O(dt/t) bias is below
     # the resolution of these sample sizes.

@@ -325,6 +325,8 @@ def test_finite_time(argv):
     run_cli(argv)
 
 
+@pytest.mark.slow  # a long validation (python3 -m pytest -m slow): 34 s;
+# tests/study/test_reproduce.py's CLI check stays in the default run
 @fuzz_settings("reproduce")
 @given(argv_of("reproduce", opt("--n", (3, 13, 15)), opt("--modes", (1, 2, 6)),
                opt("--seed", (0, 3)),

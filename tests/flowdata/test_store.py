@@ -14,12 +14,13 @@ from flowdata.datasets.generate import DEFAULT_SEED, cache_dir, cache_key, gener
 from flowdata.datasets.sampling import MIN_GAP, draw_geometry, sample_streams
 from flowdata.datasets.store import DatasetError, write_dataset
 from reprokit import same_environment
+from tests.flowdata._shared import CHEAP
 
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     out = tmp_path_factory.mktemp("flow") / "s.parquet"
-    meta = generate(4, 1, seed=7, workers=2, out=out, progress=False)
+    meta = generate(4, 1, seed=7, workers=2, out=out, resolution=CHEAP, progress=False)
     return out, meta
 
 
@@ -36,7 +37,7 @@ def test_tiny_set_loads_with_accessors(tiny):
     s = flowdata.load(out)
     assert len(s.train) == 3 and len(s.test) == 1 and len(s.motion_pairs) == 1
     row = s.train.iloc[0]
-    ref = flowdata.solve_vessel(row["d"], row["y_c"], row["u"], row["x_c"])
+    ref = flowdata.solve_vessel(row["d"], row["y_c"], row["u"], row["x_c"], resolution=CHEAP)
     assert np.isclose(row["vx"], ref.vx, rtol=1e-12)
     fn, ft = s.stresses(int(row["sample_id"]), 30)
     rn, rt = ref.traction_at(row["psi"] + 2 * np.pi * np.arange(30) / 30)
@@ -52,12 +53,13 @@ def test_tiny_set_loads_with_accessors(tiny):
 def test_same_output_for_any_worker_count_and_resume(tiny, tmp_path):
     out, meta = tiny
     other = tmp_path / "s.parquet"
-    m1 = generate(4, 1, seed=7, workers=1, out=other, progress=False)
+    m1 = generate(4, 1, seed=7, workers=1, out=other, resolution=CHEAP, progress=False)
     assert m1["sha256"] == meta["sha256"]
     # resume: remove one cached task and regenerate -> identical file
-    cache = cache_dir(other, 7, cache_key(4, 1, 7, flowdata.PRODUCTION))
+    cache = cache_dir(other, 7, cache_key(4, 1, 7, CHEAP))
     (cache / "task_00002.json").unlink()
-    assert generate(4, 1, seed=7, workers=1, out=other, progress=False)["sha256"] == m1["sha256"]
+    again = generate(4, 1, seed=7, workers=1, out=other, resolution=CHEAP, progress=False)
+    assert again["sha256"] == m1["sha256"]
     assert sorted(p.name for p in cache.iterdir()) == [f"task_{k:05d}.json" for k in range(5)]
 
 

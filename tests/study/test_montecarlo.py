@@ -70,6 +70,8 @@ def test_no_rotation_is_the_snapshot_and_turning_is_the_window_average(flow):
     np.testing.assert_allclose(turn, ideal, atol=1e-3 * np.abs(ideal).max())
 
 
+@pytest.mark.slow  # a long validation (python3 -m pytest -m slow): 20 s; the sensor-level EM checks
+# (tests/test_cli.py, tests/sensor/test_readings.py) stay in the default run
 def test_em_and_exact_readings_have_the_same_distribution(flow):
     """Same design, same boosted turn, 20 us windows: per-axis means (chi-square of 60
     z-scores) and the pooled variance (chi-square) agree with the exact path."""
