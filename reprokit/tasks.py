@@ -21,8 +21,9 @@ so a record read back from the cache is bit-identical to a fresh one.
   and order of completion; ``scheduler``: a Dask cluster; ``workers=0``: in this process,
   as it is (for debugging and quick checks). A process limited to one BLAS thread after
   start-up is not the same as one started so: OpenBLAS then takes other code paths, and
-  the last bits differ (measured on the sample set's solves, up to 3e-13 relative), which is
-  why even one worker is a spawned process. An optional tqdm progress bar.
+  the last bits differ (measured on 4 solves of the sample set's recipe: v_x by up to
+  3e-13 um/s, the patterns by 2e-14 Pa), which is why even one worker is a spawned
+  process. An optional tqdm progress bar.
 
 Records are written by the process that computed them, so a run killed midway keeps every
 finished task, and the next run resumes.
