@@ -46,7 +46,7 @@ from .fingerprint import code_fingerprint, import_closure
 
 __all__ = ["EntryError", "TaskStore", "task_key", "plain", "encode_record", "run_tasks",
            "worker_pool", "submit_task", "single_threaded_workers", "THREAD_VARS",
-           "write_atomic", "SCHEDULER_SCHEMES", "CONNECT_TIMEOUT"]
+           "write_atomic", "check_scheduler", "SCHEDULER_SCHEMES", "CONNECT_TIMEOUT"]
 
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 SCHEDULER_SCHEMES = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
@@ -308,6 +308,17 @@ def _bar(total: int, progress: bool, desc: str, unit: str):
     return tqdm(total=total, disable=not progress, desc=desc, unit=unit)
 
 
+def check_scheduler(scheduler) -> None:
+    """Refuse (ValueError naming ``scheduler``) anything but a Dask address of a known scheme
+    or an object with ``submit`` (a ``distributed.Client``)."""
+    if hasattr(scheduler, "submit"):
+        return
+    if not isinstance(scheduler, str) or not scheduler.startswith(SCHEDULER_SCHEMES):
+        raise ValueError(f"scheduler must be a Dask address starting with one of "
+                         f"{', '.join(SCHEDULER_SCHEMES)} (or a distributed.Client); "
+                         f"got {scheduler!r}")
+
+
 def _connect(scheduler):
     try:
         from distributed import Client
@@ -316,10 +327,7 @@ def _connect(scheduler):
                          "(pip install 'noisekit[cluster]')") from exc
     if isinstance(scheduler, Client):
         return scheduler, False
-    if not isinstance(scheduler, str) or not scheduler.startswith(SCHEDULER_SCHEMES):
-        raise ValueError(f"scheduler must be a Dask address starting with one of "
-                         f"{', '.join(SCHEDULER_SCHEMES)} (or a distributed.Client); "
-                         f"got {scheduler!r}")
+    check_scheduler(scheduler)
     try:
         return Client(scheduler, timeout=CONNECT_TIMEOUT), True
     except (OSError, TimeoutError) as exc:

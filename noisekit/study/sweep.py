@@ -26,9 +26,9 @@ import numpy as np
 import pandas as pd
 
 from reprokit.tasks import (
-    SCHEDULER_SCHEMES,
     THREAD_VARS,
     TaskStore,
+    check_scheduler,
     run_tasks,
     submit_task,
     task_key,
@@ -337,11 +337,8 @@ def submit_designs(pool, points, config: SweepConfig, cache_dir: str | None):
 
 def check_parallel(workers, scheduler) -> int:
     """The number of local workers (default: CPU count), after checking both options."""
-    if scheduler is not None and not hasattr(scheduler, "submit"):
-        if not isinstance(scheduler, str) or not scheduler.startswith(SCHEDULER_SCHEMES):
-            raise ValueError(f"scheduler must be a Dask address starting with one of "
-                             f"{', '.join(SCHEDULER_SCHEMES)} (or a distributed.Client); "
-                             f"got {scheduler!r}")
+    if scheduler is not None:
+        check_scheduler(scheduler)
     if workers is None:
         return os.cpu_count() or 1
     workers = require_count("workers", workers)
