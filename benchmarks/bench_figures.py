@@ -70,7 +70,7 @@ def pages() -> dict:
     from noisekit.report.information_report import _fig_efficiency, _fig_tracking
     from noisekit.report.reproduction_report import _figures, example_metrics
     from noisekit.sensor.design import SensorDesign
-    from noisekit.study.efficiency import efficiency_study
+    from noisekit.study.bound_attainment import efficiency_study
     from noisekit.study.flow import load_flow
     from noisekit.study.reproduce import reproduce
     from noisekit.study.scenarios import fit_scenario_estimators, run_scenarios

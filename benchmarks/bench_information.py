@@ -6,7 +6,7 @@ Measures, in one process (best of ``--repeat``):
   420 designs x 200 geometries x 4 parameters (frozen robot, n = 30, both axes), and the
   full bound columns of the sweep (derivatives, bounds, wrong side, Van Trees, summaries) for
   every default design: one after another (the per-design path), batched by the previous
-  arithmetic (``information._bound_rows_reference``: NumPy turning chunks at the sensors,
+  arithmetic (``information.bound_rows_reference``: NumPy turning chunks at the sensors,
   bisection medians; the baseline) and batched as the sweep runs it (bound_rows: the
   mode-space kernel), wall and CPU seconds, with the ratio to the baseline and the largest
   relative difference of every column from it, beside the baseline's own change when every
@@ -27,19 +27,20 @@ import time
 
 import numpy as np
 from _rows import print_rows
+from _timing import best_of
 
-from noisekit.estimation.bounds import benchmark_bounds
+from noisekit.estimation.efficient.sequence import sequence_estimate
+from noisekit.estimation.fisher import cramer_rao, fisher_information
 from noisekit.estimation.fourier import fourier_coefficients
-from noisekit.estimation.orientation import direction_to_wall
-from noisekit.estimation.sequence import sequence_estimate
+from noisekit.estimation.paper.orientation import direction_to_wall
 from noisekit.sensor.design import SensorDesign
-from noisekit.study.flow import load_flow
-from noisekit.study.information import (
-    _bound_rows_reference,
+from noisekit.study.design_bounds import (
     bound_rows,
+    bound_rows_reference,
     bound_summary,
     bounds_per_geometry,
 )
+from noisekit.study.flow import load_flow
 from noisekit.study.montecarlo import efficient_on_array
 from noisekit.study.sensor_array import SensorArray
 from noisekit.study.sweep import default_grid
@@ -60,6 +61,39 @@ def timed(f, repeat: int) -> tuple[float, float, object]:
     return min(wall), min(cpu), out
 
 
+def bound_core_seconds(designs: int = 420, geometries: int = 200, parameters: int = 4,
+                     sensors: int = 30, repeats: int = 3, seed=0) -> dict[str, float]:
+    """Seconds (best of ``repeats``) of :func:`fisher_information` and :func:`cramer_rao` for a
+    sweep of random frozen-robot derivatives (designs, geometries, P, 2, n) with per-design
+    noise sd (designs, 1, 2), beside a naive baseline measured in the same run (dense einsum
+    and np.linalg.inv, not robust to singular J; on a tenth of the designs, scaled up).
+    ``seconds_shared_derivatives``: the same sweep when the derivatives do not depend on the
+    design (geometries, P, 2, n).
+    """
+    rng = np.random.default_rng(seed)
+    d = rng.standard_normal((designs, geometries, parameters, 2, sensors))
+    sd = rng.uniform(0.5, 2.0, (designs, 1, 2))
+
+    def best(f):
+        return best_of(f, repeats, warmup=False)
+
+    j = fisher_information(d, sd)
+    out = {"seconds_fisher": best(lambda: fisher_information(d, sd)),
+           "seconds_cramer_rao": best(lambda: cramer_rao(j))}
+    out["seconds"] = out["seconds_fisher"] + out["seconds_cramer_rao"]
+    out["seconds_shared_derivatives"] = best(lambda: cramer_rao(fisher_information(d[0], sd)))
+    part = max(1, designs // 10)
+
+    def naive():
+        y = d[:part] / sd[:part, :, None, :, None]
+        jn = np.einsum("...psj,...qsj->...pq", y, y)
+        return np.sqrt(np.diagonal(np.linalg.inv(jn), axis1=-2, axis2=-1))
+
+    out["seconds_naive_baseline"] = best(naive) * designs / part
+    out["ratio_to_baseline"] = out["seconds"] / out["seconds_naive_baseline"]
+    return out
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="repetitions, best kept (3)")
@@ -75,7 +109,7 @@ def main(argv=None) -> None:
     rows = []
     notes = []
 
-    core = benchmark_bounds(repeats=args.repeat)
+    core = bound_core_seconds(repeats=args.repeat)
     rows.append(("bound core (J + CRB), 420 designs x 200 geometries", core["seconds"], "s",
                  float("nan")))
     test = flow.split("test")
@@ -88,7 +122,7 @@ def main(argv=None) -> None:
         return [bound_summary(bounds_per_geometry(flow, a, test, s), test) for a, s in designs]
 
     def previous():  # the baseline: the previous batched arithmetic
-        return _bound_rows_reference(flow, designs, test)
+        return bound_rows_reference(flow, designs, test)
 
     def batched():  # what the sweep runs: bound_rows over all designs at once
         return bound_rows(flow, designs, test)
@@ -122,7 +156,7 @@ def main(argv=None) -> None:
     # the previous arithmetic's own rounding noise: its rows with every orientation psi moved
     # by one ulp (the bounds do not change physically; the near-singular J amplify rounding)
     nudged = test.assign(psi=np.nextafter(test["psi"].to_numpy(), np.inf))
-    noise = largest(_bound_rows_reference(flow, designs, nudged), old)
+    noise = largest(bound_rows_reference(flow, designs, nudged), old)
     notes.append("bound_rows against the previous arithmetic, largest relative difference per "
                  "column (in brackets: the previous arithmetic's own change when psi moves by "
                  "one ulp): " + ", ".join(f"{k} {v:.1e} ({noise[k]:.1e})"

@@ -38,7 +38,7 @@ def main(argv=None) -> None:
     limit_blas_threads(1)
     from noisekit.report.main_report import EFFICIENCY_TIMES, TRACKING_REALIZATIONS
     from noisekit.sensor.design import SensorDesign
-    from noisekit.study.efficiency import efficiency_study
+    from noisekit.study.bound_attainment import efficiency_study
     from noisekit.study.flow import load_flow
     from noisekit.study.reproduce import reproduce
     from noisekit.study.sweep import SweepConfig, bound_records, default_grid, run_sweep

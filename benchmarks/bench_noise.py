@@ -16,23 +16,12 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import time
 
 import numba
 import numpy as np
+from _timing import best_of
 
 from noisekit import SensorDesign, simulate_em, simulate_exact
-
-
-def best_of(fn, repeats=3):
-    """Smallest wall time of ``repeats`` calls (after one warm-up call)."""
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 @numba.njit(nogil=True)

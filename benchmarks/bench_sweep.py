@@ -6,12 +6,12 @@ variant; the bound rows are computed once beforehand and not timed here, see
 process, each from empty estimator caches:
 
 * baseline: the reference paths kept in the code: the numpy Gauss-Newton
-  (``efficient._gauss_newton_reference``) and the summaries through the estimates frame
+  (``likelihood.gauss_newton_reference``) and the summaries through the estimates frame
   (``monte_carlo(...).summary().to_dict("records")``, as before the frame-free path);
 * one lobe: the current path with the efficient posterior reading only the matched filter's
-  highest lobe (``efficient.LOBES = 1``, the estimator before the evidence choice between
+  highest lobe (``likelihood.LOBES = 1``, the estimator before the evidence choice between
   two lobes): the price of that choice is current against one lobe;
-* current: what the sweep runs (compiled Gauss-Newton, ``montecarlo._summary_records``).
+* current: what the sweep runs (compiled Gauss-Newton, ``montecarlo.design_records``).
 
 Times are CPU seconds of this process (``time.process_time``: on a shared machine the wall
 time is inflated by other jobs, the CPU time much less), with the wall time and the load
@@ -33,21 +33,20 @@ import os
 import time
 from contextlib import contextmanager, nullcontext
 
-import noisekit.estimation.efficient as efficient
+import noisekit.estimation.efficient.likelihood as likelihood
 import noisekit.study.montecarlo as mc
 import noisekit.study.sweep as sweep
 from noisekit.study.sweep import SweepConfig, bound_records, default_grid, run_design
 
 
 def _clear_caches() -> None:
-    for f in (mc._fit_on_array, mc._efficient_on_array, mc._train_readings,
-              mc._snapshot_estimator):
-        f.cache_clear()
+    """Empty the fitted estimators and training readings memoised on the sweep's flow set."""
+    sweep._flow(None).cache_clear()
 
 
 def _reference_gauss_newton(c, w, surrogate, theta, rp, d, rp_max):
     gap, radius = rp_max
-    return efficient._gauss_newton_reference(c, w, surrogate, theta, rp, d,
+    return likelihood.gauss_newton_reference(c, w, surrogate, theta, rp, d,
                                              lambda dd: 1.0 - gap / (dd / 2.0 - radius))
 
 
@@ -60,23 +59,23 @@ def _summary_records_by_frame(flow, array, *, realizations, **kw):
 
 @contextmanager
 def one_lobe():
-    saved = efficient.LOBES
-    efficient.LOBES = 1
+    saved = likelihood.LOBES
+    likelihood.LOBES = 1
     try:
         yield
     finally:
-        efficient.LOBES = saved
+        likelihood.LOBES = saved
 
 
 @contextmanager
 def baseline():
-    saved = efficient._gauss_newton, mc._summary_records
-    efficient._gauss_newton, mc._summary_records = (_reference_gauss_newton,
-                                                    _summary_records_by_frame)
+    saved = likelihood.gauss_newton, mc.design_records
+    likelihood.gauss_newton, mc.design_records = (_reference_gauss_newton,
+                                                  _summary_records_by_frame)
     try:
         yield
     finally:
-        efficient._gauss_newton, mc._summary_records = saved
+        likelihood.gauss_newton, mc.design_records = saved
 
 
 def _run(points, bounds, config):

@@ -53,7 +53,7 @@ def main(argv=None) -> None:
                         help="the first geometries of the test split only (default: all)")
     args = parser.parse_args(argv)
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    from noisekit.estimation import sequence
+    from noisekit.estimation.efficient import sequence
     from noisekit.sensor.design import SensorDesign
     from noisekit.study import tracking
     from noisekit.study.flow import load_flow

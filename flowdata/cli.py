@@ -244,7 +244,7 @@ def _cmd_plot(a) -> int:
     from flowdata.vessels.straight import solve_vessel
 
     s = load(a.path)
-    row = s.samples.loc[s._row(a.sample)["sample_id"]]
+    row = s.samples.loc[s.row(a.sample)["sample_id"]]
     target = _plot_target(a.out, a.sample)
     sol = solve_vessel(float(row["d"]), float(row["y_c"]), float(row["u"]), float(row["x_c"]))
     written = flow_figure(sol, float(row["psi"]), target,

@@ -24,8 +24,8 @@ from reprokit.paths import configure_numba_cache
 
 configure_numba_cache()  # compiled kernels go to the per-user cache, not beside the sources
 
-from .estimation.efficient import EfficientEstimator  # noqa: E402
-from .estimation.navigation import NavigationEstimator  # noqa: E402
+from .estimation.efficient.estimator import EfficientEstimator  # noqa: E402
+from .estimation.paper.navigation import NavigationEstimator  # noqa: E402
 from .sensor.design import Fluid, Oscillator, SensorDesign  # noqa: E402
 from .sensor.euler_maruyama import simulate_em  # noqa: E402
 from .sensor.exact import simulate_exact  # noqa: E402

@@ -462,18 +462,21 @@ def build_parser() -> argparse.ArgumentParser:
                     "(Fluctuation-dissipation damped oscillator, paper appendix 'Sensor Noise').",
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("snr", help="design parameters and signal-to-noise ratio",
-                       description="Derived parameters of a sensor design and its SNR: single "
-                                   "sensor (eq. 'signal to noise 2'), n sensors (eq. 'signal "
-                                   "to noise multiple') and the exact finite-time value.")
+    p = _command(
+        sub, cmd_snr, "snr",
+        help="design parameters and signal-to-noise ratio",
+        description="Derived parameters of a sensor design and its SNR: single "
+                    "sensor (eq. 'signal to noise 2'), n sensors (eq. 'signal "
+                    "to noise multiple') and the exact finite-time value.")
     _load_options(p)
     _design_options(p)
-    p.set_defaults(func=cmd_snr)
 
-    s = sub.add_parser("simulate", help="simulate calibrated readings of one sensor",
-                       description="Simulate N calibrated readings k A(t)/(t s^2) (Pa) of one "
-                                   "sensor axis under constant stress and compare with the "
-                                   "exact finite-time theory.")
+    s = _command(
+        sub, cmd_simulate, "simulate",
+        help="simulate calibrated readings of one sensor",
+        description="Simulate N calibrated readings k A(t)/(t s^2) (Pa) of one "
+                    "sensor axis under constant stress and compare with the "
+                    "exact finite-time theory.")
     _load_options(s)
     s.add_argument("--trials", type=int, default=1000, help="number of readings N (default 1000)")
     s.add_argument("--integrator", choices=("em", "exact"), default="exact",
@@ -482,31 +485,33 @@ def build_parser() -> argparse.ArgumentParser:
                    help="EM step, s (default: 1%% stationary-variance bias)")
     s.add_argument("--start", choices=("rest", "equilibrium"), default="rest",
                    help="initial state of the oscillator (default rest)")
-    s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    _seed_option(s)
     s.add_argument("--threads", type=int, default=None,
                    help="numba threads for em, an integer >= 1 (default: numba's setting, all "
                         "CPUs); the readings do not depend on it")
     _force_option(s)
     _design_options(s)
-    s.set_defaults(func=cmd_simulate)
 
-    f = sub.add_parser("finite-time", help="where the equilibrium SNR formula is off",
-                       description="Tabulate and plot the exact finite-time reading variance "
-                                   "against the paper's equilibrium formula, for three damping "
-                                   "regimes and both initial states (files only with --out).")
+    f = _command(
+        sub, cmd_finite_time, "finite-time",
+        help="where the equilibrium SNR formula is off",
+        description="Tabulate and plot the exact finite-time reading variance "
+                    "against the paper's equilibrium formula, for three damping "
+                    "regimes and both initial states (files only with --out).")
     f.add_argument("--out", default=None,
                    help="folder for finite_time.md, finite_time.csv and figures/ (default: "
                         "none, print the table only)")
     _design_options(f)
-    f.set_defaults(func=cmd_finite_time)
 
-    r = sub.add_parser("reproduce", help="fit the paper's estimators and compare with the paper",
-                       description="Fit every estimator of the paper on the stored training "
-                                   "split (noise-free stresses), evaluate it on the test split "
-                                   "and the motion pairs; with --out, write "
-                                   "paper-reproduction.md (paper vs ours, figures), "
-                                   "paper-reproduction.json and the fitted "
-                                   "navigation-estimator.json there.")
+    r = _command(
+        sub, cmd_reproduce, "reproduce",
+        help="fit the paper's estimators and compare with the paper",
+        description="Fit every estimator of the paper on the stored training "
+                    "split (noise-free stresses), evaluate it on the test split "
+                    "and the motion pairs; with --out, write "
+                    "paper-reproduction.md (paper vs ours, figures), "
+                    "paper-reproduction.json and the fitted "
+                    "navigation-estimator.json there.")
     r.add_argument("--out", default=None,
                    help="folder for the page, figures, metrics JSON and the fitted estimator "
                         "(default: none, print the metrics only)")
@@ -517,10 +522,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bootstrap replicates for the speed-ratio standard errors (default 1000)")
     r.add_argument("--json", action="store_true", help="print the metrics as JSON")
     _force_option(r)
-    r.set_defaults(func=cmd_reproduce)
 
-    d = sub.add_parser(
-        "design", help="Monte Carlo design sweep: accuracy vs sensor design and averaging time",
+    d = _command(
+        sub, cmd_design, "design",
+        help="Monte Carlo design sweep: accuracy vs sensor design and averaging time",
         description="For every combination of the grid options: noisy readings of the 200 "
                     "stored test geometries (exact path), the paper's estimators and the "
                     "rotation-aware ones, errors beside their noise-free floor, analytic and "
@@ -552,7 +557,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="target mean error of the direction to the wall, deg (default 1)")
     d.add_argument("--target-rp", type=float, default=0.05,
                    help="target relative-position RMS error (default 0.05)")
-    d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    _seed_option(d)
     _parallel_options(d)
     _force_option(d)
     d.add_argument("--no-cache", action="store_true",
@@ -565,10 +570,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="file-name stem of the outputs (default design-custom)")
     d.add_argument("--quiet", action="store_true", help="no progress bar")
     d.add_argument("--json", action="store_true", help="print the table as JSON records")
-    d.set_defaults(func=cmd_design)
 
-    m = sub.add_parser(
-        "report", help="the main job: reproduction, default design sweep, reports/README.md",
+    m = _command(
+        sub, cmd_report, "report",
+        help="the main job: reproduction, default design sweep, reports/README.md",
         description="Run the paper reproduction and the default design sweep (sensor count, "
                     "coverage, shape factor and flow speed over 15 averaging times from 1 ms "
                     "to 50 s, with and without the turn during the average) from the stored "
@@ -580,15 +585,15 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--out", default="reports", help="output folder (default reports)")
     m.add_argument("--realizations", type=int, default=30,
                    help="noise realizations per geometry and design (default 30)")
-    m.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    _seed_option(m)
     _parallel_options(m)
     _force_option(m)
     m.add_argument("--json", action="store_true", help="print the paths and answer as JSON")
-    m.set_defaults(func=cmd_report)
 
-    c = sub.add_parser(
-        "scenarios", help="the paper's generalizations: straight-vessel estimators on the "
-                          "stored scenarios",
+    c = _command(
+        sub, cmd_scenarios, "scenarios",
+        help="the paper's generalizations: straight-vessel estimators on the "
+             "stored scenarios",
         description="Fit the paper's estimators (and the efficient ones) on the stored "
                     "training set as the reproduction does, apply them unchanged to every "
                     "stored scenario of the paper's section 'Generalizations' (curved vessel, "
@@ -609,8 +614,19 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--seed", type=int, default=0, help="random seed of the noise (default 0)")
     _force_option(c)
     c.add_argument("--json", action="store_true", help="print the results as JSON")
-    c.set_defaults(func=cmd_scenarios)
     return parser
+
+
+def _command(sub, func, name: str, help: str, description: str) -> argparse.ArgumentParser:
+    """The subcommand ``name`` of ``sub``, run by ``func``, with its one-line ``help`` and
+    its ``description`` (shown by ``noisekit NAME --help``)."""
+    p = sub.add_parser(name, help=help, description=description)
+    p.set_defaults(func=func)
+    return p
+
+
+def _seed_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
 
 
 def _force_option(p: argparse.ArgumentParser) -> None:

@@ -147,7 +147,11 @@ class TaskStore:
         return Path(self.folder) / f"{self.prefix}_{name}.json"
 
     def open(self) -> TaskStore:
-        """Create the folder (OSError naming it) and remove partial files of dead runs."""
+        """Create the folder (OSError naming it) and remove partial files of dead runs; once
+        per store (a caller that runs one task at a time, the curved path's right-hand
+        sides, does not scan the folder on every call)."""
+        if self.__dict__.get("_opened"):
+            return self
         folder = Path(self.folder)
         try:
             folder.mkdir(parents=True, exist_ok=True)
@@ -158,6 +162,7 @@ class TaskStore:
             pid = f.name.rsplit(".partial", 1)[1]
             if pid.isdigit() and not _pid_alive(int(pid)):
                 f.unlink(missing_ok=True)
+        object.__setattr__(self, "_opened", True)
         return self
 
     def encode(self, ident, payload: bytes) -> bytes:

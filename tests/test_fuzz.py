@@ -767,7 +767,7 @@ def test_api_estimator_from_mutated_json(estimator_case, data, action, resign, j
     """One field of the stored estimator replaced, deleted, truncated or extended, with the
     checksum recomputed (``resign``) or not; from_json refuses it by name or returns an
     estimator whose estimates raise nothing but ValueError."""
-    from noisekit.estimation.navigation import NavigationEstimator, _payload_digest
+    from noisekit.estimation.paper.navigation import NavigationEstimator, _payload_digest
 
     text, f0, f1 = estimator_case
     if action == "text":

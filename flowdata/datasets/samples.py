@@ -54,7 +54,8 @@ class SampleSet(StoredTable):
         n = int(self.meta["n_phi"])
         return 2.0 * np.pi * np.arange(n) / n
 
-    def _row(self, sample_id: int) -> pd.Series:
+    def row(self, sample_id: int) -> pd.Series:
+        """The stored row of ``sample_id``; ValueError naming the allowed ids otherwise."""
         hits = self.table.index[self.table["sample_id"] == sample_id]
         if len(hits) != 1:
             lo, hi = int(self.table["sample_id"].min()), int(self.table["sample_id"].max())
@@ -63,7 +64,7 @@ class SampleSet(StoredTable):
 
     def vessel_stresses(self, sample_id: int) -> tuple[np.ndarray, np.ndarray]:
         """Stored (f_n, f_t) in Pa at ``phi`` (vessel frame)."""
-        r = self._row(sample_id)
+        r = self.row(sample_id)
         return np.asarray(r["fn"], dtype=float), np.asarray(r["ft"], dtype=float)
 
     def stresses(self, sample_id: int, n_sensors: int = 30, psi: float | None = None):
@@ -73,7 +74,7 @@ class SampleSet(StoredTable):
         """
         if not isinstance(n_sensors, (int, np.integer)) or n_sensors < 1:
             raise ValueError(f"n_sensors must be an integer >= 1, got {n_sensors!r}")
-        r = self._row(sample_id)
+        r = self.row(sample_id)
         if psi is None:
             psi = float(r["psi"])
         elif not np.isfinite(psi):

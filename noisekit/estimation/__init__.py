@@ -1,16 +1,16 @@
 """Layer 2, estimators from stress readings (paper, appendix "Estimation From Stress
-Measurements").
+Measurements") and the bounds on any estimator.
 
-The paper's estimators: ``fourier`` (coefficients, interpolation, relative magnitudes),
-``orientation`` (directions to the wall and of motion), ``pca``, ``regression`` (GLMs),
-``angular_velocity``, ``speed``, ``navigation`` (the fitted, serialisable
-``NavigationEstimator``), ``evaluation`` (truth and error metrics), ``fitting`` (estimators
-fitted from readings and truth). At the information limit: ``surrogate`` (the wall-frame
-pattern's Legendre surrogate), ``efficient`` (``EfficientEstimator``: matched filter,
-posterior means, maximum likelihood), ``sequence`` (a turning robot's windows fused),
-``reading_derivatives`` (the mean readings' derivatives), ``bounds`` (Fisher information,
-Cramer-Rao and Van Trees bounds), ``side_flip`` (the ideal detector's wrong-side
-probability). ``ties`` decides near ties at a stated tolerance.
+``fourier`` (coefficients, interpolation, relative magnitudes, the trigonometric maximiser),
+``paper`` (sub-package: the paper's estimators: orientation, angular velocity, PCA, GLMs, speed, and the
+fitted, serialisable ``NavigationEstimator``), ``efficient`` (sub-package: the efficient family at the
+information limit: the pattern surrogate, the shared ``PatternLikelihood``, the
+``EfficientEstimator`` and the sequence fit of a turning robot's windows), ``fitting``
+(estimators of both families fitted from readings and truth), ``evaluation`` (truth and error
+metrics), ``fisher`` (Fisher information, Cramer-Rao and Van Trees bounds), ``side_flip`` (the
+ideal detector's wrong-side probability), ``ties`` (near ties decided at a stated tolerance).
 
-May import ``noisekit.sensor`` and the foundation modules, never a higher layer.
+Public functions check their input; where a caller has checked it already (the Monte Carlo's
+own draws), it passes ``check=False`` instead of calling a private twin. May import
+``noisekit.sensor`` and the foundation modules, never a higher layer.
 """

@@ -11,10 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .orientation import angle_error
-from .speed import speed_ratio
+from .paper.orientation import angle_error
+from .paper.speed import speed_ratio
 
-__all__ = ["GROUPS", "rp_group", "truth", "errors", "rms", "summary"]
+__all__ = ["GROUPS", "rp_group", "truth", "errors", "rms", "summary", "error_columns", "nan_mean",
+           "nan_median"]
 
 GROUPS = ("rp<0.2", "0.2<=rp<0.5", "rp>=0.5")
 
@@ -76,7 +77,7 @@ def rms(x) -> float:
     return float(np.sqrt(np.mean(x**2))) if x.size else float("nan")
 
 
-def _columns(e) -> dict[str, np.ndarray]:
+def error_columns(e) -> dict[str, np.ndarray]:
     """The columns of an error frame (or a dict of arrays) as numpy arrays."""
     if isinstance(e, dict):
         return e
@@ -84,7 +85,7 @@ def _columns(e) -> dict[str, np.ndarray]:
                                                                 "sample_id")}
 
 
-def _mean(x: np.ndarray) -> float:
+def nan_mean(x: np.ndarray) -> float:
     """pandas' Series.mean: the mean of the non-NaN values (NaN when there are none)."""
     x = np.asarray(x, dtype=float)
     if x.size and not np.isnan(x).any():
@@ -94,7 +95,8 @@ def _mean(x: np.ndarray) -> float:
         return float(np.mean(keep)) if keep.size else float("nan")
 
 
-def _median(x: np.ndarray) -> float:
+def nan_median(x: np.ndarray) -> float:
+    """The median of the non-NaN values (NaN when there are none)."""
     x = np.asarray(x, dtype=float)
     keep = x[~np.isnan(x)]
     return float(np.median(keep)) if keep.size else float("nan")
@@ -109,7 +111,7 @@ def group_masks(rp_true: np.ndarray) -> dict[str, np.ndarray]:
 def summary(e) -> dict:
     """The paper's metrics of one error frame (see ``errors``; or a dict of its columns as
     arrays), stable keys."""
-    c = _columns(e)
+    c = error_columns(e)
     groups = group_masks(np.asarray(c["relative_position_true"], dtype=float))
     rp_true = c["relative_position_true"]
 
@@ -119,10 +121,10 @@ def summary(e) -> dict:
     out = {
         "n_samples": int(len(rp_true)),
         "group_counts": {g: int(m.sum()) for g, m in groups.items()},
-        "wall_direction_mean_error_deg": _mean(c["wall_direction_error_deg"]),
-        "wall_direction_mean_error_deg_by_group": by_group("wall_direction_error_deg", _mean),
-        "motion_direction_mean_error_deg": _mean(c["motion_direction_error_deg"]),
-        "motion_direction_correct_fraction": _mean(c["motion_direction_correct"]),
+        "wall_direction_mean_error_deg": nan_mean(c["wall_direction_error_deg"]),
+        "wall_direction_mean_error_deg_by_group": by_group("wall_direction_error_deg", nan_mean),
+        "motion_direction_mean_error_deg": nan_mean(c["motion_direction_error_deg"]),
+        "motion_direction_correct_fraction": nan_mean(c["motion_direction_correct"]),
         "rp_rms": rms(c["rp_error"]),
         "diameter_rms": rms(c["diameter_error"]),
         "diameter_rms_by_group": {
@@ -134,12 +136,12 @@ def summary(e) -> dict:
     }
     if "omega_error" in c:
         out.update(
-            omega_mean_abs_error=_mean(np.abs(c["omega_error"])),
+            omega_mean_abs_error=nan_mean(np.abs(c["omega_error"])),
             omega_min_correlation=float(np.nanmin(
                 np.minimum(c["correlation_n"], c["correlation_t"])))
             if not np.all(np.isnan(c["correlation_n"])) else float("nan"),
-            speed_ratio_median_rel_error=_median(c["speed_ratio_rel_error"]),
-            speed_mean_rel_error=_mean(c["speed_rel_error"]),
-            speed_mean_rel_error_by_group=by_group("speed_rel_error", _mean),
+            speed_ratio_median_rel_error=nan_median(c["speed_ratio_rel_error"]),
+            speed_mean_rel_error=nan_mean(c["speed_rel_error"]),
+            speed_mean_rel_error_by_group=by_group("speed_rel_error", nan_mean),
         )
     return out

@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .efficient import EfficientEstimator
+from .efficient.estimator import EfficientEstimator
 from .evaluation import truth
 from .fourier import DEFAULT_MODES
-from .navigation import NavigationEstimator
+from .paper.navigation import NavigationEstimator
 
 __all__ = ["fit_on_readings", "fit_efficient_on_readings"]
 

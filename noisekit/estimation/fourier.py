@@ -29,6 +29,8 @@ __all__ = [
     "feature_vector",
     "feature_names",
     "maximise_trigonometric",
+    "trigonometric_maximum",
+    "trigonometric_extremes",
     "check_coefficients",
 ]
 
@@ -36,18 +38,17 @@ DEFAULT_SENSORS = 30
 DEFAULT_MODES = 6
 
 
-def fourier_coefficients(f, modes: int = DEFAULT_MODES) -> np.ndarray:
+def fourier_coefficients(f, modes: int = DEFAULT_MODES, *, check: bool = True) -> np.ndarray:
     """c_{k,s} = (1/n) sum_j f_{j,s} exp(+2 pi i j k / n), k = 0..M (equation "Fourier").
 
     ``f``: stresses of shape (..., 2, n); ``modes`` = M with 1 <= M < n/2.
     Returns complex coefficients of shape (..., 2, M + 1), in the units of ``f``.
+    ``check=False``: ``f`` is a finite float array and ``modes`` an int, checked by the
+    caller (the estimators' own entry points), so the checks are not repeated.
     """
-    modes = require_count("modes", modes, 1)
-    return _coefficients(require_stress_array("f", f, n_min=2 * modes + 1), modes)
-
-
-def _coefficients(f: np.ndarray, modes: int) -> np.ndarray:
-    """:func:`fourier_coefficients` of a checked float array (internal callers)."""
+    if check:
+        modes = require_count("modes", modes, 1)
+        f = require_stress_array("f", f, n_min=2 * modes + 1)
     # (1/n) sum_j f_j exp(+2 pi i j k / n) is the conjugate of the real FFT over n for real
     # f (half the work of the complex inverse FFT; equal to it to rounding).
     n = f.shape[-1]
@@ -88,12 +89,15 @@ def interpolate(c, theta) -> np.ndarray:
     return _interpolate(check_coefficients(c), _check_angles(theta), derivative=0)
 
 
-def interpolate_derivative(c, theta, order: int = 1) -> np.ndarray:
-    """d^order f_s / d theta^order of the interpolation, in units of f per rad^order."""
-    order = require_count("order", order, 1)
-    if order > MAX_ORDER:  # k^order overflows long before any use
-        raise ValueError(f"order must be an integer in [1, {MAX_ORDER}]; got {order}")
-    return _interpolate(check_coefficients(c), _check_angles(theta), derivative=order)
+def interpolate_derivative(c, theta, order: int = 1, *, check: bool = True) -> np.ndarray:
+    """d^order f_s / d theta^order of the interpolation, in units of f per rad^order.
+    ``check=False``: ``c``, ``theta`` and ``order`` checked by the caller."""
+    if check:
+        order = require_count("order", order, 1)
+        if order > MAX_ORDER:  # k^order overflows long before any use
+            raise ValueError(f"order must be an integer in [1, {MAX_ORDER}]; got {order}")
+        c, theta = check_coefficients(c), _check_angles(theta)
+    return _interpolate(c, theta, derivative=order)
 
 
 def _interpolate(c: np.ndarray, theta, derivative: int) -> np.ndarray:
@@ -107,13 +111,17 @@ def _interpolate(c: np.ndarray, theta, derivative: int) -> np.ndarray:
     return np.real(np.einsum("...k,...lk->...l", c * weights, phase))
 
 
-def relative_magnitudes(c) -> np.ndarray:
+def relative_magnitudes(c, *, check: bool = True) -> np.ndarray:
     """m_{k,s} = |c_{k,s}| / C, C = sqrt(sum_{k=1}^M sum_s |c_{k,s}|^2) (eq. "normalized Fourier").
 
     C is the root-sum-square over k = 1..M and both components (DESIGN.md note: the formula,
     not the "root-mean-square" of the text). Returns shape (..., 2, M), dimensionless, with
     sum of squares 1. Raises ``ValueError`` when all modes k >= 1 vanish (no pattern).
+    ``check=False``: ``c`` is a finite array of moderate size, checked by the caller (no
+    rescaling against overflow).
     """
+    if not check:
+        return _relative_magnitudes(c)
     c = check_coefficients(c)
     # Scale-free, so divide by the largest |c| first: squares of huge (or tiny) coefficients
     # would overflow to inf (or underflow to 0).
@@ -132,12 +140,11 @@ def _relative_magnitudes(c: np.ndarray) -> np.ndarray:
     return mag / norm
 
 
-def feature_vector(m) -> np.ndarray:
-    """Flatten relative magnitudes (..., 2, M) to (..., 2M): normal k=1..M, then tangential."""
-    return _feature_vector(_two_components("m", require_real_array("m", m), 1, "(..., 2, M)"))
-
-
-def _feature_vector(m: np.ndarray) -> np.ndarray:
+def feature_vector(m, *, check: bool = True) -> np.ndarray:
+    """Flatten relative magnitudes (..., 2, M) to (..., 2M): normal k=1..M, then tangential.
+    ``check=False``: ``m`` checked by the caller."""
+    if check:
+        m = _two_components("m", require_real_array("m", m), 1, "(..., 2, M)")
     return m.reshape(*m.shape[:-2], -1)
 
 
@@ -180,7 +187,7 @@ def maximise_trigonometric(b, grid: int | None = None, iterations: int = 6):
         raise ValueError("b is too large: the sum of its magnitudes exceeds the float range")
     peak = np.max(np.abs(b), axis=-1)
     peak = np.where(peak > 0.0, peak, 1.0)
-    theta, value = _maximise_trigonometric(b / peak[..., None], grid, iterations)
+    theta, value = trigonometric_maximum(b / peak[..., None], grid, iterations)
     return theta, np.asarray(value * peak)
 
 
@@ -191,16 +198,17 @@ MAX_GRID = 2**20
 MAX_ITERATIONS = 100
 
 
-def _maximise_trigonometric(b: np.ndarray, grid: int | None = None, iterations: int = 6):
-    """:func:`maximise_trigonometric` on a checked complex array (internal callers): the
-    compiled kernel :func:`_extremes_rows` (the same steps, row by row)."""
+def trigonometric_maximum(b: np.ndarray, grid: int | None = None, iterations: int = 6):
+    """The kernel of :func:`maximise_trigonometric`, for callers that checked ``b`` (a finite
+    complex array of moderate size: it is not rescaled): the compiled :func:`_extremes_rows`
+    (the same steps, row by row). Returns (theta in [0, 2 pi), g(theta))."""
     return _extremes(b, grid, iterations, both=False)[:2]
 
 
-def _extremes_trigonometric(b: np.ndarray, grid: int | None = None, iterations: int = 6):
-    """(theta_max, g_max, theta_min, -g_min): :func:`_maximise_trigonometric` of ``b`` and
-    of ``-b`` from one evaluation of g on the grid (internal callers). Negation is exact in
-    floating point, so each half equals its own call to the bit."""
+def trigonometric_extremes(b: np.ndarray, grid: int | None = None, iterations: int = 6):
+    """(theta_max, g_max, theta_min, -g_min): :func:`trigonometric_maximum` of ``b`` and
+    of ``-b`` from one evaluation of g on the grid (``b`` checked by the caller). Negation is
+    exact in floating point, so each half equals its own call to the bit."""
     return _extremes(b, grid, iterations, both=True)
 
 
@@ -323,7 +331,7 @@ def _best_lobe(b, g, h, iterations, z, tie_rtol, lobe_theta,
 
 def _maximise_trigonometric_numpy(b: np.ndarray, grid: int | None = None,
                                   iterations: int = 6):
-    """The numpy form of :func:`_maximise_trigonometric` (the reference of its test)."""
+    """The numpy form of :func:`trigonometric_maximum` (the reference of its test)."""
     shape, width = b.shape[:-1], b.shape[-1]
     flat = b.reshape(-1, width)
     k = np.arange(width)

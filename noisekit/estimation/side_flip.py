@@ -4,7 +4,7 @@ A rotation is only locally identifiable: the pattern of a robot near the vessel'
 nearly symmetric under a half turn (DESIGN.md "Information bounds"). The *wrong-side
 probability* is the error probability of the ideal likelihood-ratio detector that knows the
 pattern's magnitudes (rp, d, |u|, and omega for a turning robot) but not on which side the
-wall lies. Noise is Gaussian with the covariance of :mod:`noisekit.estimation.bounds`
+wall lies. Noise is Gaussian with the covariance of :mod:`noisekit.estimation.fisher`
 (independent sensors and axes, sd sigma_s, windows correlated by C).
 
 The two wrong-side hypotheses, for the robot-frame pattern g(theta) = F(psi + theta):
@@ -42,8 +42,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.special import ndtr
 
-from .bounds import _axis_gram, _derivatives, _noise_sd
-from .reading_derivatives import mode_readings, turning_readings
+from ..sensor.forward import mode_readings, turning_readings
+from .fisher import axis_gram, check_derivatives, check_noise_sd
 
 __all__ = ["WrongSide", "wrong_side_probability", "wrong_side_alternatives",
            "turning_wrong_side_alternatives"]
@@ -63,7 +63,7 @@ def wrong_side_probability(mu_true, mu_alternatives, noise_sd,
     """Error probability of the ideal likelihood-ratio test against wrong-side alternatives.
 
     ``mu_true`` mu_0: mean readings (..., 2, n), or (..., W, 2, n) with ``window_correlation``
-    (a number rho in [0, 1] or a (W, W) matrix, as in :func:`~noisekit.estimation.bounds.
+    (a number rho in [0, 1] or a (W, W) matrix, as in :func:`~noisekit.estimation.fisher.
     fisher_information`), Pa; ``mu_alternatives``: (A, ...) the A alternatives stacked on a
     leading axis (e.g. :func:`wrong_side_alternatives`), each shaped like ``mu_true`` (or
     broadcastable to it); ``noise_sd`` (..., 2) Pa. Returns :class:`WrongSide`; see the module
@@ -74,7 +74,7 @@ def wrong_side_probability(mu_true, mu_alternatives, noise_sd,
     if mu0.ndim < (3 if windowed else 2):
         form = "(..., W, 2, n)" if windowed else "(..., 2, n)"
         raise ValueError(f"mu_true must have shape {form}; got shape {mu0.shape}")
-    mu0 = _derivatives(mu0[None], windowed)[0]
+    mu0 = check_derivatives(mu0[None], windowed)[0]
     alt = np.asarray(mu_alternatives, dtype=float)
     if alt.ndim < 1 or alt.shape[0] < 1:
         raise ValueError("mu_alternatives must have a leading axis of A >= 1 alternatives")
@@ -88,11 +88,11 @@ def wrong_side_probability(mu_true, mu_alternatives, noise_sd,
                          f"A); got {alt.shape} for {mu0.shape}")
     if not np.all(np.isfinite(delta)):
         raise ValueError("mu_alternatives must be finite (no NaN or inf)")
-    sd = _noise_sd(noise_sd)
+    sd = check_noise_sd(noise_sd)
     core = 4 if windowed else 3
     # the alternatives take the place of the parameters: (..., A, [W,] 2, n)
     delta = np.moveaxis(delta, 0, delta.ndim - core)
-    gram = _axis_gram(delta, windowed, window_correlation)  # (..., 2, A, A)
+    gram = axis_gram(delta, windowed, window_correlation)  # (..., 2, A, A)
     d2 = np.einsum("...saa,...s->...a", gram, 1.0 / sd**2)
     distance = np.sqrt(np.maximum(d2, 0.0))
     pairwise = ndtr(-0.5 * distance)
@@ -105,7 +105,7 @@ def wrong_side_alternatives(modes, psi, n: int, factor=None) -> np.ndarray:
 
     [0]: same sign, g(theta - pi) (readings at orientation psi + pi: mode k times (-1)^k);
     [1]: opposite sign, -g(theta - pi) (the mirror image across the vessel's axis).
-    Arguments as for :func:`~noisekit.estimation.reading_derivatives.mode_readings`.
+    Arguments as for :func:`~noisekit.sensor.forward.mode_readings`.
     """
     mu1 = mode_readings(modes, np.asarray(psi, dtype=float) + np.pi, n, factor)
     return np.stack([mu1, -mu1])
@@ -118,7 +118,7 @@ def turning_wrong_side_alternatives(modes, psi, omega, n: int, *, windows: int =
 
     [0]: the robot turned by pi, turning at omega: readings at psi + pi;
     [1]: the mirror image: negated readings at psi + pi while turning at -omega.
-    Arguments as for :func:`~noisekit.estimation.reading_derivatives.turning_readings`.
+    Arguments as for :func:`~noisekit.sensor.forward.turning_readings`.
     """
     psi1 = np.asarray(psi, dtype=float) + np.pi
     omega = np.asarray(omega, dtype=float)

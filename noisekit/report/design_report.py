@@ -510,10 +510,11 @@ def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
         "of the software: the **paper's estimators** (peak of |f_t|, PCA, GLMs, pattern "
         "correlation), the **efficient estimators** (every mode of both components with the "
         "phases fixed by the vessel's symmetry, weighted by the design's noise; rp and d as "
-        "posterior means under the stored set's prior; `noisekit.estimation.efficient`), and "
+        "posterior means under the stored set's prior; "
+        "`noisekit.estimation.efficient.estimator`), and "
         "the **information bound** (Cramer-Rao, every other parameter unknown; the ideal "
         "detector's wrong-side probability; the Bayesian Van Trees bound for rp and d, whose "
-        "local bounds exceed their prior ranges at short times; `noisekit.study.information`)."
+        "local bounds exceed their prior ranges at short times; `noisekit.study.design_bounds`)."
         " The bound's median and mean are those of Gaussian errors with the local bounds; its "
         "speed row is the flow speed's relative bound.",
         "",

@@ -1,7 +1,7 @@
 """The information-limit page: efficiency of the efficient estimators geometry by geometry,
 tracking a turning robot over a window sequence, and the estimators' operation counts.
 
-Numbers come from :mod:`noisekit.study.efficiency` and :mod:`noisekit.study.tracking`; the
+Numbers come from :mod:`noisekit.study.bound_attainment` and :mod:`noisekit.study.tracking`; the
 goals quoted are the issue's ("Estimation at the information limit").
 """
 
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..estimation.efficient import operation_counts
+from ..estimation.efficient.estimator import operation_counts
 from ..storage import write_text_atomic
 from ..study.tracking import slope
 from . import figures
@@ -90,7 +90,8 @@ ORACLE_COLUMNS = ["time", "geometries_direction_bound_below_3deg",
 
 def _oracle_section(efficiency: pd.DataFrame) -> list[str]:
     """Whether the per-geometry 1.3x goal is attainable: the oracles (everything but the
-    direction known) on the same readings (:func:`noisekit.study.efficiency.oracle_directions`);
+    direction known) on the same readings
+    (:func:`noisekit.study.bound_attainment.oracle_directions`);
     empty when the study ran without them."""
     if not set(ORACLE_COLUMNS) <= set(efficiency.columns):
         return []
@@ -134,7 +135,8 @@ def _oracle_section(efficiency: pd.DataFrame) -> list[str]:
 
 def _ambiguity_section(ambiguity: pd.DataFrame | None) -> list[str]:
     """The efficient estimator's outliers at the failing geometries, refitted from starts
-    near the truth and near the estimate (:func:`noisekit.study.efficiency.ambiguity_diagnosis`)."""
+    near the truth and near the estimate
+    (:func:`noisekit.study.bound_attainment.ambiguity_diagnosis`)."""
     if ambiguity is None or ambiguity.empty:
         return []
     per_time = "; ".join(
@@ -152,7 +154,7 @@ def _ambiguity_section(ambiguity: pd.DataFrame | None) -> list[str]:
         "elsewhere the estimator missed a better fit near the truth. "
         f"Result: {per_time} (taking the better fit on every outlier). The shortfall is "
         "mostly the ambiguity between the pattern's unknown shape and its rotation, which "
-        "a better search cannot remove (`noisekit.study.efficiency.ambiguity_diagnosis`).",
+        "a better search cannot remove (`noisekit.study.bound_attainment.ambiguity_diagnosis`).",
         "",
         *_bayes_paragraph(ambiguity),
     ]
@@ -182,7 +184,7 @@ def _bayes_paragraph(ambiguity: pd.DataFrame) -> list[str]:
     return [
         "**The best possible decision: the Bayes rule.** With rp, d and the amplitude "
         "unknown, the direction's marginal posterior under the stored set's prior (the "
-        "evidence of each direction on a 1 deg grid, `noisekit.study.efficiency."
+        "evidence of each direction on a 1 deg grid, `noisekit.study.bound_attainment."
         "bayes_directions`) is what the readings say about the direction. Its mode minimises "
         "the expected number of outliers (right-side errors above 30 deg) over the prior, "
         f"and its own spread predicts their count. On every draw of the tight geometries: "
@@ -223,7 +225,8 @@ def _local_paragraph(efficiency: pd.DataFrame) -> list[str]:
 
 
 def _ml_outlier_sentence(e: pd.DataFrame) -> list[str]:
-    """The ML's misses of the local goal, by :func:`noisekit.study.efficiency.local_outliers`."""
+    """The ML's misses of the local goal, by
+    :func:`noisekit.study.bound_attainment.local_outliers`."""
     if "diameter_ml_outliers" not in e:
         return []
     parts = []
@@ -240,7 +243,7 @@ def _ml_outlier_sentence(e: pd.DataFrame) -> list[str]:
         "every other draw the likelihood's maximum nearest the truth lies more than 3 bounds "
         "from it or fits no better than the ML's far point: the local bound (the curvature "
         "at the truth) does not describe the likelihood at that SNR, a threshold effect of "
-        "the nonlinear (rp, d) model (`noisekit.study.efficiency.local_outliers`).",
+        "the nonlinear (rp, d) model (`noisekit.study.bound_attainment.local_outliers`).",
         "",
     ]
 
@@ -256,7 +259,7 @@ def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFram
                              command: str, seed: int, version: str,
                              ambiguity: pd.DataFrame | None = None) -> dict:
     """Write information-limit.md, its tables and figures under ``out_dir``; ``ambiguity``:
-    the summary of :func:`noisekit.study.efficiency.ambiguity_diagnosis`, if run."""
+    the summary of :func:`noisekit.study.bound_attainment.ambiguity_diagnosis`, if run."""
     out = Path(out_dir)
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
@@ -315,7 +318,8 @@ def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFram
         "rp and diameter, where their local bounds are below 0.05 and 0.5 um: the per-geometry "
         "RMS over its bound (goal: at most 1.5), its median and the fraction of those "
         "geometries within the goal, for the efficient family's posterior means and for the "
-        "joint maximum likelihood (`method=\"ml\"`, `noisekit.study.efficiency.ml_errors`) on "
+        "joint maximum likelihood (`method=\"ml\"`, "
+        "`noisekit.study.bound_attainment.ml_errors`) on "
         "the same readings.",
         "",
         markdown_table(efficiency[local_cols]),

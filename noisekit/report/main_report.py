@@ -11,7 +11,7 @@ from reprokit.tasks import worker_pool
 
 from ..sensor.design import SensorDesign
 from ..storage import check_output_folder, write_text_atomic
-from ..study.efficiency import ambiguity_diagnosis, efficiency_study
+from ..study.bound_attainment import ambiguity_diagnosis, efficiency_study
 from ..study.flow import load_flow
 from ..study.reproduce import reproduce
 from ..study.sweep import (

@@ -17,9 +17,9 @@ from ..estimation.evaluation import GROUPS
 from ..estimation.fourier import fourier_coefficients
 from ..sensor.constants import REFERENCE_COUNT, REFERENCE_COVERAGE, REFERENCE_SHAPE, ROBOT_RADIUS
 from ..sensor.design import SensorDesign
+from ..sensor.forward import sensor_angles
 from ..sensor.snr import snr_multiple, to_db
 from ..storage import write_text_atomic
-from ..study.patterns import sensor_angles
 from ..study.reproduce import Reproduction
 from . import figures
 from .markdown import markdown_table

@@ -2,12 +2,15 @@
 
 ``FlowSet`` holds the scalar columns of every stored state and its vessel-frame Fourier modes
 (:mod:`noisekit.study.patterns`), indexed by sample id, so that readings for any sensor count,
-orientation and averaging window are cheap to form.
+orientation and averaging window are cheap to form. What the studies derive from the set (fitted
+estimators, training readings, surrogates) is memoised on it (:meth:`FlowSet.cached`), so
+it lives and is freed with its owner.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import OrderedDict
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -23,6 +26,31 @@ class FlowSet:
     samples: pd.DataFrame  # flowdata scalar columns, indexed by sample_id
     modes: np.ndarray  # (rows, 2, K + 1), row order of ``samples``
     meta: dict
+    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def cached(self, kind: str, key, compute, maxsize: int = 64):
+        """``compute()``, memoised on this flow set under ``(kind, key)`` (``key`` hashable):
+        of each kind the ``maxsize`` most recently used results are kept."""
+        store = self._memo.setdefault(kind, OrderedDict())
+        if key in store:
+            store.move_to_end(key)
+            return store[key]
+        value = store[key] = compute()
+        if len(store) > maxsize:
+            store.popitem(last=False)
+        return value
+
+    def cache_clear(self) -> None:
+        """Forget every memoised result (a benchmark's cold start)."""
+        self._memo.clear()
+
+    def __getstate__(self):  # a pickled flow set (for a worker) leaves its memo behind
+        state = dict(self.__dict__)
+        state["_memo"] = {}
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
 
     def split(self, name: str) -> pd.DataFrame:
         names = sorted(self.samples["split"].unique())

@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..sensor.forward import evaluate_modes
 from ..sensor.response import window_average
 from ..validation import require_count
 
-__all__ = ["VESSEL_MODES", "vessel_modes", "sensor_stresses", "sensor_angles", "evaluate_modes"]
+__all__ = ["VESSEL_MODES", "vessel_modes", "sensor_stresses"]
 
 VESSEL_MODES = 96
 
@@ -39,15 +40,6 @@ def vessel_modes(fn, ft, modes: int = VESSEL_MODES) -> np.ndarray:
     return np.fft.fft(f, axis=-1)[..., : modes + 1] / f.shape[-1]
 
 
-def sensor_angles(n: int) -> np.ndarray:
-    """theta_j = 2 pi j / n, j = 0..n-1 (rad from the robot's front)."""
-    return _sensor_angles(require_count("n", n, 1))
-
-
-def _sensor_angles(n: int) -> np.ndarray:
-    return 2.0 * np.pi * np.arange(n) / n
-
-
 def sensor_stresses(modes, psi, n: int, *, omega=None, time: float = 0.0) -> np.ndarray:
     """Noise-free (time-averaged) stresses at n sensors: shape (..., 2, n), Pa.
 
@@ -55,24 +47,15 @@ def sensor_stresses(modes, psi, n: int, *, omega=None, time: float = 0.0) -> np.
     the average (rad), broadcastable to the batch; ``omega`` (rad/s) and ``time`` (s): the
     rotation during the average (None or time = 0: a snapshot at psi). An ideal sensor:
     see :mod:`noisekit.study.sensor_array` for the oscillator's own response.
+    The readings are :func:`noisekit.sensor.forward.evaluate_modes` (the forward model).
     """
     modes, psi = _check_modes(modes, psi)
     n = require_count("n", n, 1)
     if omega is None or not time:
-        return _evaluate_modes(modes, psi, n)
+        return evaluate_modes(modes, psi, n, check=False)
     k = np.arange(modes.shape[-1])
     nu = k * np.asarray(omega, dtype=float)[..., None, None]  # (..., 1, K + 1)
-    return _evaluate_modes(modes, psi, n, factor=window_average(nu, float(time)))
-
-
-def evaluate_modes(modes, psi, n: int, factor=None) -> np.ndarray:
-    """sum_k D_k F_k exp(i k (psi + theta_j)) + c.c. at theta_j = 2 pi j / n: (..., 2, n).
-
-    ``factor`` F_k (broadcastable to ``modes``, complex; default 1) is the response of the
-    reading to mode k (a window average, a susceptibility).
-    """
-    d, psi = _check_modes(modes, psi)
-    return _evaluate_modes(d, psi, require_count("n", n, 1), factor)
+    return evaluate_modes(modes, psi, n, window_average(nu, float(time)), check=False)
 
 
 def _check_modes(modes, psi) -> tuple[np.ndarray, np.ndarray]:
@@ -83,15 +66,3 @@ def _check_modes(modes, psi) -> tuple[np.ndarray, np.ndarray]:
     if not np.all(np.isfinite(psi)):
         raise ValueError("psi must be finite (rad)")
     return d, psi
-
-
-def _evaluate_modes(d: np.ndarray, psi: np.ndarray, n: int, factor=None) -> np.ndarray:
-    """:func:`evaluate_modes` on checked input (internal callers)."""
-    k = np.arange(d.shape[-1])
-    coeff = d * np.where(k == 0, 1.0, 2.0)
-    if factor is not None:
-        coeff = coeff * factor
-    # exp(i k (psi + theta_j)) = exp(i k psi) exp(i k theta_j): one phase per mode and sample,
-    # then a fixed (K + 1, n) matrix product.
-    coeff = coeff * np.exp(1j * k * psi[..., None, None])
-    return np.real(coeff @ np.exp(1j * np.outer(k, _sensor_angles(n))))

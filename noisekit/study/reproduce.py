@@ -17,7 +17,7 @@ import pandas as pd
 from ..estimation.evaluation import errors, summary, truth
 from ..estimation.fitting import fit_on_readings
 from ..estimation.fourier import DEFAULT_MODES, DEFAULT_SENSORS
-from ..estimation.navigation import NavigationEstimator, features
+from ..estimation.paper.navigation import NavigationEstimator, features
 from ..validation import require_count
 from .flow import FlowSet, load_flow
 from .sensor_array import MOTION_INTERVAL
@@ -107,7 +107,7 @@ def _fit_metrics(est: NavigationEstimator, test_e: pd.DataFrame) -> dict:
 def _uniform_speed_ratio(t: pd.DataFrame, test_e: pd.DataFrame) -> dict:
     """The unweighted (OLS) speed-ratio fit on the training truth ``t``, for the
     sensitivity note of the report."""
-    from ..estimation.speed import fit_speed_ratio
+    from ..estimation.paper.speed import fit_speed_ratio
 
     fit = fit_speed_ratio(t["relative_position_true"], t["speed_ratio_true"], weighting="uniform")
     true = test_e["speed_ratio_true"].to_numpy()

@@ -2,10 +2,10 @@
 section "Generalizations" (issue 12, item 3): curved vessel, elongated robot, robot between
 cells, a group of four robots, locomotion.
 
-Estimators. The paper's (:class:`~noisekit.estimation.navigation.NavigationEstimator`) are
+Estimators. The paper's (:class:`~noisekit.estimation.paper.navigation.NavigationEstimator`) are
 fitted exactly as the reproduction fits them (:func:`noisekit.study.reproduce.fit_on_train`:
 noise-free snapshot readings of the 800 training geometries, n = 30 sensors, M = 6 modes);
-the efficient ones (:class:`~noisekit.estimation.efficient.EfficientEstimator`) by
+the efficient ones (:class:`~noisekit.estimation.efficient.estimator.EfficientEstimator`) by
 :func:`~noisekit.estimation.fitting.fit_efficient_on_readings` on the same readings.
 
 Readings. A stored state (``flowdata.datasets.scenarios.store``) holds f_n, f_t at 720 polar angles
@@ -73,19 +73,20 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ..estimation.angular_velocity import _angular_velocity
-from ..estimation.efficient import EfficientEstimator
+from ..estimation.efficient.estimator import EfficientEstimator
 from ..estimation.fitting import fit_efficient_on_readings
-from ..estimation.fourier import DEFAULT_MODES, DEFAULT_SENSORS, _coefficients
-from ..estimation.navigation import NavigationEstimator
-from ..estimation.orientation import angle_error
-from ..estimation.speed import speed as speed_from_ratio
+from ..estimation.fourier import DEFAULT_MODES, DEFAULT_SENSORS, fourier_coefficients
+from ..estimation.paper.angular_velocity import angular_velocity
+from ..estimation.paper.navigation import NavigationEstimator
+from ..estimation.paper.orientation import angle_error
+from ..estimation.paper.speed import speed as speed_from_ratio
 from ..sensor.constants import ROBOT_RADIUS_UM
 from ..sensor.design import SensorDesign
+from ..sensor.forward import evaluate_modes
 from ..validation import require_count, require_physical, require_seed
 from .flow import FlowSet, load_flow
 from .montecarlo import FLAG_MARGIN
-from .patterns import _evaluate_modes, vessel_modes
+from .patterns import vessel_modes
 from .reproduce import MOTION_DT, fit_on_train
 from .sensor_array import SensorArray
 
@@ -138,7 +139,7 @@ def _design_matrix(rp, d, powers) -> np.ndarray:
 
 def pattern_magnitude(f, modes: int = DEFAULT_MODES) -> np.ndarray:
     """C = sqrt(sum_{k=1}^M sum_s |c_{k,s}|^2) of readings (..., 2, n), Pa."""
-    c = _coefficients(np.asarray(f, dtype=float), modes)[..., 1:]
+    c = fourier_coefficients(np.asarray(f, dtype=float), modes, check=False)[..., 1:]
     return np.sqrt(np.sum(np.abs(c) ** 2, axis=(-2, -1)))
 
 
@@ -184,12 +185,12 @@ def fit_scenario_estimators(flow: FlowSet | None = None, n: int = DEFAULT_SENSOR
     m0 = flow.stresses(pairs["sample_id"], n)
     m1 = flow.stresses(pairs["sample_id_t1"], n)
     dt = float(np.median(pairs["time_t1"] - pairs["time"]))
-    e = paper._estimate(m0, m1, dt)
+    e = paper.estimate(m0, m1, dt, check=False)
     min_corr = float(np.minimum(e["correlation_n"], e["correlation_t"]).min())
     test = flow.split("test")
     t0 = flow.stresses(test.index, n)
     t1 = flow.stresses(test.index, n, test["psi"] + test["omega"] * MOTION_DT)
-    et = paper._estimate(t0, t1, MOTION_DT)
+    et = paper.estimate(t0, t1, MOTION_DT, check=False)
     ratio = pattern_magnitude(t0, modes) / (
         np.abs(et["speed"]) * magnitude.predict(et["relative_position"], et["diameter"]))
     q = np.quantile(ratio, [0.0, 0.05, 0.5, 0.95, 1.0])
@@ -206,7 +207,7 @@ def scenario_readings(fn, ft, angle, n: int = DEFAULT_SENSORS) -> np.ndarray:
     fn = np.atleast_2d(np.asarray(fn, dtype=float))
     ft = np.atleast_2d(np.asarray(ft, dtype=float))
     modes = vessel_modes(fn, ft, (fn.shape[-1] - 1) // 2)
-    return _evaluate_modes(modes, np.atleast_1d(np.asarray(angle, dtype=float)), n)
+    return evaluate_modes(modes, np.atleast_1d(np.asarray(angle, dtype=float)), n, check=False)
 
 
 def ellipse_radius(theta, a: float, b: float) -> np.ndarray:
@@ -331,25 +332,26 @@ def _apply(est: ScenarioEstimators, f: np.ndarray, prev: np.ndarray, dt: float,
     ``weights`` n / sd^2 (normal, tangential) of the efficient family (None: noise-free)."""
     shape = rows["shape"].to_numpy()
     angle = rows["angle"].to_numpy()
-    paper = est.paper._estimate(f)
+    paper = est.paper.estimate(f, check=False)
     has = np.all(np.isfinite(prev), axis=(-2, -1))
     out = {f"paper_{k}": v for k, v in paper.items()}
     omega = np.full(len(f), np.nan)
     corr = np.full((len(f), 2), np.nan)
     if has.any():
-        c0 = _coefficients(prev[has], est.modes)
-        c1 = _coefficients(f[has], est.modes)
-        omega[has], corr[has] = _angular_velocity(c0, c1, dt)
+        c0 = fourier_coefficients(prev[has], est.modes, check=False)
+        c1 = fourier_coefficients(f[has], est.modes, check=False)
+        omega[has], corr[has] = angular_velocity(c0, c1, dt, check=False)
     ratio = est.paper.speed_ratio.predict(paper["relative_position"])
     out.update(paper_omega=omega, paper_correlation_n=corr[:, 0],
                paper_correlation_t=corr[:, 1], paper_speed_ratio=ratio,
                paper_speed=speed_from_ratio(ratio, omega, est.paper.radius))
-    eff = est.efficient._estimate(f, None, None, weights)
+    eff = est.efficient.estimate(f, weights=weights, check=False)
     for k in ("theta_wall", "theta_motion", "relative_position", "diameter", "flow_speed"):
         out[f"efficient_{k}"] = eff[k]
     e_omega = np.full(len(f), np.nan)
     if has.any():
-        e_omega[has] = est.efficient._estimate(prev[has], f[has], dt, weights)["omega"]
+        e_omega[has] = est.efficient.estimate(prev[has], f[has], dt, weights=weights,
+                                                 check=False)["omega"]
     out["efficient_omega"] = e_omega
     out["efficient_speed"] = eff["flow_speed"] * est.efficient.speed.evaluate(
         eff["relative_position"], eff["diameter"])[..., 0]

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..sensor.design import AXES, SensorDesign
-from ..sensor.response import mean_reading_factor
+from ..sensor.forward import evaluate_modes, window_factor
 from ..sensor.theory import reading_variance
 from ..validation import (
     PHYSICAL_RANGES,
@@ -42,7 +42,6 @@ from ..validation import (
     require_random_state,
     require_real_array,
 )
-from .patterns import _evaluate_modes
 
 __all__ = ["SensorArray", "MOTION_INTERVAL"]
 
@@ -107,77 +106,71 @@ class SensorArray:
         return np.array([math.sqrt(reading_variance(self.design.oscillator(a), self.time))
                          for a in AXES])
 
-    def mean_readings(self, modes, psi, omega, speed_scale: float = 1.0) -> np.ndarray:
+    def mean_readings(self, modes, psi, omega, speed_scale: float = 1.0, *,
+                      check: bool = True) -> np.ndarray:
         """Noise-free readings (..., 2, n), Pa, of windows starting at orientation ``psi``.
 
         ``modes``: vessel-frame modes (..., 2, K + 1) (:mod:`noisekit.study.patterns`), Pa at the
         stored flow speed; ``omega``: the robot's angular velocity at that speed, rad/s;
-        ``speed_scale`` multiplies the flow speed (stresses and omega scale with it).
+        ``speed_scale`` multiplies the flow speed (stresses and omega scale with it). The
+        forward model's :func:`~noisekit.sensor.forward.evaluate_modes` with the window's
+        :func:`~noisekit.sensor.forward.window_factor`. ``check=False``: the arguments
+        checked by the caller (the Monte Carlo's stored modes).
         """
-        speed_scale = require_physical("speed_scale", speed_scale)
-        modes = _finite_modes(modes)
-        if modes.ndim < 2 or modes.shape[-2] != 2:
-            raise ValueError(f"modes must have shape (..., 2, K + 1); got {modes.shape}")
-        psi, omega = _finite_motion(psi, omega)
-        try:
-            np.broadcast_shapes(modes.shape[:-2], psi.shape, omega.shape)
-        except ValueError:
-            raise ValueError(f"modes (..., 2, K + 1), psi and omega must have broadcastable "
-                             f"leading shapes; got modes {modes.shape}, psi {psi.shape}, "
-                             f"omega {omega.shape}") from None
-        return self._mean_readings(modes, psi, omega, speed_scale)
-
-    def _mean_readings(self, modes: np.ndarray, psi: np.ndarray, omega: np.ndarray,
-                       speed_scale: float) -> np.ndarray:
-        """:meth:`mean_readings` on checked input (internal callers)."""
+        if check:
+            speed_scale = require_physical("speed_scale", speed_scale)
+            modes = _finite_modes(modes)
+            if modes.ndim < 2 or modes.shape[-2] != 2:
+                raise ValueError(f"modes must have shape (..., 2, K + 1); got {modes.shape}")
+            psi, omega = _finite_motion(psi, omega)
+            try:
+                np.broadcast_shapes(modes.shape[:-2], psi.shape, omega.shape)
+            except ValueError:
+                raise ValueError(f"modes (..., 2, K + 1), psi and omega must have broadcastable "
+                                 f"leading shapes; got modes {modes.shape}, psi {psi.shape}, "
+                                 f"omega {omega.shape}") from None
         modes = modes * speed_scale
         if not self.rotation:
-            return _evaluate_modes(modes, psi, self.n)
+            return evaluate_modes(modes, psi, self.n, check=False)
         k = np.arange(modes.shape[-1])
         nu = k * (speed_scale * omega)[..., None]  # (..., K + 1)
-        factor = np.stack([mean_reading_factor(self.design.oscillator(a), nu, self.time)
-                           for a in AXES], axis=-2)  # (..., 2, K + 1)
-        return _evaluate_modes(modes, psi, self.n, factor=factor)
+        factor = window_factor(self.design, nu, self.time)  # (..., 2, K + 1)
+        return evaluate_modes(modes, psi, self.n, factor, check=False)
 
-    def readings(self, modes, psi, omega, realizations: int, rng, speed_scale: float = 1.0):
+    def window_means(self, modes, psi, omega, speed_scale: float = 1.0, *,
+                     check: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """The noise-free readings (G, 2, n), Pa, of both windows (:meth:`mean_readings`):
+        the first starts at ``psi``, the second ``window_interval`` later. The robot turns
+        between the windows in either model; rotation=False only freezes it during each
+        average (the paper's snapshot). ``check=False`` as for :meth:`mean_readings`."""
+        if check:
+            modes, (psi, omega) = self._check_batch(modes, psi, omega)
+            speed_scale = require_physical("speed_scale", speed_scale)
+        psi1 = psi + speed_scale * omega * self.window_interval
+        return tuple(self.mean_readings(modes, p, omega, speed_scale, check=False)
+                     for p in (psi, psi1))
+
+    def readings(self, modes, psi, omega, realizations: int, rng, speed_scale: float = 1.0,
+                 means: tuple[np.ndarray, np.ndarray] | None = None, *, check: bool = True):
         """Noisy readings of both windows: two arrays (G, R, 2, n), Pa.
 
         ``modes`` (G, 2, K + 1), ``psi`` and ``omega`` (G,) at the stored speed; ``rng``: a
         numpy Generator (or seed). The standard normals are drawn in one block of shape
-        (2 windows, G, R, 2, n), so a result depends on the seed alone.
+        (2 windows, G, R, 2, n), so a result depends on the seed alone. ``means``:
+        :meth:`window_means` of the same arguments where the caller has them already.
+        ``check=False``: the arguments checked by the caller (``rng`` a Generator).
         """
-        realizations = require_count("realizations", realizations, 1)
-        modes = _finite_modes(modes)
-        psi, omega = _finite_motion(psi, omega)
-        shape = np.shape(modes)
-        if len(shape) != 3 or shape[1] != 2 or psi.shape != (shape[0],) or \
-                omega.shape != psi.shape:
-            raise ValueError(f"modes must be (G, 2, K + 1) with psi and omega of shape (G,); "
-                             f"got {shape}, {psi.shape}, {omega.shape}")
-        speed_scale = require_physical("speed_scale", speed_scale)
-        rng = np.random.default_rng(require_random_state("rng", rng))
-        return self._readings(np.asarray(modes), psi, omega, realizations, rng, speed_scale)
-
-    def _window_means(self, modes: np.ndarray, psi: np.ndarray, omega: np.ndarray,
-                      speed_scale: float) -> tuple[np.ndarray, np.ndarray]:
-        """The noise-free readings (G, 2, n), Pa, of both windows (exact response): the
-        first starts at ``psi``, the second ``window_interval`` later. The robot turns
-        between the windows in either model; rotation=False only freezes it during each
-        average (the paper's snapshot)."""
-        psi1 = psi + speed_scale * omega * self.window_interval
-        return tuple(self._mean_readings(modes, p, omega, speed_scale) for p in (psi, psi1))
-
-    def _readings(self, modes: np.ndarray, psi: np.ndarray, omega: np.ndarray,
-                  realizations: int, rng: np.random.Generator, speed_scale: float,
-                  means: tuple[np.ndarray, np.ndarray] | None = None):
-        """:meth:`readings` on checked input (internal callers: the Monte Carlo). ``means``:
-        :meth:`_window_means` of the same arguments when the caller has them already."""
+        if check:
+            realizations = require_count("realizations", realizations, 1)
+            modes, (psi, omega) = self._check_batch(modes, psi, omega)
+            speed_scale = require_physical("speed_scale", speed_scale)
+            rng = np.random.default_rng(require_random_state("rng", rng))
         if self.integrator == "em":
             psi1 = psi + speed_scale * omega * self.window_interval
             return tuple(self._em_readings(modes, p, omega, realizations, rng, speed_scale)
                          for p in (psi, psi1))
         if means is None:
-            means = self._window_means(modes, psi, omega, speed_scale)
+            means = self.window_means(modes, psi, omega, speed_scale, check=False)
         means = [m[:, None] for m in means]
         if not self.noise:
             return tuple(np.repeat(m, realizations, axis=1) for m in means)
@@ -188,6 +181,18 @@ class SensorArray:
         z *= self.noise_sd()[:, None]
         return means[0] + z[0], means[1] + z[1]
 
+    @staticmethod
+    def _check_batch(modes, psi, omega):
+        """(modes (G, 2, K + 1), (psi, omega) (G,)) checked, else ValueError."""
+        modes = _finite_modes(modes)
+        psi, omega = _finite_motion(psi, omega)
+        shape = np.shape(modes)
+        if len(shape) != 3 or shape[1] != 2 or psi.shape != (shape[0],) or \
+                omega.shape != psi.shape:
+            raise ValueError(f"modes must be (G, 2, K + 1) with psi and omega of shape (G,); "
+                             f"got {shape}, {psi.shape}, {omega.shape}")
+        return np.asarray(modes), (psi, omega)
+
     def _em_readings(self, modes, psi, omega, realizations, rng, speed_scale):
         from ..sensor.euler_maruyama import simulate_em
 
@@ -195,8 +200,8 @@ class SensorArray:
         knots = np.linspace(0.0, self.time, self.em_knots)
         turn = speed_scale * omega[:, None] * knots if self.rotation else 0.0 * knots
         # stress at every knot: the snapshot pattern at psi + omega tau, (G, Q, 2, n)
-        hist = _evaluate_modes(modes[:, None] * speed_scale,
-                              psi[:, None] + turn, self.n)
+        hist = evaluate_modes(modes[:, None] * speed_scale,
+                              psi[:, None] + turn, self.n, check=False)
         out = np.empty((g, realizations, 2, self.n))
         for s, axis in enumerate(AXES):
             osc = self.design.oscillator(axis)

@@ -222,8 +222,8 @@ def _is_records(payload) -> bool:
 
 def bound_records(points, config: SweepConfig) -> list[dict]:
     """The bound family's row of every design of ``points``, batched over the designs
-    (:func:`~noisekit.study.information.bound_rows`; a row does not depend on the others)."""
-    from .information import bound_rows
+    (:func:`~noisekit.study.design_bounds.bound_rows`; a row does not depend on the others)."""
+    from .design_bounds import bound_rows
     from .sensor_array import SensorArray
 
     flow = _flow(config.flow_path)
@@ -240,7 +240,7 @@ def run_design(point: DesignPoint, config: SweepConfig, bound: dict | None = Non
     """Monte Carlo and noise-free floor of one design: one record per estimator variant.
     ``bound``: the design's bound row when computed already (:func:`bound_records`)."""
     from ..sensor.snr import to_db
-    from .montecarlo import _summary_records, analytic_snr
+    from .montecarlo import analytic_snr, design_records
     from .sensor_array import SensorArray
 
     flow = _flow(config.flow_path)
@@ -249,9 +249,9 @@ def run_design(point: DesignPoint, config: SweepConfig, bound: dict | None = Non
     kw = dict(seed=config.seed, speed_scale=point.speed_scale, modes=config.modes,
               max_samples=config.max_samples)
     # monte_carlo(...).summary_records() without the estimates frames
-    noisy_rows, snr, test = _summary_records(flow, array, realizations=config.realizations,
+    noisy_rows, snr, test = design_records(flow, array, realizations=config.realizations,
                                              **kw)
-    floor_rows, _, _ = _summary_records(flow, SensorArray(design, point.time,
+    floor_rows, _, _ = design_records(flow, SensorArray(design, point.time,
                                                           rotation=point.rotation,
                                                           noise=False), realizations=1, **kw)
     floor_rows = {r["variant"]: r for r in floor_rows}

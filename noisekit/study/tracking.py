@@ -3,9 +3,9 @@
 For each number of windows W (each ``window`` s long, back to back, so the observation lasts
 T = W window): noisy readings of the 200 stored test geometries on the turning robot (the
 exact mean reading of each window with the oscillators' susceptibility, independent thermal
-noise per window), the batch fit of :mod:`noisekit.estimation.sequence`, and the Cramer-Rao
-bound of the same W windows with (theta_wall at the reference time, omega, rp, d, u)
-unknown (:func:`~noisekit.estimation.reading_derivatives.turning_derivatives`). Beside it,
+noise per window), the batch fit of :mod:`noisekit.estimation.efficient.sequence`, and the
+Cramer-Rao bound of the same W windows with (theta_wall at the reference time, omega, rp, d, u)
+unknown (:func:`~noisekit.sensor.forward.turning_derivatives`). Beside it,
 the frozen robot's bound for one window of length T (what the same time would give if the
 robot did not turn), whose ratio to the turning bound is the price of the turn.
 
@@ -18,20 +18,20 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ..estimation.bounds import cramer_rao, fisher_information
+from ..estimation.efficient.sequence import REFERENCES, sequence_estimate
 from ..estimation.evaluation import truth
-from ..estimation.orientation import angle_error
-from ..estimation.reading_derivatives import (
+from ..estimation.fisher import cramer_rao, fisher_information
+from ..estimation.paper.orientation import angle_error
+from ..sensor.design import AXES, SensorDesign
+from ..sensor.forward import (
     frozen_derivatives,
     oscillator_susceptibility,
     turning_derivatives,
     turning_readings,
 )
-from ..estimation.sequence import REFERENCES, sequence_estimate
-from ..sensor.design import AXES, SensorDesign
 from ..validation import require_count, require_physical, require_seed
+from .design_bounds import SENSITIVITY_MODES, mixture_median, mode_sensitivities
 from .flow import FlowSet
-from .information import SENSITIVITY_MODES, _mixture_median, mode_sensitivities
 from .montecarlo import efficient_on_array
 from .sensor_array import SensorArray
 
@@ -64,7 +64,7 @@ def tracking_study(flow: FlowSet, design: SensorDesign, *, window: float = 5e-3,
     psi, omega = samples["psi"].to_numpy(), samples["omega"].to_numpy()
     u = samples["u"].to_numpy()
     d_rp, d_d = mode_sensitivities(flow, samples)
-    low = modes[..., : SENSITIVITY_MODES + 1]  # the bounds' modes (as in study.information)
+    low = modes[..., : SENSITIVITY_MODES + 1]  # the bounds' modes (as in study.design_bounds)
     chi = oscillator_susceptibility(*(design.oscillator(a) for a in AXES))
     short = SensorArray(design, window, rotation=False)
     est = efficient_on_array(flow, short)
@@ -115,10 +115,10 @@ def tracking_study(flow: FlowSet, design: SensorDesign, *, window: float = 5e-3,
             "diameter_rms": float(np.sqrt(np.mean((e["diameter"]
                                                    - t["diameter_true"].to_numpy()[:, None])
                                                   ** 2))),
-            "bound_direction_median_deg": _mixture_median(crb_deg),
+            "bound_direction_median_deg": mixture_median(crb_deg),
             "bound_direction_rms_deg": float(np.sqrt(np.mean(crb_deg**2))),
             "bound_omega_rms": float(np.sqrt(np.mean(crb[:, 1] ** 2))),
-            "frozen_bound_direction_median_deg": _mixture_median(frozen),
+            "frozen_bound_direction_median_deg": mixture_median(frozen),
             "turning_over_frozen_bound": float(np.median(crb_deg / frozen)),
         })
     return pd.DataFrame(rows), pd.concat(per_geometry, ignore_index=True)

@@ -40,7 +40,6 @@ from hypothesis.extra import numpy as hnp
 from numpy.testing import assert_allclose, assert_array_equal
 from scipy.special import expit
 
-from noisekit.estimation.angular_velocity import angular_velocity, pattern_shift
 from noisekit.estimation.evaluation import truth
 from noisekit.estimation.fourier import (
     feature_names,
@@ -51,12 +50,22 @@ from noisekit.estimation.fourier import (
     maximise_trigonometric,
     relative_magnitudes,
 )
-from noisekit.estimation.navigation import SCHEMA_VERSION, NavigationEstimator, _payload_digest
-from noisekit.estimation.orientation import angle_error, direction_of_motion, direction_to_wall
-from noisekit.estimation.pca import fit_principal_components
-from noisekit.estimation.regression import fit_diameter, fit_relative_position
-from noisekit.estimation.speed import fit_speed_ratio
-from noisekit.study.patterns import sensor_angles, sensor_stresses, vessel_modes
+from noisekit.estimation.paper.angular_velocity import angular_velocity, pattern_shift
+from noisekit.estimation.paper.navigation import (
+    SCHEMA_VERSION,
+    NavigationEstimator,
+    _payload_digest,
+)
+from noisekit.estimation.paper.orientation import (
+    angle_error,
+    direction_of_motion,
+    direction_to_wall,
+)
+from noisekit.estimation.paper.pca import fit_principal_components
+from noisekit.estimation.paper.regression import fit_diameter, fit_relative_position
+from noisekit.estimation.paper.speed import fit_speed_ratio
+from noisekit.sensor.forward import sensor_angles
+from noisekit.study.patterns import sensor_stresses, vessel_modes
 
 Z_LIMIT = 5.0
 FALSE_ALARM_5SE = 2.0 * scipy.stats.norm.sf(Z_LIMIT)  # 5.7e-7 per check, two-sided normal
@@ -901,14 +910,14 @@ def test_a_shift_below_rounding_from_a_grid_node_is_kept():
 
 def test_compiled_trigonometric_maximiser_matches_the_numpy_steps():
     from noisekit.estimation.fourier import (
-        _maximise_trigonometric,
+        trigonometric_maximum,
         _maximise_trigonometric_numpy,
     )
 
     rng = np.random.default_rng(3)
     for width in (2, 7, 13):
         b = rng.standard_normal((500, width)) + 1j * rng.standard_normal((500, width))
-        theta, value = _maximise_trigonometric(b)
+        theta, value = trigonometric_maximum(b)
         ref_theta, ref_value = _maximise_trigonometric_numpy(b)
         np.testing.assert_allclose(np.angle(np.exp(1j * (theta - ref_theta))), 0.0, atol=1e-12)
         np.testing.assert_allclose(value, ref_value, rtol=1e-12, atol=1e-12)
@@ -916,17 +925,17 @@ def test_compiled_trigonometric_maximiser_matches_the_numpy_steps():
 
 def test_both_extremes_from_one_grid_match_the_numpy_steps_of_b_and_minus_b():
     """The direction to the wall takes the largest f_t and the most negative one from one grid
-    evaluation (``_extremes_trigonometric``): each half is the numpy reference's maximiser of
+    evaluation (``trigonometric_extremes``): each half is the numpy reference's maximiser of
     b and of -b (negation is exact, so nothing but the shared grid differs)."""
     from noisekit.estimation.fourier import (
-        _extremes_trigonometric,
+        trigonometric_extremes,
         _maximise_trigonometric_numpy,
     )
 
     rng = np.random.default_rng(4)
     for width in (2, 7, 13):
         b = rng.standard_normal((500, width)) + 1j * rng.standard_normal((500, width))
-        got = _extremes_trigonometric(b)
+        got = trigonometric_extremes(b)
         for (theta, value), sign in ((got[:2], 1.0), (got[2:], -1.0)):
             ref_theta, ref_value = _maximise_trigonometric_numpy(sign * b)
             np.testing.assert_allclose(np.angle(np.exp(1j * (theta - ref_theta))), 0.0,

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from noisekit.estimation.fourier import _maximise_trigonometric_numpy, maximise_trigonometric
-from noisekit.estimation.orientation import direction_of_motion, direction_to_wall
+from noisekit.estimation.paper.orientation import direction_of_motion, direction_to_wall
 from noisekit.estimation.ties import TIE_RTOL, beats, first_best
 
 pytestmark = pytest.mark.reproducibility

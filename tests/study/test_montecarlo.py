@@ -11,10 +11,10 @@ import scipy.stats
 
 from noisekit.sensor.design import SensorDesign
 from noisekit.sensor.exact import mean_response
+from noisekit.sensor.forward import evaluate_modes
 from noisekit.sensor.snr import snr_from_residuals
 from noisekit.sensor.stress_history import stress_history
 from noisekit.study.montecarlo import analytic_snr, monte_carlo
-from noisekit.study.patterns import evaluate_modes
 from noisekit.study.reproduce import reproduce
 from noisekit.study.sensor_array import SensorArray
 from tests._stats import ALPHA
@@ -214,18 +214,18 @@ def test_summary_records_are_the_summary_frames_records(flow):
 
 
 def test_the_sweeps_frame_free_summary_equals_the_monte_carlo_results(flow):
-    """run_design's path (``_summary_records``: no estimates frame) gives the records of
+    """run_design's path (``design_records``: no estimates frame) gives the records of
     ``monte_carlo(...).summary_records()``, its SNR, and each test sample's truth as the
     frame's first rows per sample (``drop_duplicates("sample_id")``)."""
     import math
 
-    from noisekit.study.montecarlo import _summary_records
+    from noisekit.study.montecarlo import design_records
 
     design = SensorDesign.from_coverage(15, 0.5, 1e-6)
     for rotation in (True, False):
         array = SensorArray(design, 1e-2, rotation=rotation)
         kw = dict(realizations=3, seed=4, speed_scale=2.0, modes=6, max_samples=25)
-        rows, snr, per_sample = _summary_records(flow, array, **kw)
+        rows, snr, per_sample = design_records(flow, array, **kw)
         res = monte_carlo(flow, array, **kw)
         assert snr == res.snr
         ref = res.summary_records()

@@ -2,7 +2,7 @@
 
 import json
 
-from noisekit.estimation.navigation import NavigationEstimator
+from noisekit.estimation.paper.navigation import NavigationEstimator
 
 
 def test_cli_reproduce_json_meets_the_issue_targets(tmp_path):

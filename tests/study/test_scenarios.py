@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from noisekit.estimation.orientation import angle_error
+from noisekit.estimation.paper.orientation import angle_error
 from noisekit.sensor.design import SensorDesign
 from noisekit.study import scenarios as sc
 from noisekit.study.sensor_array import SensorArray

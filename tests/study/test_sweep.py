@@ -154,6 +154,7 @@ def test_cache_key_covers_the_layers_below_the_pages_and_nothing_above():
 
     covered = set(import_closure(SWEEP_ROOTS, ("noisekit", "flowdata", "reprokit")))
     assert {"noisekit.study.sweep", "noisekit.study.montecarlo",
-            "noisekit.estimation.efficient", "noisekit.sensor.theory", "noisekit.validation",
+            "noisekit.estimation.efficient.estimator", "noisekit.sensor.theory",
+            "noisekit.validation",
             "flowdata.datasets.samples"} <= covered
     assert not [m for m in covered if m.startswith(("noisekit.report", "noisekit.cli"))]

@@ -7,7 +7,7 @@ import pytest
 
 from noisekit.report.information_report import write_information_report
 from noisekit.sensor.design import SensorDesign
-from noisekit.study.efficiency import efficiency_study
+from noisekit.study.bound_attainment import efficiency_study
 from noisekit.study.sweep import SweepConfig, design_grid, run_sweep
 from noisekit.study.tracking import rms_right_side, slope, tracking_study
 

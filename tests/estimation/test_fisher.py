@@ -2,7 +2,7 @@
 
 Known answers (closed forms to 1e-12), invariances (orientation, reference time), the window
 correlation structure against a dense covariance, derivatives against central finite
-differences of the reading model (and of :func:`noisekit.study.patterns.evaluate_modes`), and
+differences of the reading model (and of :func:`noisekit.sensor.forward.evaluate_modes`), and
 a Monte Carlo of the likelihood-ratio test whose tolerance is a binomial interval of stated
 false-alarm probability ``ALPHA`` (fixed seed).
 """
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from noisekit.estimation.bounds import (
+from noisekit.estimation.fisher import (
     cosine_squared_density,
     cosine_squared_information,
     cramer_rao,
@@ -22,7 +22,12 @@ from noisekit.estimation.bounds import (
     van_trees_bound,
     window_correlation_matrix,
 )
-from noisekit.estimation.reading_derivatives import (
+from noisekit.estimation.side_flip import (
+    turning_wrong_side_alternatives,
+    wrong_side_alternatives,
+    wrong_side_probability,
+)
+from noisekit.sensor.forward import (
     _window_b,
     frozen_derivatives,
     mode_readings,
@@ -31,11 +36,6 @@ from noisekit.estimation.reading_derivatives import (
     reference_time,
     turning_derivatives,
     turning_readings,
-)
-from noisekit.estimation.side_flip import (
-    turning_wrong_side_alternatives,
-    wrong_side_alternatives,
-    wrong_side_probability,
 )
 from tests._stats import ALPHA
 
@@ -58,7 +58,7 @@ def dense_information(deriv, sd, corr):
 
 # --------------------------------------------------------------------------- reading model
 def test_mode_readings_match_evaluate_modes():
-    from noisekit.study.patterns import evaluate_modes
+    from noisekit.sensor.forward import evaluate_modes
 
     rng = np.random.default_rng(1)
     d = random_modes(rng, (5,), modes=8)
@@ -71,7 +71,7 @@ def test_mode_readings_match_evaluate_modes():
 
 def test_frozen_derivatives_match_finite_differences_of_evaluate_modes():
     """theta_wall = phi_wall - psi: d mu / d theta_wall = -d evaluate_modes / d psi."""
-    from noisekit.study.patterns import evaluate_modes
+    from noisekit.sensor.forward import evaluate_modes
 
     rng = np.random.default_rng(2)
     d, d_rp, d_d = (random_modes(rng, (4,)) for _ in range(3))
@@ -193,7 +193,7 @@ def test_cramer_rao_with_covariance_is_the_inverse_and_the_pseudo_inverse():
     # one eigendecomposition for both: the bounds of cramer_rao, and J^-1 (well conditioned,
     # wildly different units) or, for a singular J of unit diagonal, its pseudo-inverse (the
     # inverse on its range, 0 on its null space)
-    from noisekit.estimation.bounds import _cramer_rao_covariance
+    from noisekit.estimation.fisher import cramer_rao_covariance
 
     a = np.array([[2.0, 0.3, 0.1], [0.3, 1.0, 0.2], [0.1, 0.2, 3.0]])
     s = np.diag([1e-6, 1.0, 1e5])
@@ -201,7 +201,7 @@ def test_cramer_rao_with_covariance_is_the_inverse_and_the_pseudo_inverse():
     v = np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
     w = np.array([0.0, 0.0, 1.0])
     singular = 2.0 * np.outer(v, v) + np.outer(w, w)  # rank 2, null (1, -1, 0) / sqrt 2
-    crb, cov = _cramer_rao_covariance(np.stack([ja, singular]))
+    crb, cov = cramer_rao_covariance(np.stack([ja, singular]))
     np.testing.assert_array_equal(crb, cramer_rao(np.stack([ja, singular])))
     inv = np.linalg.inv(ja)
     np.testing.assert_allclose(cov[0], inv, rtol=1e-12, atol=1e-12 * np.abs(inv).max())

@@ -14,7 +14,8 @@ direction of the flow) and u the signed maximum flow speed (um/s): Stokes flow i
 u. Every A_k, B_k (k >= 1) keeps its sign over the whole stored set. This module fits
 R_{k,s}(rp, d) = (B_k, A_k) per unit |u| (Pa per um/s) with a tensor Legendre series in
 x = 2 rp - 1 and y = (d - 7.5) / 2.5 on the training split, so that the efficient estimators
-(:mod:`noisekit.estimation.efficient`) have the pattern and its derivatives at any (rp, d).
+(:mod:`noisekit.estimation.efficient.estimator`) have the pattern and its derivatives at any
+(rp, d).
 Its own error on the test split is part of the estimator's report.
 """
 
@@ -26,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.polynomial import legendre
 
-from ..validation import require_count
+from ...validation import require_count
 
 __all__ = ["PatternSurrogate", "fit_surrogate", "wall_frame", "DIAMETER_RANGE"]
 

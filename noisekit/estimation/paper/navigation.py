@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sensor.constants import ROBOT_RADIUS_UM
-from ..validation import require_count, require_in_range, require_positive, require_stress_array
-from .angular_velocity import _angular_velocity
-from .fourier import DEFAULT_MODES, _coefficients, _feature_vector, _relative_magnitudes
-from .orientation import _direction_of_motion, _direction_to_wall
+from ...sensor.constants import ROBOT_RADIUS_UM
+from ...validation import require_count, require_in_range, require_positive, require_stress_array
+from ..fourier import DEFAULT_MODES, feature_vector, fourier_coefficients, relative_magnitudes
+from .angular_velocity import angular_velocity
+from .orientation import direction_of_motion, direction_to_wall
 from .pca import PrincipalComponents, fit_principal_components
 from .regression import GLMFit, fit_diameter, fit_relative_position
 from .speed import WEIGHTINGS, SpeedRatioFit, fit_speed_ratio, speed
@@ -59,8 +59,8 @@ def features(f, modes: int = DEFAULT_MODES):
 
 
 def _features(f: np.ndarray, modes: int):
-    c = _coefficients(f, modes)
-    return c, _feature_vector(_relative_magnitudes(c))
+    c = fourier_coefficients(f, modes, check=False)
+    return c, feature_vector(relative_magnitudes(c, check=False), check=False)
 
 
 @dataclass(frozen=True)
@@ -115,25 +115,25 @@ class NavigationEstimator:
             p_range=np.stack([p.min(axis=0), p.max(axis=0)], axis=-1),
         )
 
-    def estimate(self, f, f_next=None, dt: float | None = None) -> dict[str, np.ndarray]:
+    def estimate(self, f, f_next=None, dt: float | None = None, *, check: bool = True
+                 ) -> dict[str, np.ndarray]:
         """Estimates from readings ``f`` (2, n) or (..., 2, n); ``f_next`` ``dt`` s later
         adds angular velocity, correlations, speed ratio and speed. Returns arrays of the
         batch shape keyed by: theta_wall, theta_motion (rad), p1, p2, relative_position,
         diameter (um), distance_to_wall (um) [, omega (rad/s), correlation_n, correlation_t,
-        speed_ratio, speed (um/s)]."""
-        return self._estimate(*check_readings(f, f_next, dt, self.modes, self.n_sensors))
-
-    def _estimate(self, f: np.ndarray, f_next: np.ndarray | None = None,
-                  dt: float | None = None) -> dict[str, np.ndarray]:
-        """:meth:`estimate` on checked readings (internal callers: the Monte Carlo)."""
+        speed_ratio, speed (um/s)].
+        ``check=False``: the readings checked by the caller (the Monte Carlo's own draws).
+        """
+        if check:
+            f, f_next, dt = check_readings(f, f_next, dt, self.modes, self.n_sensors)
         c, x = _features(f, self.modes)
         p = self.pca.transform(x)
-        theta_wall = _direction_to_wall(c)
+        theta_wall = direction_to_wall(c, check=False)
         rp = self.relative_position.predict(p)
         d = self.diameter.predict(p)
         out = {
             "theta_wall": theta_wall,
-            "theta_motion": _direction_of_motion(c, theta_wall),
+            "theta_motion": direction_of_motion(c, theta_wall, check=False),
             "p1": p[..., 0],
             "p2": p[..., 1],
             "relative_position": rp,
@@ -142,8 +142,8 @@ class NavigationEstimator:
         }
         if f_next is None:
             return out
-        c_next = _coefficients(f_next, self.modes)
-        omega, corr = _angular_velocity(c, c_next, dt)
+        c_next = fourier_coefficients(f_next, self.modes, check=False)
+        omega, corr = angular_velocity(c, c_next, dt, check=False)
         ratio = self.speed_ratio.predict(rp)
         out.update(
             omega=omega,

@@ -1,4 +1,5 @@
-"""Efficient estimators and the pattern surrogate (noisekit.estimation.efficient, .surrogate).
+"""Efficient estimators and the pattern surrogate (noisekit.estimation.efficient: estimator,
+likelihood, surrogate).
 
 * The symmetry that the estimators rest on: in the wall frame the normal modes of every
   stored test pattern are imaginary and the tangential ones real (mirror symmetry of the
@@ -18,19 +19,15 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from noisekit.estimation.bounds import cramer_rao, fisher_information
-from noisekit.estimation.efficient import (
-    EfficientEstimator,
-    _lobes,
-    _matched_filter,
-    operation_counts,
-)
+from noisekit.estimation.efficient.estimator import EfficientEstimator, operation_counts
+from noisekit.estimation.efficient.likelihood import filter_lobes, matched_filter
+from noisekit.estimation.efficient.surrogate import wall_frame
 from noisekit.estimation.evaluation import truth
+from noisekit.estimation.fisher import cramer_rao, fisher_information
 from noisekit.estimation.fourier import fourier_coefficients
-from noisekit.estimation.orientation import angle_error
-from noisekit.estimation.reading_derivatives import frozen_derivatives
-from noisekit.estimation.surrogate import wall_frame
-from noisekit.study.information import SENSITIVITY_MODES, mode_sensitivities
+from noisekit.estimation.paper.orientation import angle_error
+from noisekit.sensor.forward import frozen_derivatives
+from noisekit.study.design_bounds import SENSITIVITY_MODES, mode_sensitivities
 from tests._stats import ALPHA
 
 N = 30
@@ -99,15 +96,15 @@ def test_lobes_start_at_the_matched_filter_and_the_evidence_bound_holds(flow, fi
     f = f[:100] + sd * rng.standard_normal((100, 2, N))
     c = fourier_coefficients(f, fitted.modes)[..., 1:]
     w = np.full(2, N / sd**2)
-    lobes = _lobes(c, fitted.template, w, 2)
-    assert np.array_equal(lobes[:, 0], _matched_filter(c, fitted.template, w)[0])
+    lobes = filter_lobes(c, fitted.template, w, 2)
+    assert np.array_equal(lobes[:, 0], matched_filter(c, fitted.template, w)[0])
     # every one of these readings has a second lobe (none repeats the first)
     assert np.all(np.abs(angle_error(lobes[:, 1], lobes[:, 0])) > 0.0)
-    _, _, prior, shapes = fitted._prior_grid()
+    _, _, prior, shapes = fitted.likelihood.prior_grid
     norm = np.einsum("s,gsm->g", w, shapes**2)
     for theta in rng.uniform(0.0, 2.0 * np.pi, (5, 100)):
-        _, log_z = fitted._log_posterior(c, theta, w)
-        q = fitted._wall_coefficients(c, theta)
+        _, log_z = fitted.likelihood.log_posterior(c, theta, w)
+        q = fitted.likelihood.wall_coefficients(c, theta)
         bound = np.einsum("s,bsm->b", w, q**2) + np.log(np.sum(prior / np.sqrt(norm)))
         assert np.all(log_z <= bound)
 
@@ -188,25 +185,23 @@ def test_compiled_gauss_newton_equals_the_numpy_reference(flow, fitted):
     GAUSS_NEWTON steps carries digits set by the order of rounding (measured here 1.1e-7 at
     most; 2 to 80 % of these readings settle); a wrong step or formula in the kernel would
     move it by the step itself (1e-3 to 1), so 1e-5 tells the two apart."""
-    from noisekit.estimation.efficient import (
-        _gauss_newton,
-        _gauss_newton_reference,
-        _matched_filter,
+    from noisekit.estimation.efficient.likelihood import (
+        gauss_newton,
+        gauss_newton_reference,
     )
-    from noisekit.estimation.fourier import _coefficients
 
     _, _, f = _data(flow, "test")
     rng = np.random.default_rng(20261215)
     for sd in (0.378, 0.03, 1e-3):
         noisy = f + sd * rng.standard_normal(f.shape)
         w = N / np.array([sd, sd]) ** 2
-        c = _coefficients(noisy, fitted.modes)[..., 1:]
-        theta0, _ = _matched_filter(c, fitted.template, w)
-        rp0, d0 = fitted._grid_start(c, theta0, w)
+        c = fourier_coefficients(noisy, fitted.modes)[..., 1:]
+        theta0, _ = matched_filter(c, fitted.template, w)
+        rp0, d0 = fitted.likelihood.grid_start(c, theta0, w)
         for theta in (theta0, theta0 + np.pi):
-            new = _gauss_newton(c, w, fitted.surrogate, theta, rp0, d0, fitted.rp_max)
-            ref = _gauss_newton_reference(c, w, fitted.surrogate, theta, rp0, d0,
-                                          fitted._rp_limit)
+            new = gauss_newton(c, w, fitted.surrogate, theta, rp0, d0, fitted.rp_max)
+            ref = gauss_newton_reference(c, w, fitted.surrogate, theta, rp0, d0,
+                                          fitted.likelihood.rp_limit)
             settled = new["settled"]
             for key in ref:
                 scale = np.maximum(np.abs(ref[key]), 1e-3 * np.max(np.abs(ref[key])))
@@ -222,7 +217,7 @@ def test_legendre_derivative_columns_equal_one_evaluation_per_column(fitted):
     and sweep columns of long turning windows by 7e-7)."""
     from numpy.polynomial import legendre
 
-    from noisekit.estimation.surrogate import _legendre_columns, _scaled
+    from noisekit.estimation.efficient.surrogate import _legendre_columns, _scaled
 
     def reference(x, count, derivative):
         eye = np.eye(count)

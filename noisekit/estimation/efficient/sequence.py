@@ -4,7 +4,7 @@
 A single long average smears the pattern of a turning robot (mode k is attenuated by
 sinc(k omega t / 2)), so longer averaging stops helping. Cutting the time into W consecutive
 windows of length t_w and fitting one rigid rotation to all of them keeps adding
-information instead. Model (:mod:`noisekit.estimation.efficient`, wall frame): window j,
+information instead. Model (:mod:`noisekit.estimation.efficient.estimator`, wall frame): window j,
 centred at tau_j = (j + 1/2) t_w, reads
 
     c_{k,s,j} = a j_s R_{k,s}(rp, d) sinc(k omega t_w / 2) exp(i k theta(tau_j)),
@@ -36,19 +36,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..validation import require_physical, require_stress_array
-from .efficient import (
-    GRID,
-    NEWTON,
-    EfficientEstimator,
-    _matched_filter,
-    _motion,
-    _shift,
-    refine_sides,
-)
-from .fourier import _coefficients
+from ...validation import require_physical, require_stress_array
+from ..fourier import fourier_coefficients
+from ..ties import first_best
+from .estimator import EfficientEstimator
+from .likelihood import GRID, NEWTON, matched_filter, motion_direction, refine_sides, weighted_shift
 from .surrogate import DIAMETER_RANGE
-from .ties import first_best
 
 __all__ = ["sequence_estimate", "REFERENCES", "OMEGA_GRID"]
 
@@ -76,7 +69,7 @@ def sequence_estimate(est: EfficientEstimator, f, window: float, noise_sd,
     window = require_physical("window", window, "time")
     if reference not in REFERENCES:
         raise ValueError(f"reference must be one of {REFERENCES}; got {reference!r}")
-    w = est._weights(noise_sd) * est.n_sensors
+    w = est.weights(noise_sd)
     shape = f.shape[:-3]
     out = _fit(est, f.reshape(-1, *f.shape[-3:]), window, w, reference)
     return {k: v.reshape(shape) for k, v in out.items()}
@@ -86,12 +79,12 @@ def _fit(est, f, window, w, reference):
     b, nw = f.shape[:2]
     m = est.modes
     k = np.arange(1, m + 1)
-    c = np.ascontiguousarray(_coefficients(f, m)[..., 1:])  # (B, W, 2, M)
+    c = np.ascontiguousarray(fourier_coefficients(f, m, check=False)[..., 1:])  # (B, W, 2, M)
     centres = window * (np.arange(nw) + 0.5)
     # 1. omega from the stacked shifts between consecutive windows
     if nw > 1:
         pairs = np.sum(w[:, None] * np.conj(c[:, :-1]) * c[:, 1:], axis=1)  # (B, 2, M)
-        omega0 = -_shift(np.ones_like(pairs), pairs, np.ones(2)) / window
+        omega0 = -weighted_shift(np.ones_like(pairs), pairs, np.ones(2)) / window
     else:
         omega0 = np.zeros(b)
     # 2. the profiled likelihood over omega, coarse to fine: first a grid over the pairwise
@@ -105,13 +98,13 @@ def _fit(est, f, window, w, reference):
     omega, _ = _refine_omega(c, centres, omega0, span, count, window, w, est.template)
     # 3. theta_0 and the shape posterior on the stack at that omega
     stack, atten = _stack(c, centres, omega, window, k)
-    theta0, _ = _matched_filter(stack, est.template * atten, w)
+    theta0, _ = matched_filter(stack, est.template * atten, w)
     rp, d = _posterior_shape(est, stack, theta0, atten, w, nw)
     shape0 = est.surrogate.evaluate(rp, d)
     # 4. the joint maximum likelihood of (theta_0, omega, rp, d) over all windows, from
     #    there: it removes the bias that the template's and the posterior shape's own errors
     #    put on omega (of order 1/T^2), and the grid's resolution
-    theta0, _ = _matched_filter(stack, shape0 * atten, w)
+    theta0, _ = matched_filter(stack, shape0 * atten, w)
     theta0, omega = _joint_fit(est, c, centres, window, w, theta0, omega, rp, d)
     stack, atten = _stack(c, centres, omega, window, k)
     shape = shape0 * atten
@@ -119,7 +112,7 @@ def _fit(est, f, window, w, reference):
     amp = amp / nw
     t_ref = {"start": 0.0, "middle": 0.5 * nw * window, "end": nw * window}[reference]
     theta = np.mod(theta - omega * t_ref, 2.0 * np.pi)
-    return {"theta_wall": theta, "theta_motion": _motion(theta, amp), "omega": omega,
+    return {"theta_wall": theta, "theta_motion": motion_direction(theta, amp), "omega": omega,
             "relative_position": rp, "diameter": d,
             "distance_to_wall": d / 2.0 - rp * (d / 2.0 - est.radius),
             "flow_speed": np.abs(amp)}
@@ -321,7 +314,7 @@ def _joint_step(est, h, g, theta, omega, rp, d, duration):
     theta = theta + np.clip(step[:, 0], -0.2, 0.2)
     omega = omega + np.clip(step[:, 1], -np.pi / duration, np.pi / duration)
     d = np.clip(d + np.clip(step[:, 3], -0.5, 0.5), *DIAMETER_RANGE)
-    rp = np.clip(rp + np.clip(step[:, 2], -0.1, 0.1), 0.0, est._rp_limit(d))
+    rp = np.clip(rp + np.clip(step[:, 2], -0.1, 0.1), 0.0, est.likelihood.rp_limit(d))
     return theta, omega, rp, d
 
 
@@ -500,7 +493,7 @@ def _profile(c, centres, omega, window, w, template):
     k = np.arange(1, c.shape[-1] + 1)
     stack, atten = _stack(c, centres, omega, window, k)
     template = template * atten
-    _, amp = _matched_filter(stack, template, w)
+    _, amp = matched_filter(stack, template, w)
     norm = np.sum(w[:, None] * template**2, axis=(-2, -1))
     return amp**2 * norm / c.shape[1]
 
@@ -509,8 +502,8 @@ def _posterior_shape(est, stack, theta, atten, w, windows: int):
     """Posterior means of (rp, d) from the stacked coefficients: the stack is W times the
     signal with W times one window's noise variance, so the profiled log-likelihood is
     (sum w q S)^2 / (W sum w S^2)."""
-    rr, dd, prior, shapes = est._prior_grid()
-    q = est._wall_coefficients(stack, theta)
+    rr, dd, prior, shapes = est.likelihood.prior_grid
+    q = est.likelihood.wall_coefficients(stack, theta)
     # per reading: the attenuated shapes S_g * atten_b; score (sum w q S)^2 / sum w S^2
     qa = q * atten * w[:, None]  # (B, 2, M)
     proj = qa.reshape(len(q), -1) @ shapes.reshape(len(rr), -1).T  # (B, G)

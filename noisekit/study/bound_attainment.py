@@ -2,7 +2,7 @@
 
 For one design and averaging time, robot frozen: the Monte Carlo of the efficient estimators
 (:mod:`noisekit.study.montecarlo`) beside the bounds of the same readings
-(:mod:`noisekit.study.information`). Per geometry: the RMS direction error over the noise
+(:mod:`noisekit.study.design_bounds`). Per geometry: the RMS direction error over the noise
 realizations, leaving out wrong-side estimates (> 90 deg off), divided by the Cramer-Rao
 bound; the rp and diameter RMS divided by their local bounds, for the efficient family's
 posterior means and for the joint maximum likelihood (:func:`ml_errors`). Over the set: the
@@ -31,17 +31,16 @@ import numpy as np
 import pandas as pd
 from scipy.stats import chi2
 
-from ..estimation.bounds import recipe_prior_information
-from ..estimation.efficient import _best_fit
 from ..estimation.evaluation import truth
-from ..estimation.fourier import _coefficients
-from ..estimation.orientation import angle_error
+from ..estimation.fisher import recipe_prior_information
+from ..estimation.fourier import fourier_coefficients
+from ..estimation.paper.orientation import angle_error
 from ..sensor.design import SensorDesign
+from ..sensor.forward import evaluate_modes
 from ..validation import require_count, require_seed
+from .design_bounds import SENSITIVITY_MODES, bound_summary, bounds_per_geometry
 from .flow import FlowSet
-from .information import SENSITIVITY_MODES, bound_summary, bounds_per_geometry
 from .montecarlo import efficient_on_array, monte_carlo
-from .patterns import _evaluate_modes
 from .sensor_array import SensorArray
 from .tracking import rms_right_side
 
@@ -318,7 +317,7 @@ def _first_window_readings(flow: FlowSet, array: SensorArray, samples: pd.DataFr
     modes = flow.modes[flow.rows(samples.index)]
     psi, omega = samples["psi"].to_numpy(), samples["omega"].to_numpy()
     rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(array.n,)))
-    return array._readings(modes, psi, omega, realizations, rng, 1.0)[0]
+    return array.readings(modes, psi, omega, realizations, rng, 1.0, check=False)[0]
 
 
 def ml_errors(flow: FlowSet, array: SensorArray, samples: pd.DataFrame, *,
@@ -326,7 +325,7 @@ def ml_errors(flow: FlowSet, array: SensorArray, samples: pd.DataFrame, *,
     """The joint maximum likelihood's (estimator b, ``method="ml"``) rp and diameter errors
     (estimate - truth; dimensionless and um, (G, R) each, keys ``rp``, ``diameter``) on the
     Monte Carlo's first-window readings (:func:`_first_window_readings`; frozen robot), with
-    the fits (``fit``: :meth:`~noisekit.estimation.efficient.EfficientEstimator._ml_fit`,
+    the fits (``fit``: :meth:`~noisekit.estimation.efficient.likelihood.PatternLikelihood.ml_fit`,
     flattened (G R,)) and the readings' coefficients
     and weights (``c``, ``w``) for :func:`local_outliers`.
 
@@ -338,8 +337,8 @@ def ml_errors(flow: FlowSet, array: SensorArray, samples: pd.DataFrame, *,
     f = _first_window_readings(flow, array, samples, realizations, seed)
     shape = f.shape[:2]
     w = array.n / array.noise_sd() ** 2
-    c = _coefficients(f.reshape(-1, 2, array.n), est.modes)[..., 1:]
-    fit = est._ml_fit(c, w)  # the estimator's fit, with its cost (AC)
+    c = fourier_coefficients(f.reshape(-1, 2, array.n), est.modes, check=False)[..., 1:]
+    fit = est.likelihood.ml_fit(c, w)  # the estimator's fit, with its cost (AC)
     return {"rp": fit["rp"].reshape(shape) - samples["relative_position"].to_numpy()[:, None],
             "diameter": fit["d"].reshape(shape) - samples["d"].to_numpy()[:, None],
             "fit": fit, "c": c, "w": w, "estimator": est}
@@ -377,8 +376,7 @@ def local_outliers(ml: dict, samples: pd.DataFrame, per_geometry: pd.DataFrame, 
         theta = true["theta_wall_true"].to_numpy()[g]
         rp, d = samples["relative_position"].to_numpy()[g], samples["d"].to_numpy()[g]
         if rows.size:
-            near = _best_fit(c[rows], w, est.surrogate,
-                             [(theta, rp, d), (theta + np.pi, rp, d)], est.rp_max)
+            near = est.likelihood.best_fit(c[rows], w, [(theta, rp, d), (theta + np.pi, rp, d)])
             key, value = ("rp", rp) if name == "rp" else ("d", d)
             close = np.abs(near[key] - value) <= sigmas * crb[g]
             data = ~((near["cost"] < fit["cost"][rows] - LOCAL_TIE) & close)
@@ -404,7 +402,7 @@ def _likelihood_series(modes: np.ndarray, psi: np.ndarray, f: np.ndarray,
     harmonics = 2 * kk // n  # the quadratic part's harmonics m n, m = 0..harmonics
     p = 2 * harmonics + 1
     nodes = 2.0 * np.pi * np.arange(p) / (n * p)
-    mu = _evaluate_modes(modes[:, None], psi[:, None] + nodes, n)  # (G, P, 2, n)
+    mu = evaluate_modes(modes[:, None], psi[:, None] + nodes, n, check=False)  # (G, P, 2, n)
     energy = np.einsum("s,gpsj->gp", w, mu**2)
     e = np.fft.fft(energy, axis=-1) / p  # e_m, sum_m e_m exp(i m n delta)
     kmax = max(kk, n * harmonics)
@@ -491,10 +489,10 @@ def ambiguity_diagnosis(flow: FlowSet, design: SensorDesign, times, *, realizati
     for every geometry whose bound is below 3 deg and whose ratio (:func:`efficiency_study`'s
     ``direction_ratio``) exceeds ``GOAL_RATIO``, every draw with a right-side error above
     ``threshold_deg`` (deg; right side: at most 90 deg) is an outlier. On each outlier the
-    joint model (ML) of :mod:`noisekit.estimation.efficient` is fitted by the estimator's own
-    Gauss-Newton (surrogate, weights w_s = n / sigma_s^2, bounds on rp and d) from two groups
-    of starts (:func:`_mode_fits`): near the truth (theta_true, theta_true + pi; the true
-    (rp, d) and the estimator's coarse-grid start) and near the estimate (theta_hat,
+    joint model (ML) of :mod:`noisekit.estimation.efficient.estimator` is fitted by the
+    estimator's own Gauss-Newton (surrogate, weights w_s = n / sigma_s^2, bounds on rp and d)
+    from two groups of starts (:func:`_mode_fits`): near the truth (theta_true, theta_true + pi;
+    the true (rp, d) and the estimator's coarse-grid start) and near the estimate (theta_hat,
     theta_hat + pi; the estimate's (rp, d) and the grid start). Each group's fit is its
     lowest cost
 
@@ -548,7 +546,7 @@ def ambiguity_diagnosis(flow: FlowSet, design: SensorDesign, times, *, realizati
         f0 = _first_window_readings(flow, array, samples, realizations, seed)
         f = f0[pick].reshape(-1, 2, array.n)
         w = array.n / array.noise_sd() ** 2
-        e = est._estimate(f, None, None, w)
+        e = est.estimate(f, weights=w, check=False)
         err = np.degrees(np.abs(angle_error(e["theta_wall"], theta_true)))
         crb = bounds_per_geometry(flow, array, sub)["crb_direction_deg"].to_numpy()
         shape = (len(sub), realizations)
@@ -557,15 +555,15 @@ def ambiguity_diagnosis(flow: FlowSet, design: SensorDesign, times, *, realizati
         failing = tight & (ratio > GOAL_RATIO)
         # the Bayes rule on every draw of the tight geometries
         rows = np.flatnonzero(np.repeat(tight, realizations))
-        mode, p_out, _ = bayes_directions(est, _coefficients(f[rows], est.modes)[..., 1:], w,
-                                       threshold_deg=threshold_deg)
+        c = fourier_coefficients(f[rows], est.modes, check=False)[..., 1:]
+        mode, p_out, _ = bayes_directions(est, c, w, threshold_deg=threshold_deg)
         bayes_err = np.full(err.shape, np.nan)
         bayes_err[rows] = np.degrees(np.abs(angle_error(mode, theta_true[rows])))
         bayes_out = (bayes_err > threshold_deg) & (bayes_err <= 90.0)
         eff_out = np.repeat(tight, realizations) & (err > threshold_deg) & (err <= 90.0)
         out = np.flatnonzero(np.repeat(failing, realizations) & (err > threshold_deg)
                              & (err <= 90.0))
-        c = _coefficients(f[out], est.modes)[..., 1:]
+        c = fourier_coefficients(f[out], est.modes, check=False)[..., 1:]
         near_truth, near_estimate = _mode_fits(
             est, c, w, (theta_true[out], rp_true[out], d_true[out]),
             (e["theta_wall"][out], e["relative_position"][out], e["diameter"][out]))
@@ -611,17 +609,17 @@ def _mode_fits(est, c: np.ndarray, w: np.ndarray, near_truth: tuple, near_estima
     ``near_truth`` and ``near_estimate`` is (theta (rad), rp, d (um)), (B,) each; the group's
     starts are theta and theta + pi, each from that (rp, d) (rp clipped to [0, rp_max(d)])
     and from the estimator's coarse-grid (rp, d) at that theta, run through the estimator's
-    Gauss-Newton (:func:`~noisekit.estimation.efficient._gauss_newton`). Returns the lowest-
-    cost fit of each group (keys theta, amplitude, rp, d, cost, settled)."""
+    Gauss-Newton (:func:`~noisekit.estimation.efficient.likelihood.gauss_newton`). Returns the
+    lowest-cost fit of each group (keys theta, amplitude, rp, d, cost, settled)."""
     fits = []
     for theta, rp, d in (near_truth, near_estimate):
         starts = []
         for side in (0.0, np.pi):
             start = theta + side
-            grid = est._grid_start(c, start, w) if len(c) else (rp, d)
+            grid = est.likelihood.grid_start(c, start, w) if len(c) else (rp, d)
             starts += [(start, rp0, d0)
-                       for rp0, d0 in ((np.clip(rp, 0.0, est._rp_limit(d)), d), grid)]
-        best = _best_fit(c, w, est.surrogate, starts, est.rp_max)
+                       for rp0, d0 in ((np.clip(rp, 0.0, est.likelihood.rp_limit(d)), d), grid)]
+        best = est.likelihood.best_fit(c, w, starts)
         best["theta"] = np.mod(best["theta"], 2.0 * np.pi)
         fits.append(best)
     return fits[0], fits[1]
@@ -633,10 +631,10 @@ def bayes_directions(est, c: np.ndarray, w: np.ndarray, *, nodes: int = BAYES_GR
     each (B,).
 
     Under the efficient estimator's model and prior (``est``: an
-    :class:`~noisekit.estimation.efficient.EfficientEstimator`; d uniform on [5, 10] um, rp
-    uniform on [0, rp_max(d)], a flat amplitude prior, a uniform direction), the marginal
+    :class:`~noisekit.estimation.efficient.estimator.EfficientEstimator`; d uniform on [5, 10]
+    um, rp uniform on [0, rp_max(d)], a flat amplitude prior, a uniform direction), the marginal
     posterior of the direction is p(theta | c) ~ Z(theta) = sum_g exp(log p_g(theta)), the
-    evidence of :meth:`~noisekit.estimation.efficient.EfficientEstimator._log_posterior`,
+    evidence of :meth:`~noisekit.estimation.efficient.likelihood.PatternLikelihood.log_posterior`,
     here on ``nodes`` equally spaced directions. theta_B is its mode; p = P(threshold_deg <
     |theta - theta_B| <= 90 deg | c), the posterior's own probability that theta_B is an
     outlier; p_near = P(|theta - theta_B| <= threshold_deg | c). Among rules that see only
@@ -649,17 +647,17 @@ def bayes_directions(est, c: np.ndarray, w: np.ndarray, *, nodes: int = BAYES_GR
     # more than BAYES_NEGLIGIBLE below log Z at the node of the highest cap (itself at most
     # the largest log Z) hold under nodes x exp(-BAYES_NEGLIGIBLE) of the mass: left out
     full = np.full(len(c), 1.0)
-    bound = np.stack([est._evidence_bound(c, a * full, w) for a in theta], axis=-1)
+    bound = np.stack([est.likelihood.evidence_bound(c, a * full, w) for a in theta], axis=-1)
     rows = np.arange(len(c))
     top = np.argmax(bound, axis=-1)
     logz = np.full(bound.shape, -np.inf)  # (B, nodes)
-    logz[rows, top] = est._log_posterior(c, theta[top], w)[1]
+    logz[rows, top] = est.likelihood.log_posterior(c, theta[top], w)[1]
     keep = (bound >= (logz[rows, top] - BAYES_NEGLIGIBLE)[:, None])
     keep[rows, top] = False
     for j, a in enumerate(theta):
         r = np.flatnonzero(keep[:, j])
         if r.size:
-            logz[r, j] = est._log_posterior(c[r], a * full[r], w)[1]
+            logz[r, j] = est.likelihood.log_posterior(c[r], a * full[r], w)[1]
     logz -= logz.max(axis=-1, keepdims=True)
     post = np.exp(logz)
     post /= post.sum(axis=-1, keepdims=True)

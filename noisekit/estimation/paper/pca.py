@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..validation import require_count
+from ...validation import require_count
 
 __all__ = ["PrincipalComponents", "fit_principal_components"]
 

@@ -75,14 +75,18 @@ stored (uniformly drawn) samples.
 
 from __future__ import annotations
 
-import time as _time
-
 import numpy as np
 
 from ..validation import require_count, require_in_range, require_positive
 
 __all__ = [
     "CRB_RTOL",
+    "check_noise_sd",
+    "check_derivatives",
+    "axis_gram",
+    "correlation_of",
+    "noise_whitener",
+    "cramer_rao_covariance",
     "window_correlation_matrix",
     "fisher_information",
     "cramer_rao",
@@ -92,7 +96,6 @@ __all__ = [
     "prior_information_matrix",
     "recipe_prior_information",
     "recipe_prior_weights",
-    "benchmark_bounds",
 ]
 
 #: Relative eigenvalue threshold of the unit-diagonal-scaled J below which a direction counts
@@ -115,7 +118,7 @@ def window_correlation_matrix(windows: int, interval: float, time: float) -> np.
     return np.maximum(0.0, 1.0 - lag * (interval / time))
 
 
-def _correlation(value, windows: int) -> np.ndarray:
+def correlation_of(value, windows: int) -> np.ndarray:
     """The (W, W) correlation from a scalar rho in [0, 1] or a matrix; validated."""
     c = np.asarray(value, dtype=float)
     if c.ndim == 0:
@@ -140,14 +143,16 @@ def _correlation(value, windows: int) -> np.ndarray:
     return c
 
 
-def _whitener(c: np.ndarray) -> np.ndarray:
+def noise_whitener(c: np.ndarray) -> np.ndarray:
     """M (R, W) with M^T M = C^+ (eigenvalues below 1e-12 of the largest dropped)."""
     lam, v = np.linalg.eigh(c)
     keep = lam > _CORRELATION_RTOL * lam[-1]
     return (v[:, keep] / np.sqrt(lam[keep])).T
 
 
-def _noise_sd(value) -> np.ndarray:
+def check_noise_sd(value) -> np.ndarray:
+    """``value`` as noise standard deviations (..., 2) (normal, tangential; Pa), all finite and
+    positive; ValueError naming ``noise_sd`` otherwise."""
     sd = np.asarray(value, dtype=float)
     if sd.ndim < 1 or sd.shape[-1] != 2:
         raise ValueError(f"noise_sd must have shape (..., 2) (normal, tangential; Pa); got "
@@ -157,7 +162,9 @@ def _noise_sd(value) -> np.ndarray:
     return sd
 
 
-def _derivatives(value, windowed: bool) -> np.ndarray:
+def check_derivatives(value, windowed: bool) -> np.ndarray:
+    """``value`` as real finite reading derivatives (..., P, 2, n), or (..., P, W, 2, n) when
+    ``windowed``, Pa per unit parameter; ValueError naming ``derivatives`` otherwise."""
     d = np.asarray(value)
     if np.iscomplexobj(d):
         raise ValueError("derivatives must be real (Pa per unit parameter)")
@@ -174,10 +181,10 @@ def _derivatives(value, windowed: bool) -> np.ndarray:
     return d
 
 
-def _axis_gram(d: np.ndarray, windowed: bool, window_correlation) -> np.ndarray:
+def axis_gram(d: np.ndarray, windowed: bool, window_correlation) -> np.ndarray:
     """G_s = D_s^T C^+ D_s summed over sensors: (..., 2, P, P), Pa^2 per parameter units."""
     if windowed:
-        m = _whitener(_correlation(window_correlation, d.shape[-3]))
+        m = noise_whitener(correlation_of(window_correlation, d.shape[-3]))
         d = np.einsum("rw,...wsj->...srj", m, d)  # (..., P, 2, R, n)
         d = d.reshape(*d.shape[:-2], -1)  # (..., P, 2, R n)
     x = np.swapaxes(d, -3, -2)  # (..., 2, P, R n)
@@ -201,9 +208,9 @@ def fisher_information(derivatives, noise_sd, window_correlation=None) -> np.nda
     1 / (unit_a unit_b).
     """
     windowed = window_correlation is not None
-    d = _derivatives(derivatives, windowed)
-    sd = _noise_sd(noise_sd)
-    gram = _axis_gram(d, windowed, window_correlation)
+    d = check_derivatives(derivatives, windowed)
+    sd = check_noise_sd(noise_sd)
+    gram = axis_gram(d, windowed, window_correlation)
     return np.einsum("...spq,...s->...pq", gram, 1.0 / sd**2)
 
 
@@ -253,14 +260,14 @@ def _inverse_diagonal(j: np.ndarray, rtol: float) -> np.ndarray:
     return _eigen_inverse_diagonal(*_scaled_eigen(j), rtol)
 
 
-def _cramer_rao_covariance(J, *, rtol: float = CRB_RTOL, pinv_rtol: float = 1e-12):
+def cramer_rao_covariance(J, *, rtol: float = CRB_RTOL, pinv_rtol: float = 1e-12):
     """(``cramer_rao(J)``, J^+) from one eigendecomposition of the unit-diagonal-scaled J.
 
     J^+ = s (s J s)^+ s, the pseudo-inverse dropping eigenvalues |lambda| <= ``pinv_rtol``
     times the largest |lambda| (numpy.linalg.pinv's rule for a symmetric matrix with rcond
     ``pinv_rtol``), in the units of J^-1: the covariance bound of every linear combination
-    of the parameters. For the batched bound rows, which need both (a private helper: no
-    checks beyond those of :func:`cramer_rao`)."""
+    of the parameters. For the batched bound rows, which need both (no checks beyond those
+    of :func:`cramer_rao`)."""
     j = _information(J)
     s, zero, lam, v = _scaled_eigen(j)
     crb = np.sqrt(_eigen_inverse_diagonal(s, zero, lam, v, rtol))
@@ -434,47 +441,3 @@ def _interval(low, high) -> tuple[float, float]:
     low = require_in_range("low", low, -np.inf, np.inf)
     high = require_in_range("high", high, low, np.inf)
     return low, high
-
-
-# --------------------------------------------------------------------------- benchmark
-def benchmark_bounds(designs: int = 420, geometries: int = 200, parameters: int = 4,
-                     sensors: int = 30, repeats: int = 3, seed=0) -> dict[str, float]:
-    """Seconds (best of ``repeats``) of :func:`fisher_information` and :func:`cramer_rao` for a
-    sweep of random frozen-robot derivatives (designs, geometries, P, 2, n) with per-design
-    noise sd (designs, 1, 2), beside a naive baseline measured in the same run (dense einsum
-    and np.linalg.inv, not robust to singular J; on a tenth of the designs, scaled up).
-    ``seconds_shared_derivatives``: the same sweep when the derivatives do not depend on the
-    design (geometries, P, 2, n). A benchmark helper, not a test: it asserts nothing.
-    """
-    designs = require_count("designs", designs, 1)
-    geometries = require_count("geometries", geometries, 1)
-    parameters = require_count("parameters", parameters, 1)
-    sensors = require_count("sensors", sensors, 1)
-    repeats = require_count("repeats", repeats, 1)
-    rng = np.random.default_rng(seed)
-    d = rng.standard_normal((designs, geometries, parameters, 2, sensors))
-    sd = rng.uniform(0.5, 2.0, (designs, 1, 2))
-
-    def best(f):
-        times = []
-        for _ in range(repeats):
-            t0 = _time.perf_counter()
-            f()
-            times.append(_time.perf_counter() - t0)
-        return min(times)
-
-    j = fisher_information(d, sd)
-    out = {"seconds_fisher": best(lambda: fisher_information(d, sd)),
-           "seconds_cramer_rao": best(lambda: cramer_rao(j))}
-    out["seconds"] = out["seconds_fisher"] + out["seconds_cramer_rao"]
-    out["seconds_shared_derivatives"] = best(lambda: cramer_rao(fisher_information(d[0], sd)))
-    part = max(1, designs // 10)
-
-    def naive():
-        y = d[:part] / sd[:part, :, None, :, None]
-        jn = np.einsum("...psj,...qsj->...pq", y, y)
-        return np.sqrt(np.diagonal(np.linalg.inv(jn), axis1=-2, axis2=-1))
-
-    out["seconds_naive_baseline"] = best(naive) * designs / part
-    out["ratio_to_baseline"] = out["seconds"] / out["seconds_naive_baseline"]
-    return out

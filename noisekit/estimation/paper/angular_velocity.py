@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..validation import require_positive
-from .fourier import _maximise_trigonometric, check_coefficients
+from ...validation import require_positive
+from ..fourier import check_coefficients, trigonometric_maximum
 from .orientation import angle_error
 
 __all__ = ["pattern_shift", "angular_velocity"]
@@ -43,22 +43,21 @@ def _pattern_shift(c0: np.ndarray, c1: np.ndarray):
     if np.any(norm == 0):
         raise ValueError("c0, c1: pattern shift is undefined for a pattern with no mode k >= 1")
     poly = np.concatenate([np.zeros_like(a[..., :1]), np.conj(a) * b], axis=-1)
-    shift, value = _maximise_trigonometric(poly / norm[..., None])
+    shift, value = trigonometric_maximum(poly / norm[..., None])
     return angle_error(shift, 0.0), value
 
 
-def angular_velocity(c0, c1, dt: float):
+def angular_velocity(c0, c1, dt: float, *, check: bool = True):
     """(omega in rad/s, per-component maximal correlations (..., 2)).
 
     ``c0``, ``c1``: coefficients (..., 2, M + 1) of readings ``dt`` seconds apart. The shift
     is the average of the normal and tangential shifts (paper's choice), averaged on the
-    circle so that shifts straddling +-pi combine correctly.
+    circle so that shifts straddling +-pi combine correctly. ``check=False``: the arguments
+    checked by the caller.
     """
-    dt = require_positive("dt", dt)
-    return _angular_velocity(*_check_pair(c0, c1), dt)
-
-
-def _angular_velocity(c0: np.ndarray, c1: np.ndarray, dt: float):
+    if check:
+        dt = require_positive("dt", dt)
+        c0, c1 = _check_pair(c0, c1)
     shift, corr = _pattern_shift(c0, c1)
     mean_shift = shift[..., 0] + 0.5 * angle_error(shift[..., 1], shift[..., 0])
     return -angle_error(mean_shift, 0.0) / dt, corr

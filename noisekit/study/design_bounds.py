@@ -4,7 +4,7 @@ For each geometry the Fisher information of the readings of both windows (the Mo
 readings: n sensors, both components, the design's exact finite-time noise, the windows'
 correlation) gives the Cramer-Rao standard deviations of the direction to the wall (deg), rp,
 the diameter (um), the distance to the wall (um) and the flow speed (relative), every other
-parameter unknown (:mod:`noisekit.estimation.bounds`); the ideal detector's wrong-side
+parameter unknown (:mod:`noisekit.estimation.fisher`); the ideal detector's wrong-side
 probability (:mod:`noisekit.estimation.side_flip`); and, over the set, the Bayesian (Van
 Trees) bound of rp and d under the stored set's sampling prior.
 
@@ -14,7 +14,7 @@ Trees) bound of rp and d under the stored set's sampling prior.
   sigma_omega = CRB_theta sqrt(2 (1 - rho)) / interval (rho: the windows' noise correlation).
 * Turning robot: parameters (theta_wall at the end of the first window, where the Monte
   Carlo scores it, omega, rp, d, u), the two windows' readings averaged over the turn with
-  the oscillators' susceptibility (:func:`~noisekit.estimation.reading_derivatives.
+  the oscillators' susceptibility (:func:`~noisekit.sensor.forward.
   turning_derivatives`).
 
 Pattern derivatives. The rotation derivative is exact (the angular derivative of the stored
@@ -22,7 +22,7 @@ modes) and so is the flow speed's (f / u, Stokes linearity). The derivatives wit
 to rp (at fixed d) and d (at fixed rp) are the solver's central differences of neighbouring
 geometries, stored by ``flowdata sensitivities`` for the test split and the motion pairs
 (``flowdata.load_sensitivities``, checksum verified). For other samples they come from the
-surrogate of the stored vessel-frame modes (:mod:`noisekit.estimation.surrogate`,
+surrogate of the stored vessel-frame modes (:mod:`noisekit.estimation.efficient.surrogate`,
 ``SENSITIVITY_MODES`` modes, fitted on the training split), differentiated analytically; on
 the test split the surrogate's derivatives agree with the solver's to 0.08 % (rp) and 0.4 %
 (d) median relative error (test). Modes above ``SENSITIVITY_MODES`` are below 5e-9 Pa in the
@@ -40,19 +40,27 @@ import numpy as np
 import pandas as pd
 from scipy.special import ndtr
 
-from ..estimation.bounds import (
-    _axis_gram,
-    _correlation,
-    _cramer_rao_covariance,
-    _whitener,
+from ..estimation.efficient.surrogate import PatternSurrogate, fit_surrogate
+from ..estimation.evaluation import truth
+from ..estimation.fisher import (
+    axis_gram,
+    correlation_of,
     cramer_rao,
+    cramer_rao_covariance,
     fisher_information,
+    noise_whitener,
     recipe_prior_information,
     recipe_prior_weights,
     van_trees_bound,
 )
-from ..estimation.evaluation import truth
-from ..estimation.reading_derivatives import (
+from ..estimation.side_flip import (
+    turning_wrong_side_alternatives,
+    wrong_side_alternatives,
+    wrong_side_probability,
+)
+from ..sensor.constants import ROBOT_RADIUS_UM
+from ..sensor.design import AXES
+from ..sensor.forward import (
     _SERIES_LIMIT,
     _SERIES_TERMS,
     frozen_derivatives,
@@ -61,14 +69,6 @@ from ..estimation.reading_derivatives import (
     turning_derivatives,
     turning_readings,
 )
-from ..estimation.side_flip import (
-    turning_wrong_side_alternatives,
-    wrong_side_alternatives,
-    wrong_side_probability,
-)
-from ..estimation.surrogate import PatternSurrogate, fit_surrogate
-from ..sensor.constants import ROBOT_RADIUS_UM
-from ..sensor.design import AXES
 from .flow import FlowSet
 from .patterns import vessel_modes
 from .sensor_array import SensorArray
@@ -86,9 +86,12 @@ def _wall_frame_modes(modes: np.ndarray, phi_wall: np.ndarray) -> np.ndarray:
     return np.conj(modes[..., 1:]) * np.exp(-1j * k * phi_wall[:, None, None])
 
 
-@lru_cache(maxsize=4)
-def _surrogate(flow_id: int) -> PatternSurrogate:
-    flow = _FLOWS[flow_id]
+def _surrogate(flow: FlowSet) -> PatternSurrogate:
+    return flow.cached("sensitivity surrogate", SENSITIVITY_MODES, lambda: _fit_surrogate(flow),
+                       maxsize=1)
+
+
+def _fit_surrogate(flow: FlowSet) -> PatternSurrogate:
     train = flow.split("train")
     modes = flow.modes[flow.rows(train.index)][..., : SENSITIVITY_MODES + 1]
     y = train["y_c"].to_numpy()
@@ -98,8 +101,6 @@ def _surrogate(flow_id: int) -> PatternSurrogate:
     return fit_surrogate(q, train["u"].to_numpy(), train["relative_position"].to_numpy(),
                          train["d"].to_numpy())
 
-
-_FLOWS: dict[int, FlowSet] = {}
 
 
 @lru_cache(maxsize=2)
@@ -124,7 +125,6 @@ def mode_sensitivities(flow: FlowSet, samples: pd.DataFrame, source: str = "auto
     else the surrogate's)."""
     if source not in ("auto", "solver", "surrogate"):
         raise ValueError(f"source must be 'auto', 'solver' or 'surrogate'; got {source!r}")
-    _FLOWS[id(flow)] = flow
     if source != "surrogate":
         table = _solver_table(flow.meta.get("sha256"))
         ids = samples["sample_id"].to_numpy()
@@ -136,7 +136,7 @@ def mode_sensitivities(flow: FlowSet, samples: pd.DataFrame, source: str = "auto
             raise ValueError("source='solver' needs the stored sensitivity table of every "
                              "sample (flowdata sensitivities covers the test split and the "
                              "motion pairs)")
-    surrogate = _surrogate(id(flow))
+    surrogate = _surrogate(flow)
     y = samples["y_c"].to_numpy()
     u = samples["u"].to_numpy()
     phi_wall = np.where(y > 0, 0.5, -0.5) * np.pi
@@ -221,7 +221,7 @@ def _covariance(j: np.ndarray) -> np.ndarray:
             * scale[..., None, :])
 
 
-def _mixture_median(sd: np.ndarray) -> float:
+def mixture_median(sd: np.ndarray) -> float:
     """Median of |e| for e drawn from the equal mixture of N(0, sd_g^2) (bisection)."""
     sd = sd[np.isfinite(sd)]
     if not sd.size:
@@ -249,7 +249,7 @@ def bound_summary(per_geometry: pd.DataFrame, samples: pd.DataFrame) -> dict:
                        (":rp>=0.5", g["relative_position_true"].to_numpy() >= 0.5),
                        (":rp>=0.2", g["relative_position_true"].to_numpy() >= 0.2)):
         s = g[sel]
-        out[f"wall_direction_median_error_deg{label}"] = _mixture_median(
+        out[f"wall_direction_median_error_deg{label}"] = mixture_median(
             s["crb_direction_deg"].to_numpy())
         out[f"wall_direction_mean_error_deg{label}"] = float(mean_abs * np.mean(
             s["crb_direction_deg"]))
@@ -294,7 +294,7 @@ def bound_rows(flow: FlowSet, designs, samples: pd.DataFrame) -> list[dict]:
     so a row does not depend on the other designs of the batch (test).
 
     The rows agree with the per-design path and with the previous batched arithmetic
-    (:func:`_bound_rows_reference`) to 1e-10 relative where J is well conditioned (J itself to
+    (:func:`bound_rows_reference`) to 1e-10 relative where J is well conditioned (J itself to
     1e-13 of its diagonal, test). A turning robot's unit-diagonal J has condition numbers
     kappa up to ~1e11 (long windows, where the turn averages the pattern away), and there
     rounding in another order moves a bound by about eps kappa: on the default sweep at most
@@ -304,7 +304,7 @@ def bound_rows(flow: FlowSet, designs, samples: pd.DataFrame) -> list[dict]:
     return _bound_rows(flow, designs, samples, reference=False)
 
 
-def _bound_rows_reference(flow: FlowSet, designs, samples: pd.DataFrame) -> list[dict]:
+def bound_rows_reference(flow: FlowSet, designs, samples: pd.DataFrame) -> list[dict]:
     """:func:`bound_rows` by the previous arithmetic (the benchmark's baseline and the tests'
     reference): NumPy turning chunks evaluated at the sensors, the covariance by a separate
     ``numpy.linalg.pinv``, the mixture medians by bisection."""
@@ -378,9 +378,9 @@ def _frozen_batch(geo: _Geometry, arrays, n: int, s: float, sd: np.ndarray,
     deriv = frozen_derivatives(modes, geo.psi, n, d_rp, d_d, u)
     mu = mode_readings(modes, geo.psi, n)
     alt = wrong_side_alternatives(modes, geo.psi, n)
-    gram = _axis_gram(deriv, False, None)  # (G, 2, P, P)
+    gram = axis_gram(deriv, False, None)  # (G, 2, P, P)
     delta = np.moveaxis(alt - mu, 0, -3)  # (G, A, 2, n)
-    gram_side = _axis_gram(delta, False, None)  # (G, 2, A, A)
+    gram_side = axis_gram(delta, False, None)  # (G, 2, A, A)
     j = _weigh(gram[None], sd)
     d2 = _weigh(np.diagonal(gram_side, axis1=-2, axis2=-1)[None, ..., None], sd)[..., 0]
     rho = np.array([a.window_correlation for a in arrays])
@@ -396,10 +396,10 @@ _WINDOWS = 2
 def _turning_batch(geo: _Geometry, arrays, n: int, s: float, sd: np.ndarray,
                    reference: bool) -> dict:
     """The turning robot's J and wrong-side distances of every design of ``arrays`` (one
-    sensor count n and flow-speed scale s): the equations of :func:`~noisekit.estimation.
-    reading_derivatives.turning_derivatives`, ``turning_readings`` and
+    sensor count n and flow-speed scale s): the equations of
+    :func:`~noisekit.sensor.forward.turning_derivatives`, ``turning_readings`` and
     ``side_flip.turning_wrong_side_alternatives`` (module docstring of
-    :mod:`~noisekit.estimation.reading_derivatives`), their window-whitened mode
+    :mod:`~noisekit.sensor.forward`), their window-whitened mode
     coefficients formed element by element and their sensor sums taken in mode space
     (:func:`_sensor_sum_pairs`), design by design in :func:`_turning_kernel`."""
     if reference:
@@ -422,7 +422,7 @@ def _turning_batch(geo: _Geometry, arrays, n: int, s: float, sd: np.ndarray,
         gam = np.array([[o.gamma for o in pair] for pair in osc])
         whitener = np.zeros((len(chunk), _WINDOWS, _WINDOWS))  # M (R, W), M^T M = C^+
         for i, a in enumerate(chunk):
-            m = _whitener(_correlation(a.window_correlation, _WINDOWS))
+            m = noise_whitener(correlation_of(a.window_correlation, _WINDOWS))
             whitener[i, : len(m)] = m  # a dropped rank: a zero row, which adds nothing
         j, d2 = _turning_kernel(
             np.ascontiguousarray(modes), np.ascontiguousarray(d_rp),
@@ -458,8 +458,8 @@ def _sensor_sum_pairs(n: int, size: int):
 
 @numba.njit(cache=True, nogil=True)
 def _window_b_value(x, limit, terms):  # pragma: no cover - compiled
-    """B(x) = int_0^1 s exp(i x s) ds of one x (:func:`~noisekit.estimation.
-    reading_derivatives._window_b`: its series below |x| = ``limit``, the closed form above)."""
+    """B(x) = int_0^1 s exp(i x s) ds of one x (the forward model's
+    ``forward._window_b``: its series below |x| = ``limit``, the closed form above)."""
     if abs(x) < limit:
         series = 0.0 + 0.0j
         term = 1.0 + 0.0j  # (i x)^m / m!
@@ -491,7 +491,7 @@ def _turning_kernel(modes, d_rp, d_d, u, omega, phase, phase_back, starts, om2, 
 
     each whitened over the windows (sum_w M_rw c_w) and summed over the sensors by the
     weights of :func:`_sensor_sum_pairs`; J = sum_s G_s / sigma_s^2 (equation (J) of
-    :mod:`~noisekit.estimation.bounds`), d2_a = sum_s |delta_a|^2 / sigma_s^2. The direction
+    :mod:`~noisekit.estimation.fisher`), d2_a = sum_s |delta_a|^2 / sigma_s^2. The direction
     is stated at the end of the first window (t_ref = t)."""
     n_designs = time.shape[0]
     n_geo = modes.shape[0]
@@ -581,7 +581,7 @@ def _finish(geo, j, d2, u, names, reference: bool, omega_scale=None) -> dict:
     if reference:
         crb, cov = cramer_rao(j), _covariance(j)
     else:
-        crb, cov = _cramer_rao_covariance(j)
+        crb, cov = cramer_rao_covariance(j)
     i_rp, i_d = names.index("rp"), names.index("d")
     grad = np.zeros((len(geo.psi), len(names)))  # distance = d/2 - rp (d/2 - r)
     grad[:, i_rp] = -(geo.d_true / 2.0 - ROBOT_RADIUS_UM)
@@ -599,13 +599,13 @@ def _finish(geo, j, d2, u, names, reference: bool, omega_scale=None) -> dict:
 
 
 def _mixture_medians(sd: np.ndarray) -> np.ndarray:
-    """:func:`_mixture_median` of every row of ``sd`` (D, G), by Newton's method on
+    """:func:`mixture_median` of every row of ``sd`` (D, G), by Newton's method on
 
         F(m) = mean_g erf(m / (sqrt(2) sd_g)) - 1/2,
         F'(m) = mean_g sqrt(2 / pi) exp(-m^2 / (2 sd_g^2)) / sd_g,
 
     the means over the finite sd_g of the row (an unidentifiable geometry, sd = inf, is left
-    out, as in :func:`_mixture_median`), from m = 0.6745 min_g sd_g (the smallest
+    out, as in :func:`mixture_median`), from m = 0.6745 min_g sd_g (the smallest
     component's median, where F <= 0): F is increasing and concave for m > 0, so every Newton
     step stays left of the root and the iterates increase to it; a row stops when its
     iterate no longer increases (the root of the computed F, as the bisection's, to
@@ -615,7 +615,7 @@ def _mixture_medians(sd: np.ndarray) -> np.ndarray:
     finite = np.isfinite(sd)
     count = finite.sum(axis=-1)
     easy = (count > 0) & np.all(sd > 0.0, axis=-1)
-    out = np.full(len(sd), np.nan)  # a row without a finite sd: NaN, as _mixture_median
+    out = np.full(len(sd), np.nan)  # a row without a finite sd: NaN, as mixture_median
     s = np.where(finite, sd, 1.0)[easy]
     weight = (finite / np.maximum(count, 1)[:, None])[easy]  # 1 / count on the finite sd
     m = 0.6744897501960817 * np.where(finite, sd, np.inf)[easy].min(axis=-1, initial=np.inf)
@@ -642,11 +642,11 @@ def _mixture_medians(sd: np.ndarray) -> np.ndarray:
 
 
 def _mixture_medians_reference(sd: np.ndarray) -> np.ndarray:
-    """:func:`_mixture_median` of every row of ``sd`` (D, G), the bisections side by side."""
+    """:func:`mixture_median` of every row of ``sd`` (D, G), the bisections side by side."""
     finite = np.all(np.isfinite(sd), axis=-1)
     if not np.all(finite):  # rows with unidentifiable geometries: the per-row bisection
         out = np.empty(len(sd))
-        out[~finite] = [_mixture_median(row) for row in sd[~finite]]
+        out[~finite] = [mixture_median(row) for row in sd[~finite]]
         if np.any(finite):
             out[finite] = _mixture_medians_reference(sd[finite])
         return out
@@ -710,10 +710,10 @@ _TURNING_CHUNK = 8
 
 def _turning_batch_reference(geo: _Geometry, arrays, n: int, s: float,
                              sd: np.ndarray) -> dict:
-    """:func:`_turning_batch` by the previous arithmetic (:func:`_bound_rows_reference`).
+    """:func:`_turning_batch` by the previous arithmetic (:func:`bound_rows_reference`).
 
     The turning robot's J and wrong-side distances, a chunk of designs at a time: the
-    equations of :func:`~noisekit.estimation.reading_derivatives.turning_derivatives`,
+    equations of :func:`~noisekit.sensor.forward.turning_derivatives`,
     ``turning_readings`` and ``side_flip.turning_wrong_side_alternatives`` with the
     per-design window, oscillators and noise as leading arrays, every row (five derivatives,
     the mean readings, the two alternatives) evaluated at the sensors by one matrix product
@@ -759,7 +759,7 @@ class _TurningShared:
 
 
 def _window_b_subset(x: np.ndarray) -> np.ndarray:
-    """:func:`~noisekit.estimation.reading_derivatives._window_b`, its series evaluated only
+    """:func:`~noisekit.sensor.forward._window_b`, its series evaluated only
     where it is used (the same operations element by element, so the same values)."""
     small = np.abs(x) < _SERIES_LIMIT
     out = np.empty(x.shape, dtype=complex)
@@ -814,7 +814,7 @@ def _turning_chunk(sh: _TurningShared, arrays, n, modes, omega, u, d_rp, d_d, k,
     x = np.stack([np.real(r.reshape(-1, r.shape[-1]) @ phases).reshape(r.shape[:-1] + (n,))
                   for r in rows])
     # window whitening M (R, W), M^T M = C^+, per design
-    m = np.stack([_whitener(_correlation(a.window_correlation, sh.WINDOWS)) for a in arrays])
+    m = np.stack([noise_whitener(correlation_of(a.window_correlation, sh.WINDOWS)) for a in arrays])
     x = np.concatenate([x[:, :, :5], x[:, :, 6:] - x[:, :, 5:6]], axis=2)  # derivs, deltas
     m = m[:, None, None, :, :, None, None]  # (D, 1, 1, R, W, 1, 1)
     y = m[:, :, :, :, 0] * x[:, :, :, None, 0]

@@ -1,4 +1,5 @@
-"""The batch fit over a sequence of windows of a turning robot (noisekit.estimation.sequence).
+"""The batch fit over a sequence of windows of a turning robot
+(noisekit.estimation.efficient.sequence).
 
 Noise-free windows give back the turn rate and the direction at the reference time; at high
 SNR the direction's error has the turning robot's Cramer-Rao variance (every other parameter
@@ -10,17 +11,17 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from noisekit.estimation.bounds import cramer_rao, fisher_information
+from noisekit.estimation.efficient.sequence import sequence_estimate
 from noisekit.estimation.evaluation import truth
-from noisekit.estimation.orientation import angle_error
-from noisekit.estimation.reading_derivatives import (
+from noisekit.estimation.fisher import cramer_rao, fisher_information
+from noisekit.estimation.paper.orientation import angle_error
+from noisekit.sensor.design import AXES, SensorDesign
+from noisekit.sensor.forward import (
     oscillator_susceptibility,
     turning_derivatives,
     turning_readings,
 )
-from noisekit.estimation.sequence import sequence_estimate
-from noisekit.sensor.design import AXES, SensorDesign
-from noisekit.study.information import SENSITIVITY_MODES, mode_sensitivities
+from noisekit.study.design_bounds import SENSITIVITY_MODES, mode_sensitivities
 from noisekit.study.montecarlo import efficient_on_array
 from noisekit.study.sensor_array import SensorArray
 from tests._stats import ALPHA
@@ -94,7 +95,7 @@ def test_compiled_profile_equals_the_numpy_reference():
     M) and W = 1, 3 and 8 windows. Both compute the same expression; the kernel takes the
     exponentials as powers and sums in another order, so they agree to rounding (a few ulp,
     times the matched filter's Newton iteration): rtol 1e-11."""
-    from noisekit.estimation.sequence import _profile, _profiles
+    from noisekit.estimation.efficient.sequence import _profile, _profiles
 
     rng = np.random.default_rng(11)
     window = 5e-3
@@ -123,8 +124,8 @@ def test_compiled_joint_fit_equals_the_numpy_reference(setup):
     rounding (3e-10 measured on the tracking study's 10,000 noisy sequences)."""
     from unittest import mock
 
-    from noisekit.estimation import sequence
-    from noisekit.estimation.fourier import _coefficients
+    from noisekit.estimation.efficient import sequence
+    from noisekit.estimation.fourier import fourier_coefficients
 
     est, s, _, _ = setup
     nw = 4
@@ -133,9 +134,9 @@ def test_compiled_joint_fit_equals_the_numpy_reference(setup):
     rng = np.random.default_rng(7)
     noisy = mean[:, None] + sd[:, None] * rng.standard_normal((len(s), 15, nw, 2, 30))
     noisy = noisy.reshape(-1, nw, 2, 30)
-    c = np.ascontiguousarray(_coefficients(noisy, est.modes)[..., 1:])
+    c = np.ascontiguousarray(fourier_coefficients(noisy, est.modes)[..., 1:])
     b = len(c)
-    w = est._weights(sd) * 30
+    w = est.weights(sd)
     centres = WINDOW * (np.arange(nw) + 0.5)
     theta = rng.uniform(0.0, 2.0 * np.pi, b)
     omega = np.repeat(s["omega"].to_numpy(), 15) + rng.normal(0.0, 20.0, b)

@@ -1,7 +1,10 @@
-"""Noise-free mean readings of a design and their derivatives, for the information bounds.
+"""The forward model: noise-free mean readings of n sensors from the pattern's modes, and
+their derivatives. The Monte Carlo's readings (:class:`noisekit.study.sensor_array.
+SensorArray`), the information bounds and the estimators' studies all evaluate readings
+through :func:`evaluate_modes`, the one kernel of this module.
 
-The vessel-frame pattern is held as its Fourier series (as in :mod:`noisekit.study.patterns`,
-re-implemented here because a lower layer never imports ``study``):
+The vessel-frame pattern is held as its Fourier series (:func:`noisekit.study.patterns.
+vessel_modes` computes it from the stored solutions):
 
     F_s(phi) = sum_{|k| <= K} D_{k,s} exp(i k phi),  D_{-k} = conj(D_k),  s = normal, tangential,
 
@@ -72,12 +75,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..sensor.design import Oscillator
-from ..sensor.response import susceptibility as _oscillator_chi
-from ..sensor.response import window_average
 from ..validation import require_count, require_positive
+from .design import AXES, Oscillator
+from .response import mean_reading_factor, window_average
+from .response import susceptibility as oscillator_chi
 
 __all__ = [
+    "sensor_angles",
+    "evaluate_modes",
+    "window_factor",
     "FROZEN_PARAMETERS",
     "TURNING_PARAMETERS",
     "REFERENCES",
@@ -148,6 +154,11 @@ def _factor(value) -> np.ndarray | None:
 
 
 # --------------------------------------------------------------------------- evaluation
+def sensor_angles(n: int) -> np.ndarray:
+    """theta_j = 2 pi j / n, j = 0..n-1 (rad from the robot's front)."""
+    return 2.0 * np.pi * np.arange(require_count("n", n, 1)) / n
+
+
 def _mode_weights(size: int) -> np.ndarray:
     return np.where(np.arange(size) == 0, 1.0, 2.0)
 
@@ -163,22 +174,39 @@ def _evaluate(coeff: np.ndarray, n: int) -> np.ndarray:
     return np.real(coeff @ _sensor_phases(coeff.shape[-1], n))
 
 
-def mode_readings(modes, psi, n: int, factor=None) -> np.ndarray:
+def evaluate_modes(modes, psi, n: int, factor=None, *, check: bool = True) -> np.ndarray:
     """Mean readings mu_{s,j} = Re sum_k w_k F_k D_{k,s} exp(i k (psi + theta_j)), (..., 2, n), Pa.
 
     ``modes`` D (..., 2, K + 1) in Pa; ``psi`` (rad) broadcastable to the batch; ``n`` sensors
-    at theta_j = 2 pi j / n; ``factor`` F_k (complex, broadcastable to ``modes``; default 1).
-    The same formula as :func:`noisekit.study.patterns.evaluate_modes` (tested against it).
+    at theta_j = 2 pi j / n; ``factor`` F_k (complex, broadcastable to ``modes``; default 1):
+    the response of the reading to mode k (a window average, a susceptibility,
+    :func:`window_factor`). ``check=False``: the arguments checked by the caller.
     """
-    d = _modes("modes", modes)
-    n = require_count("n", n, 1)
-    psi = _finite("psi", psi, "rad")
-    f = _factor(factor)
-    k = np.arange(d.shape[-1])
-    coeff = d * _mode_weights(d.shape[-1]) * np.exp(1j * k * psi[..., None, None])
-    if f is not None:
-        coeff = coeff * f
+    if check:
+        modes, psi = _modes("modes", modes), _finite("psi", psi, "rad")
+        n, factor = require_count("n", n, 1), _factor(factor)
+    k = np.arange(modes.shape[-1])
+    coeff = modes * _mode_weights(modes.shape[-1])
+    if factor is not None:
+        coeff = coeff * factor
+    # exp(i k (psi + theta_j)) = exp(i k psi) exp(i k theta_j): one phase per mode and sample,
+    # then a fixed (K + 1, n) matrix product.
+    coeff = coeff * np.exp(1j * k * psi[..., None, None])
     return _evaluate(coeff, n)
+
+
+def window_factor(design, nu, time: float) -> np.ndarray:
+    """F_{k,s} = chi_s(nu_k) A(nu_k t): the mean reading of axis s of ``design`` (a
+    :class:`~noisekit.sensor.design.SensorDesign`) per unit of a drive at nu (rad/s, shape
+    (..., K + 1)) averaged over ``time`` s (:func:`noisekit.sensor.response.
+    mean_reading_factor`); shape (..., 2, K + 1)."""
+    return np.stack([mean_reading_factor(design.oscillator(a), nu, time) for a in AXES],
+                    axis=-2)
+
+
+def mode_readings(modes, psi, n: int, factor=None) -> np.ndarray:
+    """:func:`evaluate_modes` of a robot at rest, (..., 2, n), Pa (the bounds' mean)."""
+    return evaluate_modes(modes, psi, n, factor)
 
 
 def frozen_derivatives(modes, psi, n: int, d_modes_rp, d_modes_d, u, factor=None) -> np.ndarray:
@@ -281,11 +309,11 @@ def oscillator_susceptibility(normal: Oscillator, tangential: Oscillator | None 
 
     def chi(nu):
         nu = np.asarray(nu, dtype=float)
-        return np.concatenate([_oscillator_chi(o, nu) for o in axes], axis=-2)
+        return np.concatenate([oscillator_chi(o, nu) for o in axes], axis=-2)
 
     def dchi(nu):
         nu = np.asarray(nu, dtype=float)
-        return np.concatenate([_oscillator_chi(o, nu) ** 2 * (2.0 * nu - 1j * o.gamma) / o.omega2
+        return np.concatenate([oscillator_chi(o, nu) ** 2 * (2.0 * nu - 1j * o.gamma) / o.omega2
                                for o in axes], axis=-2)
 
     return chi, dchi
@@ -347,10 +375,12 @@ def turning_readings(modes, psi, omega, n: int, *, windows: int = 1, interval=No
     mu_j = Re sum_k w_k D_k chi(k omega) A(k omega t) e^{i k (psi + omega j interval + theta_l)}.
     """
     n = require_count("n", n, 1)
-    d, k, nu, chi, _, _, phase, (_, _, time) = _turning_terms(
+    d, k, nu, chi, _, starts, _, (_, _, time) = _turning_terms(
         modes, psi, omega, windows, interval, time, susceptibility)
-    resp = chi * window_average(nu, time) * _mode_weights(d.shape[-1])
-    return _evaluate(d[..., None, :, :] * (resp[..., None, :, :] * phase), n)
+    psi = np.asarray(psi, dtype=float)
+    psi_j = psi[..., None] + np.asarray(omega, dtype=float)[..., None] * starts  # (..., W)
+    factor = (chi * window_average(nu, time))[..., None, :, :]  # (..., 1, 1 or 2, K + 1)
+    return evaluate_modes(d[..., None, :, :], psi_j, n, factor, check=False)
 
 
 def turning_derivatives(modes, psi, omega, n: int, d_modes_rp, d_modes_d, u, *,

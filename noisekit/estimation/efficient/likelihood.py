@@ -1,69 +1,54 @@
-"""Efficient estimators: every mode of both components, the vessel's symmetry, and the
-likelihood of the readings (issue "Estimation at the information limit", items 3a, 3b).
+"""The likelihood of the readings under the pattern surrogate, shared by the efficient family.
 
-Model (:mod:`noisekit.estimation.surrogate`). Rotated to the wall frame, the readings' Fourier
-coefficients are z_{k,n} = i a B_k(rp, d), z_{k,t} = a A_k(rp, d), k = 1..M, with one signed
-amplitude a = sigma |u| (sigma = +-1: the side of the wall and the direction of the flow;
-|u| the flow speed, um/s). The noise of c_{k,s} (1 <= k < n/2) is complex Gaussian with
-variance sigma_s^2 / n per coefficient, independent between modes and components
-(DESIGN.md "Information bounds"), so the log-likelihood is, up to a constant,
+Model (:mod:`noisekit.estimation.efficient.surrogate`, equation (ML) of
+:mod:`noisekit.estimation.efficient.estimator`): the readings' Fourier coefficients c_{k,s},
+k = 1..M, are a exp(i k theta) j_s R_{k,s}(rp, d) plus complex Gaussian noise, and
 
-    -l = sum_{k,s} w_s |c_{k,s} - a exp(i k theta) j_s R_{k,s}(rp, d)|^2,
-    w_s = n / sigma_s^2,  j_n = i, j_t = 1.                                       (ML)
+    -l = sum_{k,s} w_s |c_{k,s} - a exp(i k theta) j_s R_{k,s}(rp, d)|^2,  w_s = n / sigma_s^2.
 
-a. ``direction``: the matched filter. For a fixed shape R the amplitude a profiles out and
-   the likelihood is largest where |G(theta)| is, G(theta) = Re sum_k b_k exp(-i k theta),
-   b_k = sum_s w_s R_{k,s} conj(j_s) c_{k,s}: a trigonometric polynomial of degree M in
-   theta. R is the training mean shape; sign(G) is sigma, which gives the direction of
-   motion theta_wall - sigma pi / 2 (the robot moves with the flow, v_y = 0).
-b. ``estimate``: the joint maximum likelihood (ML) over (theta, a, rp, d) by Gauss-Newton
-   with a Levenberg damping, from the matched filter's direction and both sides (theta and
-   theta + pi, the wrong-side hypotheses of :mod:`noisekit.estimation.side_flip`) and from
-   the best point of a coarse (rp, d) grid; the lower residual wins. rp stays in
-   [0, rp_max(d)] (the training set's largest rp at that diameter) and d in [5, 10] um.
-   ``estimate``'s default, the posterior: rp and d as posterior means under the stored set's
-   prior, at the direction of whichever of the matched filter's two highest lobes has the
-   larger evidence (the likelihood marginalised over a, rp and d). That is the Bayes
-   decision between a lobe and its look-alike a quarter turn away, whose pattern another
-   (rp, d) explains (``reports/information-limit.md``).
+:class:`PatternLikelihood` holds the surrogate, the matched filter's template and the
+feasible (rp, d) region, and gives what the estimator, the sequence fit
+(:mod:`noisekit.estimation.efficient.sequence`) and the studies
+(:mod:`noisekit.study.bound_attainment`) evaluate: the matched filter and its lobes, the
+log-posterior over the prior's (rp, d) grid with its evidence and an upper bound on it, the
+joint maximum likelihood by Gauss-Newton, the posterior means. Its methods take the
+readings' coefficients ``c`` (B, 2, M) (``fourier_coefficients(...)[..., 1:]``) and the
+weights ``w`` (2,) = n / sigma_s^2 (:func:`reading_weights` times n), both checked by the
+estimator's entry points.
 
-Units: angles rad from the robot's front; rp dimensionless; d, distances um; a, speeds um/s.
+Units: angles rad from the robot's front; rp dimensionless; d um; a um/s; w 1/Pa^2.
 """
 
 from __future__ import annotations
 
-import json
+import functools
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-from ..sensor.constants import ROBOT_RADIUS_UM
-from ..validation import require_count, require_positive, require_stress_array
-from .fourier import _coefficients
-from .navigation import check_readings
-from .orientation import angle_error
-from .surrogate import DIAMETER_RANGE, PatternSurrogate, fit_surrogate, wall_frame
-from .ties import beats, first_best
+from ..paper.orientation import angle_error
+from ..ties import beats, first_best
+from .surrogate import DIAMETER_RANGE, PatternSurrogate, wall_frame
 
-__all__ = ["EfficientEstimator", "SCHEMA_VERSION", "operation_counts"]
+__all__ = ["PatternLikelihood", "reading_weights", "NOISE_FREE_SD", "matched_filter",
+           "filter_lobes", "weighted_shift", "refine_sides", "motion_direction", "best_fit",
+           "gauss_newton", "gauss_newton_reference"]
 
-SCHEMA_VERSION = 1
 GRID = 64  # matched-filter grid over theta (refined by Newton)
 NEWTON = 4
 #: Lobes of the matched filter whose evidences the posterior compares
-#: (:meth:`EfficientEstimator._lobe`).
+#: (:meth:`PatternLikelihood.lobe`).
 LOBES = 2
 GAUSS_NEWTON = 10
 #: A Gauss-Newton iteration has settled when its last step changes theta (rad), rp and d
 #: (um) by at most this and no step was clipped; there the compiled kernel equals the numpy
-#: reference to rounding (see ``_gauss_newton``).
+#: reference to rounding (see ``gauss_newton``).
 GN_SETTLED = 1e-9
 #: Levenberg-Marquardt damping of the Gauss-Newton normal equations (times their diagonal):
 #: the least, used while steps lower the cost; a step that raises it is undone and retried
 #: with ten times the damping, so that the fit descends and ends at its lowest-cost point.
 GN_DAMPING = 1e-6
-METHODS = ("posterior", "ml")
 #: The noise assumed when none is given, Pa: far below any pattern (and above the
 #: surrogate's 4e-4 Pa error at 1000 um/s), i.e. noise-free readings.
 NOISE_FREE_SD = 1e-3
@@ -72,148 +57,67 @@ GRID_RP_NODES = 24  # posterior grid nodes in rp / rp_max(d)
 _J = np.array([1j, 1.0])  # j_s: normal modes imaginary, tangential real in the wall frame
 
 
-@dataclass(frozen=True)
-class EfficientEstimator:
-    """The fitted surrogate, the matched filter's template and the feasible (rp, d) region.
+def reading_weights(noise_sd) -> np.ndarray:
+    """1 / sigma_s^2 (1/Pa^2) of the noise ``noise_sd`` (normal, tangential; Pa per reading),
+    or of ``NOISE_FREE_SD`` on both axes when it is None; ValueError unless two positive
+    finite numbers."""
+    if noise_sd is None:
+        return np.full(2, 1.0 / NOISE_FREE_SD**2)
+    sd = np.asarray(noise_sd, dtype=float)
+    if sd.shape != (2,) or not np.all(np.isfinite(sd)) or np.any(sd <= 0):
+        raise ValueError(f"noise_sd must be two positive numbers (normal, tangential), Pa; "
+                         f"got {noise_sd!r}")
+    return 1.0 / sd**2
 
-    ``template`` (2, M): the training mean of R; ``rp_max`` (2,): rp_max(d) = 1 - g / (d/2 -
-    r) with g = rp_max[0] the smallest training gap (um) and r = rp_max[1] the robot radius
-    (um); ``speed`` a surrogate of |v| / |u| over (rp, d).
+
+@dataclass(frozen=True)
+class PatternLikelihood:
+    """The likelihood (ML) of the readings' coefficients under ``surrogate`` R(rp, d).
+
+    ``template`` (2, M): the matched filter's shape (the training mean of R); ``rp_max``
+    (2,): (gap g, um; robot radius r, um) of rp_max(d) = 1 - g / (d/2 - r); ``radius``: the
+    robot's radius, um (for the distance to the wall).
     """
 
-    modes: int
-    n_sensors: int
     surrogate: PatternSurrogate
-    speed: PatternSurrogate
     template: np.ndarray
     rp_max: np.ndarray
-    radius: float = ROBOT_RADIUS_UM
+    radius: float
 
-    # -- fitting ---------------------------------------------------------------------------
-    @classmethod
-    def fit(cls, f, theta_wall, sign, u, rp, d, speed, *, modes: int = 6,
-            degrees: tuple[int, int] = (10, 5), radius: float = ROBOT_RADIUS_UM
-            ) -> EfficientEstimator:
-        """Fit on noise-free training readings ``f`` (N, 2, n), Pa, with their true wall
-        directions (rad), signs sigma = sign(u y_c), flow speeds ``u`` (um/s, signed),
-        relative positions, diameters (um) and robot speeds |v| (um/s)."""
-        modes = require_count("modes", modes, 1)
-        f = require_stress_array("f", f, n_min=2 * modes + 1)
-        if f.ndim != 3:
-            raise ValueError(f"training readings must have shape (N, 2, n); got {f.shape}")
-        arrays = [np.asarray(v, dtype=float) for v in (theta_wall, sign, u, rp, d, speed)]
-        if any(v.shape != (f.shape[0],) for v in arrays) or not all(
-                np.all(np.isfinite(v)) for v in arrays):
-            raise ValueError(f"theta_wall, sign, u, rp, d and speed must be finite arrays of "
-                             f"shape ({f.shape[0]},)")
-        theta_wall, sign, u, rp, d, speed = arrays
-        q = wall_frame(_coefficients(f, modes), theta_wall) * sign[:, None, None]
-        surrogate = fit_surrogate(q, u, rp, d, degrees)
-        speed_fit = fit_surrogate(speed[:, None], u, rp, d, degrees)
-        gap = np.min((d / 2.0 - radius) * (1.0 - rp))
-        return cls(modes=modes, n_sensors=int(f.shape[-1]), surrogate=surrogate,
-                   speed=speed_fit, template=np.mean(q / np.abs(u)[:, None, None], axis=0),
-                   rp_max=np.array([gap, radius]),
-                   radius=require_positive("radius", radius))
-
-    def with_test_error(self, f, theta_wall, sign, u, rp, d) -> EfficientEstimator:
-        """A copy whose surrogate records its relative error on held-out readings."""
-        q = wall_frame(_coefficients(np.asarray(f, dtype=float), self.modes),
-                       np.asarray(theta_wall, dtype=float))
-        q = q * np.asarray(sign, dtype=float)[:, None, None] / np.abs(u)[:, None, None]
-        err = self.surrogate.evaluate(rp, d) - q
-        rel = np.sqrt(np.sum(err**2, axis=(-2, -1)) / np.sum(q**2, axis=(-2, -1)))
-        s = PatternSurrogate(self.surrogate.coefficients, (float(rel.max()),
-                                                           float(np.median(rel))))
-        return EfficientEstimator(self.modes, self.n_sensors, s, self.speed, self.template,
-                                  self.rp_max, self.radius)
-
-    # -- estimation ------------------------------------------------------------------------
-    def _weights(self, noise_sd) -> np.ndarray:
-        if noise_sd is None:
-            return np.full(2, 1.0 / NOISE_FREE_SD**2)
-        sd = np.asarray(noise_sd, dtype=float)
-        if sd.shape != (2,) or not np.all(np.isfinite(sd)) or np.any(sd <= 0):
-            raise ValueError(f"noise_sd must be two positive numbers (normal, tangential), Pa; "
-                             f"got {noise_sd!r}")
-        return 1.0 / sd**2
-
-    def direction(self, f, noise_sd=None) -> dict[str, np.ndarray]:
-        """Estimator (a): theta_wall and theta_motion (rad) and the amplitude a (um/s)."""
-        f = check_readings(f, None, None, self.modes, self.n_sensors)[0]
-        return self._direction(f, self._weights(noise_sd))
-
-    def _direction(self, f: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
-        c = _coefficients(f, self.modes)[..., 1:]
-        theta, amp = _matched_filter(c, self.template, w)
-        return {"theta_wall": theta, "theta_motion": _motion(theta, amp), "amplitude": amp}
-
-    def estimate(self, f, f_next=None, dt: float | None = None, noise_sd=None,
-                 method: str = "posterior") -> dict[str, np.ndarray]:
-        """Estimates from readings ``f`` (..., 2, n), Pa, with the noise ``noise_sd`` (normal,
-        tangential; Pa per reading) that weights the components and sets the posterior's
-        width (default ``NOISE_FREE_SD`` = 1 mPa: readings as good as noise-free).
-
-        ``method``: "posterior" (default; rp and d as posterior means under the stored set's
-        prior, the direction by the matched filter of the posterior-mean shape) or "ml" (the
-        joint maximum likelihood of (theta, a, rp, d), estimator (b)). With ``f_next`` ``dt``
-        s later also omega (rad/s, from the two directions) and the speed (um/s, |a| times
-        the surrogate of |v| / |u|). Keys: theta_wall, theta_motion, relative_position,
-        diameter, distance_to_wall, flow_speed [, omega, speed]."""
-        if method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}; got {method!r}")
-        f, f_next, dt = check_readings(f, f_next, dt, self.modes, self.n_sensors)
-        weights = self.n_sensors * self._weights(noise_sd)
-        return self._estimate(f, f_next, dt, weights, method)
-
-    def _estimate(self, f: np.ndarray, f_next=None, dt=None, w=None,
-                  method: str = "posterior") -> dict[str, np.ndarray]:
-        """:meth:`estimate` on checked input; ``w`` = n / sigma_s^2 (default: noise-free)."""
-        w = self.n_sensors * self._weights(None) if w is None else w
-        window = self._posterior if method == "posterior" else self._ml
-        shape = f.shape[:-2]
-        c0 = _coefficients(f.reshape(-1, 2, f.shape[-1]), self.modes)[..., 1:]  # (B, 2, M)
-        first = window(c0, w)
-        out = {key: v.reshape(shape) for key, v in first.items()}
-        if f_next is None:
-            return out
-        # omega from the shift of the pattern between the windows (weighted correlation):
-        # f(theta + Delta, t + dt) = f(theta, t) with Delta = -omega dt
-        c1 = _coefficients(f_next.reshape(-1, 2, f.shape[-1]), self.modes)[..., 1:]
-        out["omega"] = -_shift(c0, c1, w).reshape(shape) / dt
-        ratio = self.speed.evaluate(out["relative_position"], out["diameter"])[..., 0]
-        out["speed"] = out["flow_speed"] * ratio
-        return out
-
-    def _ml(self, c: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
+    def ml(self, c: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
         """Estimator (b) from the readings' Fourier coefficients ``c`` (B, 2, M), k = 1..M."""
-        best = self._ml_fit(c, w)
+        best = self.ml_fit(c, w)
         theta = np.mod(best["theta"], 2.0 * np.pi)
         rp, d = best["rp"], best["d"]
-        return {"theta_wall": theta, "theta_motion": _motion(theta, best["amplitude"]),
+        return {"theta_wall": theta, "theta_motion": motion_direction(theta, best["amplitude"]),
                 "relative_position": rp, "diameter": d,
                 "distance_to_wall": d / 2.0 - rp * (d / 2.0 - self.radius),
                 "flow_speed": np.abs(best["amplitude"])}
 
-    def _ml_fit(self, c: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
-        """The joint fit of :meth:`_ml` (:func:`_best_fit`'s keys theta, amplitude, rp, d,
+    def ml_fit(self, c: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
+        """The joint fit of :meth:`ml` (:func:`_best_fit`'s keys theta, amplitude, rp, d,
         cost, settled): from the matched filter's direction and its half-turn, each with the
         coarse grid's best (rp, d)."""
-        theta0, _ = _matched_filter(c, self.template, w)
-        rp0, d0 = self._grid_start(c, theta0, w)
+        theta0, _ = matched_filter(c, self.template, w)
+        rp0, d0 = self.grid_start(c, theta0, w)
         # both sides: the half-turn ambiguity
-        return _best_fit(c, w, self.surrogate, [(theta0, rp0, d0), (theta0 + np.pi, rp0, d0)],
+        return best_fit(c, w, self.surrogate, [(theta0, rp0, d0), (theta0 + np.pi, rp0, d0)],
                          self.rp_max)
 
-    def _posterior(self, c: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
+    def best_fit(self, c: np.ndarray, w: np.ndarray, starts) -> dict[str, np.ndarray]:
+        """The lowest-cost joint fit over ``starts`` (a sequence of (theta, rp, d) starts,
+        arrays or scalars), reading by reading (:func:`best_fit`)."""
+        return best_fit(c, w, self.surrogate, starts, self.rp_max)
+
+    def posterior(self, c: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
         """Posterior means of rp and d under the stored set's sampling prior (d uniform on
         [5, 10] um, rp uniform on [0, rp_max(d)]), the amplitude marginalised with a flat
         prior, at the direction of the matched filter's lobe with the largest evidence
-        (:meth:`_lobe`); then the direction refined by the matched filter with the
+        (:meth:`lobe`); then the direction refined by the matched filter with the
         posterior-mean shape, on the side where |G| is larger. ``c``: the readings' Fourier
         coefficients (B, 2, M), k = 1..M."""
-        theta0, post = self._lobe(c, w)
-        rr, dd, _, _ = self._prior_grid()
+        theta0, post = self.lobe(c, w)
+        rr, dd, _, _ = self.prior_grid
         total = post.sum(axis=-1)
         rp, d = (post @ rr) / total, (post @ dd) / total
         # Where the posterior is narrower than the grid, its mean is the grid's: there the
@@ -223,48 +127,48 @@ class EfficientEstimator:
         sd_rp = np.sqrt(np.maximum((post @ rr**2) / total - rp**2, 0.0))
         sharp = sd_d < GRID_D_STEP
         if np.any(sharp):
-            fit = _gauss_newton(c[sharp], w, self.surrogate, theta0[sharp], rp[sharp],
+            fit = gauss_newton(c[sharp], w, self.surrogate, theta0[sharp], rp[sharp],
                                 d[sharp], self.rp_max)
             rp[sharp], d[sharp] = fit["rp"], fit["d"]
         shape = self.surrogate.evaluate(rp, d)  # (B, 2, M)
         theta, amp = refine_sides(c, shape, w, theta0)
-        return {"theta_wall": theta, "theta_motion": _motion(theta, amp),
+        return {"theta_wall": theta, "theta_motion": motion_direction(theta, amp),
                 "relative_position": rp, "diameter": d,
                 "distance_to_wall": d / 2.0 - rp * (d / 2.0 - self.radius),
                 "flow_speed": np.abs(amp), "relative_position_sd": sd_rp, "diameter_sd": sd_d}
 
-    def _lobe(self, c: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def lobe(self, c: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(theta0 (B,), the posterior over the prior grid at theta0 (B, G), relative to its
-        largest node, as :meth:`_log_posterior`): of the matched filter's ``LOBES`` highest
-        lobes of |G| (:func:`_lobes`), the one with the largest evidence Z(theta) =
-        sum_g exp(log p_g(theta)) (:meth:`_log_posterior`: the likelihood marginalised over
+        largest node, as :meth:`log_posterior`): of the matched filter's ``LOBES`` highest
+        lobes of |G| (:func:`filter_lobes`), the one with the largest evidence Z(theta) =
+        sum_g exp(log p_g(theta)) (:meth:`log_posterior`: the likelihood marginalised over
         the amplitude and the prior's (rp, d)).
 
         Where the pattern's shape is unknown, a lobe of the mean template's filter can fit
         worse than another lobe a quarter turn away whose shape is better explained by some
         (rp, d); the evidence weighs both against the prior. A lobe is evaluated only where
-        it can win, where :meth:`_evidence_bound` exceeds the first lobe's evidence."""
-        lobes = _lobes(c, self.template, w, LOBES)  # (B, LOBES), best |G| first
+        it can win, where :meth:`evidence_bound` exceeds the first lobe's evidence."""
+        lobes = filter_lobes(c, self.template, w, LOBES)  # (B, LOBES), best |G| first
         theta0 = lobes[:, 0].copy()
-        post, evidence = self._log_posterior(c, theta0, w)
+        post, evidence = self.log_posterior(c, theta0, w)
         for j in range(1, lobes.shape[1]):
-            rows = np.flatnonzero(self._evidence_bound(c, lobes[:, j], w) > evidence)
+            rows = np.flatnonzero(self.evidence_bound(c, lobes[:, j], w) > evidence)
             if rows.size == 0:
                 continue
-            p, ev = self._log_posterior(c[rows], lobes[rows, j], w)
+            p, ev = self.log_posterior(c[rows], lobes[rows, j], w)
             win = beats(ev, evidence[rows], np.abs(evidence[rows]))
             rows, p = rows[win], p[win]
             theta0[rows], post[rows], evidence[rows] = lobes[rows, j], p, ev[win]
         return theta0, post
 
-    def _log_posterior(self, c: np.ndarray, theta: np.ndarray, w: np.ndarray):
+    def log_posterior(self, c: np.ndarray, theta: np.ndarray, w: np.ndarray):
         """(p_g / max_g p_g (B, G), log Z (B,)) at the directions ``theta`` (B,): over the
         prior grid's shapes S_g, log p_g = (q . w S_g)^2 / N_g - log sqrt(N_g) + log prior_g
         with N_g = sum w S_g^2, the log-likelihood with the amplitude profiled out
         ((q . w S)^2 / N) and its marginalisation over a flat amplitude prior
         (-log sqrt N); Z = sum_g p_g, the evidence up to a factor common to all theta."""
-        rr, _, prior, shapes = self._prior_grid()
-        q = self._wall_coefficients(c, theta)
+        rr, _, prior, shapes = self.prior_grid
+        q = self.wall_coefficients(c, theta)
         weighted = (shapes * w[:, None]).reshape(len(rr), -1)  # (G, 2M)
         norm = np.sum(weighted * shapes.reshape(len(rr), -1), axis=-1)
         logp = q.reshape(len(q), weighted.shape[1]) @ weighted.T  # in place: (B, G)
@@ -276,111 +180,60 @@ class EfficientEstimator:
         post = np.exp(logp, out=logp)
         return post, top + np.log(post.sum(axis=-1))
 
-    def _evidence_bound(self, c: np.ndarray, theta: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """An upper bound on :meth:`_log_posterior`'s log Z at ``theta`` (B,), from Cauchy-
+    def evidence_bound(self, c: np.ndarray, theta: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """An upper bound on :meth:`log_posterior`'s log Z at ``theta`` (B,), from Cauchy-
         Schwarz, (q . w S_g)^2 <= ||q||_w^2 N_g: log Z <= ||q||_w^2 + log sum_g prior_g
         N_g^(-1/2), with q the wall-frame coefficients at theta (no sum over the grid)."""
-        _, _, prior, shapes = self._prior_grid()
+        _, _, prior, shapes = self.prior_grid
         norm = np.einsum("s,gsm->g", w, shapes**2)
-        q = self._wall_coefficients(c, theta)
+        q = self.wall_coefficients(c, theta)
         return np.einsum("s,bsm->b", w, q**2) + np.log(np.sum(prior / np.sqrt(norm)))
 
     @staticmethod
-    def _wall_coefficients(c: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    def wall_coefficients(c: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """The coefficients ``c`` (B, 2, M) rotated to the wall frame at ``theta`` (B,) and
         projected on the model's phases: (B, 2, M) real (imaginary normal, real
-        tangential parts; :func:`~noisekit.estimation.surrogate.wall_frame`)."""
+        tangential parts; :func:`~noisekit.estimation.efficient.surrogate.wall_frame`)."""
         return wall_frame(np.concatenate([np.zeros_like(c[..., :1]), c], axis=-1), theta)
 
-    def _prior_grid(self):
+    @functools.cached_property
+    def prior_grid(self):
         """Grid nodes (rp, d) with the sampling prior's weight (uniform d, rp | d uniform on
         [0, rp_max(d)]: equal weights on nodes equally spaced in rp / rp_max) and the
-        surrogate's shapes there (G, 2, M); computed once per estimator."""
-        cached = getattr(self, "_grid_cache", None)
-        if cached is None:
-            d = np.arange(DIAMETER_RANGE[0], DIAMETER_RANGE[1] + 1e-9, GRID_D_STEP)
-            dd, frac = np.meshgrid(d, (np.arange(GRID_RP_NODES) + 0.5) / GRID_RP_NODES,
-                                   indexing="ij")
-            rr = (frac * self._rp_limit(dd)).ravel()
-            dd = dd.ravel()
-            cached = (rr, dd, np.full(dd.size, 1.0 / dd.size), self.surrogate.evaluate(rr, dd))
-            object.__setattr__(self, "_grid_cache", cached)
-        return cached
+        surrogate's shapes there (G, 2, M): (rr, dd, prior, shapes), computed once."""
+        d = np.arange(DIAMETER_RANGE[0], DIAMETER_RANGE[1] + 1e-9, GRID_D_STEP)
+        dd, frac = np.meshgrid(d, (np.arange(GRID_RP_NODES) + 0.5) / GRID_RP_NODES,
+                               indexing="ij")
+        rr = (frac * self.rp_limit(dd)).ravel()
+        dd = dd.ravel()
+        return rr, dd, np.full(dd.size, 1.0 / dd.size), self.surrogate.evaluate(rr, dd)
 
-    def _rp_limit(self, d: np.ndarray) -> np.ndarray:
+    def rp_limit(self, d: np.ndarray) -> np.ndarray:
+        """rp_max(d) = 1 - gap / (d/2 - r): the largest feasible rp at diameter d (um)."""
         gap, radius = self.rp_max
         return 1.0 - gap / (d / 2.0 - radius)
 
-    def _grid_start(self, c, theta, w):
+    def grid_start(self, c, theta, w):
         """The (rp, d) of a coarse feasible grid whose shape best explains the readings."""
         d_grid = np.linspace(*DIAMETER_RANGE, 6)
         rp_grid = np.linspace(0.0, 1.0, 21)
         dd, rr = np.meshgrid(d_grid, rp_grid, indexing="ij")
-        ok = rr <= self._rp_limit(dd)
+        ok = rr <= self.rp_limit(dd)
         dd, rr = dd[ok], rr[ok]
         shapes = self.surrogate.evaluate(rr, dd)  # (G, 2, M)
-        wq = self._wall_coefficients(c, theta) * w[:, None]
+        wq = self.wall_coefficients(c, theta) * w[:, None]
         score = np.einsum("bsm,gsm->bg", wq, shapes) ** 2 / np.einsum(
             "s,gsm->g", w, shapes**2)
         pick = first_best(score)
         return rr[pick], dd[pick]
 
-    # -- serialisation ---------------------------------------------------------------------
-    def to_json(self) -> str:
-        """Strict JSON with a SHA-256 of the payload, verified by :meth:`from_json`."""
-        payload = {"schema_version": SCHEMA_VERSION, "kind": "noisekit.EfficientEstimator",
-                   "modes": self.modes, "n_sensors": self.n_sensors, "radius_um": self.radius,
-                   "surrogate": self.surrogate.to_dict(), "speed": self.speed.to_dict(),
-                   "template": self.template.tolist(), "rp_max": self.rp_max.tolist()}
-        return json.dumps({**payload, "sha256": _digest(payload)}, allow_nan=False)
 
-    @classmethod
-    def from_json(cls, text: str) -> EfficientEstimator:
-        """Load :meth:`to_json` output; refuses a missing or wrong checksum, another kind or
-        schema, and fields of the wrong shape."""
-        try:
-            d = json.loads(text)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"not valid JSON: {exc}") from None
-        if not isinstance(d, dict) or "sha256" not in d:
-            raise ValueError("the serialised estimator has no sha256 checksum: refused")
-        if d.pop("sha256") != _digest(d):
-            raise ValueError("checksum mismatch: the serialised estimator was altered")
-        if d.get("kind") != "noisekit.EfficientEstimator":
-            raise ValueError("not a serialised EfficientEstimator (kind)")
-        if d.get("schema_version") != SCHEMA_VERSION:
-            raise ValueError(f"schema_version must be {SCHEMA_VERSION}; "
-                             f"got {d.get('schema_version')!r}")
-        try:
-            modes = require_count("modes", d["modes"], 1)
-            est = cls(modes=modes,
-                      n_sensors=require_count("n_sensors", d["n_sensors"], 2 * modes + 1),
-                      surrogate=PatternSurrogate.from_dict(d["surrogate"]),
-                      speed=PatternSurrogate.from_dict(d["speed"]),
-                      template=np.asarray(d["template"], dtype=float),
-                      rp_max=np.asarray(d["rp_max"], dtype=float),
-                      radius=require_positive("radius_um", d["radius_um"]))
-        except (KeyError, TypeError) as exc:
-            raise ValueError(f"malformed serialised EfficientEstimator: {exc!r}") from None
-        if (est.template.shape != (2, modes) or est.surrogate.coefficients.shape[2:] != (2, modes)
-                or est.rp_max.shape != (2,)):
-            raise ValueError("serialised EfficientEstimator: template, surrogate or rp_max "
-                             "has the wrong shape for its modes")
-        return est
-
-
-def _digest(payload: dict) -> str:
-    import hashlib
-
-    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
-
-
-def _motion(theta_wall: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
+def motion_direction(theta_wall: np.ndarray, amplitude: np.ndarray) -> np.ndarray:
     """theta_motion = theta_wall - sigma pi / 2 with sigma = sign(a) (sigma = sign(u y_c))."""
     return np.mod(theta_wall - np.where(amplitude >= 0, 1.0, -1.0) * np.pi / 2, 2.0 * np.pi)
 
 
-def _matched_filter(c: np.ndarray, template: np.ndarray, w: np.ndarray):
+def matched_filter(c: np.ndarray, template: np.ndarray, w: np.ndarray):
     """(theta maximising |G|, the profiled amplitude a = G / sum w R^2) for coefficients
     c (B, 2, M), k = 1..M, and a ``template`` R (2, M) or one per reading (B, 2, M)."""
     theta, g0 = _maximise(_filter_series(c, template, w), absolute=True)
@@ -433,12 +286,12 @@ def _newton(b: np.ndarray, theta: np.ndarray, absolute: bool):
     return np.mod(theta, 2.0 * np.pi), g0
 
 
-def _lobes(c: np.ndarray, template: np.ndarray, w: np.ndarray, count: int) -> np.ndarray:
-    """The ``count`` highest lobes of the matched filter's |G| (:func:`_matched_filter`) for
+def filter_lobes(c: np.ndarray, template: np.ndarray, w: np.ndarray, count: int) -> np.ndarray:
+    """The ``count`` highest lobes of the matched filter's |G| (:func:`matched_filter`) for
     coefficients ``c`` (B, 2, M): directions (B, count), rad, highest first; each the grid's
     local maximum of |G| (``GRID`` angles around the circle) refined by :func:`_newton`. A
     row with fewer local maxima repeats its highest. The first column is
-    :func:`_matched_filter`'s direction."""
+    :func:`matched_filter`'s direction."""
     b = _filter_series(c, template, w)
     nodes = np.pi * (2.0 * np.arange(GRID) / GRID - 1.0)
     g = np.abs(_on_grid(b, nodes))
@@ -453,7 +306,7 @@ def _lobes(c: np.ndarray, template: np.ndarray, w: np.ndarray, count: int) -> np
     return theta.reshape(order.shape)
 
 
-def _shift(c0: np.ndarray, c1: np.ndarray, w: np.ndarray) -> np.ndarray:
+def weighted_shift(c0: np.ndarray, c1: np.ndarray, w: np.ndarray) -> np.ndarray:
     """The pattern shift Delta in [-pi/2, pi/2] maximising the noise-weighted correlation
     Re sum_{k,s} w_s conj(c0_{k,s}) c1_{k,s} exp(-i k Delta) (the paper's correlation with
     the inverse-variance weights of (ML) instead of a per-component normalisation). The
@@ -489,13 +342,13 @@ def refine_sides(c, shape, w, start):
     return np.where(better, flip, theta), np.where(better, amp_flip, amp)
 
 
-def _best_fit(c, w, surrogate, starts, rp_max) -> dict:
-    """Reading by reading, the lowest-cost :func:`_gauss_newton` fit over ``starts``, a
+def best_fit(c, w, surrogate, starts, rp_max) -> dict:
+    """Reading by reading, the lowest-cost :func:`gauss_newton` fit over ``starts``, a
     sequence of (theta, rp, d) starts (arrays or scalars); the first of costs equal within
     ``TIE_RTOL`` (:mod:`~noisekit.estimation.ties`) wins."""
     best = None
     for theta, rp, d in starts:
-        fit = _gauss_newton(c, w, surrogate, theta, rp, d, rp_max)
+        fit = gauss_newton(c, w, surrogate, theta, rp, d, rp_max)
         if best is None:
             best = fit
         else:
@@ -504,8 +357,8 @@ def _best_fit(c, w, surrogate, starts, rp_max) -> dict:
     return best
 
 
-def _gauss_newton(c, w, surrogate, theta, rp, d, rp_max):
-    """:func:`_gauss_newton_reference` by the compiled kernel :func:`_gauss_newton_rows`
+def gauss_newton(c, w, surrogate, theta, rp, d, rp_max):
+    """:func:`gauss_newton_reference` by the compiled kernel :func:`_gauss_newton_rows`
     (the same steps, reading by reading; equal to rounding, see the tests). ``rp_max``: the
     estimator's (gap, radius) of rp_max(d) = 1 - gap / (d/2 - radius)."""
     gap, radius = rp_max
@@ -543,7 +396,7 @@ def _legendre_pair(x, count, p, dp):  # pragma: no cover - compiled
 @numba.njit(cache=True, nogil=True)
 def _gauss_newton_rows(c, w, coef, theta0, rp0, d0, gap, radius, iterations, d_lo, d_hi
                        ):  # pragma: no cover - compiled
-    """Row by row, the steps of :func:`_gauss_newton_reference`: the surrogate R and its
+    """Row by row, the steps of :func:`gauss_newton_reference`: the surrogate R and its
     derivatives at (rp, d) (Legendre series, ``coef`` (A, B, 2, M)), the profiled amplitude,
     Kaufman's Jacobian, the damped 3 x 3 normal equations (solved with partial pivoting)."""
     rows, _, m = c.shape
@@ -703,7 +556,7 @@ def _solve3(h, g):  # pragma: no cover - compiled
     return x
 
 
-def _gauss_newton_reference(c, w, surrogate, theta, rp, d, rp_limit):
+def gauss_newton_reference(c, w, surrogate, theta, rp, d, rp_limit):
     """Damped Gauss-Newton (Levenberg-Marquardt) on (theta, rp, d) of the residual of (ML)
     with the amplitude a profiled out (variable projection, Kaufman's Jacobian); batched over
     readings. A step that raises the cost is undone and retried with ten times the damping
@@ -751,25 +604,3 @@ def _gauss_newton_reference(c, w, surrogate, theta, rp, d, rp_limit):
         d = np.clip(d + np.clip(step[:, 2], -1.0, 1.0), *DIAMETER_RANGE)
         rp = np.clip(rp + np.clip(step[:, 1], -0.2, 0.2), 0.0, rp_limit(d))
     return best
-
-
-def operation_counts(n: int = 30, modes: int = 6) -> dict[str, int]:
-    """Floating-point operations per update of each estimator (counted from the formulas).
-
-    A real FFT of n points costs about 2.5 n log2 n operations (two components here); a
-    complex multiply-add 8. The paper's budget (section "Computational Requirements") is a few
-    thousand operations per estimate.
-    """
-    fft = int(2 * 2.5 * n * np.log2(n))
-    matched = 2 * modes * 8 + GRID * modes * 8 + NEWTON * 3 * modes * 8
-    surrogate = 3 * 66 * 2 * modes * 2  # R and its two derivatives, 66 terms each
-    gn_step = surrogate + 2 * modes * 4 * 4 * 2 + 4**3
-    grid = 6 * 21 * 2 * modes * 2
-    nodes = 11 * GRID_RP_NODES  # the posterior grid over (rp, d)
-    posterior = nodes * (2 * 2 * modes + 30) + 2 * NEWTON * 3 * modes * 8
-    return {
-        "paper (peak of abs f_t, PCA, GLMs)": fft + 2 * 64 * modes * 8 + 4 * modes * 8 + 40,
-        "efficient direction (a)": fft + matched,
-        "efficient, posterior rp and d (default)": fft + matched + posterior,
-        "joint ML (b)": fft + matched + grid + 2 * GAUSS_NEWTON * gn_step,
-    }

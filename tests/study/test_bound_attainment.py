@@ -1,6 +1,6 @@
 """The oracles of the efficiency study: the exact log-likelihood in the direction, its maximum
 and posterior mean against brute force, the maximum's efficiency at high SNR against the
-Cramer-Rao bound of :mod:`noisekit.study.information` (an independent code path: the
+Cramer-Rao bound of :mod:`noisekit.study.design_bounds` (an independent code path: the
 solver's sensitivities and the Fisher information), the pairing with the Monte Carlo's draws
 and the posterior mean's error against the efficient estimator's."""
 
@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from noisekit.estimation.efficient import NOISE_FREE_SD
+from noisekit.estimation.efficient.estimator import NOISE_FREE_SD
 from noisekit.estimation.evaluation import truth
-from noisekit.estimation.fourier import _coefficients
-from noisekit.estimation.orientation import angle_error
+from noisekit.estimation.fourier import fourier_coefficients
+from noisekit.estimation.paper.orientation import angle_error
 from noisekit.sensor.design import SensorDesign
-from noisekit.study.efficiency import (
+from noisekit.study.bound_attainment import (
     ORACLE_MODES,
     _likelihood_series,
     _mode_fits,
@@ -24,7 +24,7 @@ from noisekit.study.efficiency import (
     efficiency_study,
     oracle_directions,
 )
-from noisekit.study.information import bounds_per_geometry
+from noisekit.study.design_bounds import bounds_per_geometry
 from noisekit.study.montecarlo import efficient_on_array, monte_carlo
 from noisekit.study.sensor_array import SensorArray
 from noisekit.study.tracking import rms_right_side
@@ -92,7 +92,7 @@ def test_oracles_agree_with_a_brute_force_grid(flow, t):
 def test_oracle_ml_attains_the_bound_at_high_snr(flow):
     # t = 1 s, geometries whose bound is below 1 deg (SNR in the direction above 3000): the
     # oracle ML's errors are N(0, CRB^2), CRB from the Fisher information of
-    # noisekit.study.information. Pooled over the N = sum of realizations, the RMS of the
+    # noisekit.study.design_bounds. Pooled over the N = sum of realizations, the RMS of the
     # errors in bound units has relative standard error 1/sqrt(2 N) (0.017 here); tolerance
     # 4 standard errors: two-sided false alarm 6e-5.
     array = SensorArray(DESIGN, 1.0, rotation=False)
@@ -213,12 +213,12 @@ def test_ambiguity_diagnosis_classifies_by_the_likelihood(flow):
     prefix = flow.split("test").iloc[: pos + 1]  # the prefix's first window is the split's
     modes = flow.modes[flow.rows(prefix.index)]
     psi, omega = prefix["psi"].to_numpy(), prefix["omega"].to_numpy()
-    f = array._readings(modes, psi, omega, r, rng, 1.0)[0][pos, expected]
+    f = array.readings(modes, psi, omega, r, rng, 1.0)[0][pos, expected]
     w = array.n / array.noise_sd() ** 2
-    e = est._estimate(f, None, None, w)
+    e = est.estimate(f, weights=w, check=False)
     theta = np.full(expected.size, truth(samples)["theta_wall_true"].iloc[0])
     near_truth, near_estimate = _mode_fits(
-        est, _coefficients(f, est.modes)[..., 1:], w,
+        est, fourier_coefficients(f, est.modes)[..., 1:], w,
         (theta, np.repeat(samples["relative_position"].to_numpy(), expected.size),
          np.repeat(samples["d"].to_numpy(), expected.size)),
         (e["theta_wall"], e["relative_position"], e["diameter"]))
@@ -241,11 +241,11 @@ def test_posterior_picks_the_bayes_rules_lobe_where_the_posterior_is_clear(flow)
     est = efficient_on_array(flow, array)
     s = flow.split("test")
     rng = np.random.default_rng(np.random.SeedSequence(0, spawn_key=(array.n,)))
-    f = array._readings(flow.modes[flow.rows(s.index)], s["psi"].to_numpy(),
+    f = array.readings(flow.modes[flow.rows(s.index)], s["psi"].to_numpy(),
                         s["omega"].to_numpy(), 10, rng, 1.0)[0].reshape(-1, 2, array.n)
     w = array.n / array.noise_sd() ** 2
-    theta = est._estimate(f, None, None, w)["theta_wall"]
-    mode, p_out, p_near = bayes_directions(est, _coefficients(f, est.modes)[..., 1:], w)
+    theta = est.estimate(f, weights=w, check=False)["theta_wall"]
+    mode, p_out, p_near = bayes_directions(est, fourier_coefficients(f, est.modes)[..., 1:], w)
     clear = p_near >= 0.7
     assert clear.sum() >= 1500
     off = np.degrees(np.abs(angle_error(theta, mode)))
@@ -264,7 +264,7 @@ def test_bayes_rule_on_noise_free_readings_is_the_truth(flow):
     s = flow.split("test").iloc[:40]
     f = array.mean_readings(flow.modes[flow.rows(s.index)], s["psi"].to_numpy(),
                             s["omega"].to_numpy())
-    c = _coefficients(f, est.modes)[..., 1:]
+    c = fourier_coefficients(f, est.modes)[..., 1:]
     true = truth(s)["theta_wall_true"].to_numpy()
     for sd in (array.noise_sd(), np.full(2, NOISE_FREE_SD)):
         mode, p_out, p_near = bayes_directions(est, c, array.n / sd**2)
@@ -285,7 +285,7 @@ def test_mode_fits_on_noise_free_readings_find_the_truth(flow):
     theta = truth(samples)["theta_wall_true"].to_numpy()
     rp, d = samples["relative_position"].to_numpy(), samples["d"].to_numpy()
     near_truth, near_estimate = _mode_fits(
-        est, _coefficients(f, est.modes)[..., 1:], w, (theta, rp, d),
+        est, fourier_coefficients(f, est.modes)[..., 1:], w, (theta, rp, d),
         (theta + np.radians(80.0), np.full(3, 0.5), np.full(3, 7.5)))
     assert np.all(np.degrees(np.abs(angle_error(near_truth["theta"], theta))) < 0.01)
     assert np.all(near_truth["cost"] < 1e-3)
@@ -336,11 +336,12 @@ def test_bayes_rule_pruning_leaves_out_only_negligible_mass(flow):
         f = array.mean_readings(flow.modes[flow.rows(s.index)], s["psi"].to_numpy(),
                                 s["omega"].to_numpy())
         f = f + rng.standard_normal(f.shape) * array.noise_sd()[:, None]
-        c = _coefficients(f, est.modes)[..., 1:]
+        c = fourier_coefficients(f, est.modes)[..., 1:]
         w = array.n / array.noise_sd() ** 2
         mode, p_out, p_near = bayes_directions(est, c, w)
         theta = 2.0 * np.pi * np.arange(360) / 360
-        logz = np.stack([est._log_posterior(c, np.full(len(c), a), w)[1] for a in theta], -1)
+        lik = est.likelihood
+        logz = np.stack([lik.log_posterior(c, np.full(len(c), a), w)[1] for a in theta], -1)
         post = np.exp(logz - logz.max(axis=-1, keepdims=True))
         post /= post.sum(axis=-1, keepdims=True)
         assert np.array_equal(mode, theta[np.argmax(post, axis=-1)])

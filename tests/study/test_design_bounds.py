@@ -1,4 +1,4 @@
-"""Information bounds of a design on the stored geometries (noisekit.study.information).
+"""Information bounds of a design on the stored geometries (noisekit.study.design_bounds).
 
 Known answers: the bound falls as 1/sqrt(t) once the averaging time is far above the sensor's
 relaxation time (the reading variance is then sigma^2 / (omega^4 t) to 1e-6); with the robot
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from noisekit.sensor.design import SensorDesign
-from noisekit.study.information import bound_summary, bounds_per_geometry
+from noisekit.study.design_bounds import bound_summary, bounds_per_geometry
 from noisekit.study.sensor_array import SensorArray
 
 DESIGN = SensorDesign.from_coverage(30, 0.5, 1e-6)
@@ -42,7 +42,7 @@ def test_frozen_bound_does_not_depend_on_orientation(flow):
 
 
 def test_direction_bound_is_orthogonal_to_the_shape_parameters(flow):
-    from noisekit.estimation.bounds import cramer_rao
+    from noisekit.estimation.fisher import cramer_rao
 
     a, _ = _bounds(flow, 0.02)
     j = np.stack(a["J"].to_numpy())
@@ -66,7 +66,7 @@ def test_surrogate_derivatives_agree_with_the_solvers_central_differences(flow):
     # The bounds use the solver's stored central differences on the test split; the
     # surrogate's analytic derivatives (used elsewhere) must agree with them to the few per
     # cent that matter for a bound.
-    from noisekit.study.information import mode_sensitivities
+    from noisekit.study.design_bounds import mode_sensitivities
 
     test = flow.split("test")
     solver = mode_sensitivities(flow, test, source="solver")
@@ -78,7 +78,7 @@ def test_surrogate_derivatives_agree_with_the_solvers_central_differences(flow):
 
 @pytest.mark.reproducibility
 def test_batched_bound_rows_match_the_per_design_path(flow):
-    from noisekit.study.information import _bound_rows_reference, bound_rows
+    from noisekit.study.design_bounds import bound_rows, bound_rows_reference
     from noisekit.study.sweep import design_grid
 
     s = flow.split("test").iloc[:60]
@@ -88,7 +88,7 @@ def test_batched_bound_rows_match_the_per_design_path(flow):
     designs = [(SensorArray(p.sensor_design(), p.time, rotation=p.rotation), p.speed_scale)
                for p in points]
     rows = bound_rows(flow, designs, s)
-    previous = _bound_rows_reference(flow, designs, s)
+    previous = bound_rows_reference(flow, designs, s)
     for (array, scale), row, old in zip(designs, rows, previous, strict=True):
         per = bounds_per_geometry(flow, array, s, scale)
         ref = bound_summary(per, s)
@@ -118,7 +118,7 @@ def test_batched_bound_rows_of_an_empty_group_are_nan_without_warnings(flow):
     # NaN (as in the per-design path), the other columns finite, and nothing warns.
     import warnings
 
-    from noisekit.study.information import bound_rows
+    from noisekit.study.design_bounds import bound_rows
 
     test = flow.split("test")
     s = test[test["relative_position"] < 0.2].iloc[:2]
@@ -138,7 +138,7 @@ def test_turning_kernel_gives_the_per_design_fisher_information(flow):
     # per-design path (turning_derivatives, fisher_information at the sensors): equal to
     # rounding, J relative to its diagonal, for aliased (n = 15, 20) and unaliased (n = 90)
     # sensor counts, overlapping (rho -> 1 at 50 s) and separate (1e-3 s) windows
-    from noisekit.study import information as info
+    from noisekit.study import design_bounds as info
     from noisekit.study.sweep import design_grid
 
     s = flow.split("test").iloc[:30]
@@ -162,7 +162,7 @@ def test_turning_kernel_gives_the_per_design_fisher_information(flow):
 def test_sensor_sum_pairs_against_direct_sums(n):
     # sum_j Re(c e^{i k theta_j}) Re(c' e^{i l theta_j}) over n equally spaced sensors,
     # directly and by the mode pairs (aliasing for n <= 2K)
-    from noisekit.study.information import _sensor_sum_pairs
+    from noisekit.study.design_bounds import _sensor_sum_pairs
 
     rng = np.random.default_rng(n)
     size = 25
@@ -177,13 +177,13 @@ def test_sensor_sum_pairs_against_direct_sums(n):
 def test_mixture_medians_newton_equal_the_bisection():
     # heavy-tailed mixtures (sd over eight decades), unidentifiable (inf) components, a row
     # with none identifiable (NaN): Newton's root is the bisection's to rounding
-    from noisekit.study.information import _mixture_median, _mixture_medians
+    from noisekit.study.design_bounds import _mixture_medians, mixture_median
 
     rng = np.random.default_rng(3)
     sd = np.exp(rng.normal(0.0, 3.0, (40, 200)))
     sd[:5, :7] = np.inf
     sd[5] = np.inf
     out = _mixture_medians(sd)
-    expected = np.array([_mixture_median(row) for row in sd])
+    expected = np.array([mixture_median(row) for row in sd])
     assert np.isnan(out[5]) and np.isnan(expected[5])
     np.testing.assert_allclose(out, expected, rtol=1e-13, equal_nan=True)
