@@ -7,13 +7,13 @@ orientation line, (d) relative Fourier magnitudes m_{k,s}, k = 1..6.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
 from flowdata.fourier import relative_magnitudes
 from flowdata.vessels.straight import VesselSolution
+from reprokit.files import atomic_write
 
 __all__ = ["flow_figure"]
 
@@ -23,7 +23,7 @@ def flow_figure(sol: VesselSolution, psi: float, path, n_sensors: int = 30, nx: 
     """Write the four-panel figure of ``sol`` (orientation ``psi`` rad) to ``path``.
 
     The format follows the suffix (PNG if none); the file is written atomically (temporary
-    file, then os.replace) and its path is returned.
+    file, then os.replace: :func:`reprokit.files.atomic_write`) and its path is returned.
     """
     import matplotlib
 
@@ -87,11 +87,8 @@ def flow_figure(sol: VesselSolution, psi: float, path, n_sensors: int = 30, nx: 
                  f"{sol.vy:.1g}) um/s, omega={sol.omega:.1f} rad/s")
     fig.tight_layout()
     path = Path(path)
-    tmp = path.with_name(path.name + f".partial{os.getpid()}")
     try:
-        fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".").lower() or "png")
-        os.replace(tmp, path)
+        return atomic_write(path, lambda p: fig.savefig(
+            p, dpi=110, format=path.suffix.lstrip(".").lower() or "png"))
     finally:
         plt.close(fig)
-        tmp.unlink(missing_ok=True)
-    return path

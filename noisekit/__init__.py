@@ -3,8 +3,8 @@
 Layers, bottom up (a module never imports one of a higher layer; ``tests/test_layers.py``
 enforces it):
 
-* foundation: ``validation`` (checks at the public boundary), ``storage`` (atomic writes,
-  checksums);
+* foundation: ``validation`` (checks at the public boundary); atomic writes, checksums and
+  the table store are ``reprokit.files`` and ``reprokit.tables``, below both packages;
 * ``noisekit.sensor``: one sensor's physics (design, oscillator, exact path, Euler-Maruyama,
   finite-time theory, SNR, response);
 * ``noisekit.estimation``: Fourier features and the paper's estimators, the fitted

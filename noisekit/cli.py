@@ -191,8 +191,9 @@ def cmd_finite_time(args) -> dict:
 
 
 def cmd_reproduce(args) -> dict:
+    from reprokit.files import write_text_atomic
+
     from .report.reproduction_report import write_reproduction_report
-    from .storage import write_text_atomic
     from .study.reproduce import reproduce
 
     rep = reproduce(n=args.n, modes=args.modes, bootstrap=args.bootstrap, seed=args.seed)
@@ -353,7 +354,7 @@ def _print_table(rec: dict) -> None:
 
 def check_args(args) -> None:
     """Check every option of the command before any work or write (raises ValueError)."""
-    from .storage import check_output_folder
+    from reprokit.files import check_output_folder
 
     if getattr(args, "out", None) is not None:
         check_output_folder(args.out, "--out")

@@ -14,8 +14,9 @@ so a record read back from the cache is bit-identical to a fresh one.
 * **Entries** (:class:`TaskStore`): ``<folder>/<prefix>_<ident>.json``, one JSON header line
   (format, key, id, payload length, SHA-256) then the payload. An entry is used only if all
   of these match; anything else is recomputed with a warning, never trusted and never
-  blocking (a folder in an entry's place is moved aside). Writes are atomic (a
-  ``.partial<pid>`` sibling, fsync, rename); partial files of killed runs are removed.
+  blocking (a folder in an entry's place is moved aside). Writes are atomic
+  (:func:`reprokit.files.write_atomic`: a ``.partial<pid>`` sibling, fsync, rename);
+  partial files of killed runs are removed.
 * **Back ends** (:func:`run_tasks`): ``workers`` >= 1 spawned processes (:func:`worker_pool`),
   each started with one BLAS thread, so the records are bit-identical for any worker count
   and order of completion; ``scheduler``: a Dask cluster; ``workers=0``: in this process,
@@ -42,11 +43,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import write_atomic
 from .fingerprint import code_fingerprint, import_closure
 
 __all__ = ["EntryError", "TaskStore", "task_key", "plain", "encode_record", "run_tasks",
            "worker_pool", "submit_task", "single_threaded_workers", "THREAD_VARS",
-           "write_atomic", "check_scheduler", "SCHEDULER_SCHEMES", "CONNECT_TIMEOUT"]
+           "check_scheduler", "SCHEDULER_SCHEMES", "CONNECT_TIMEOUT"]
 
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 SCHEDULER_SCHEMES = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
@@ -100,21 +102,6 @@ def encode_record(record) -> bytes:
     """The strict JSON bytes of ``record`` (:func:`plain`; NaN refused; floats in shortest
     round-trip form)."""
     return json.dumps(plain(record), allow_nan=False, separators=(",", ":")).encode()
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` through a ``.partial<pid>`` sibling, fsync, then rename onto ``path``."""
-    path = Path(path)
-    tmp = path.with_name(path.name + f".partial{os.getpid()}")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def _pid_alive(pid: int) -> bool:

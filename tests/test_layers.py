@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: Layers, bottom up. ``flowdata`` is a separate package that noisekit's studies read.
 LAYERS = ("foundation", "sensor", "estimation", "study", "report", "top")
-FOUNDATION = {"noisekit.validation", "noisekit.storage"}
+FOUNDATION = {"noisekit.validation"}
 #: What each layer may import besides the layers below it and itself.
 EXTRA = {"study": {"flowdata"}, "report": {"flowdata"}, "top": {"flowdata"}}
 #: flowdata's layers, bottom up (a rank each; equal ranks may not import each other).

@@ -88,19 +88,11 @@ from flowdata.vessels.straight import (
     solve_vessel,
     validate_resolution,
 )
+from reprokit import tables
 from reprokit.tasks import EntryError, TaskStore, plain, run_tasks, task_key
 
 from .sampling import N_PHI
-from .store import (
-    DATA_DIR,
-    DatasetError,
-    StoredTable,
-    check_parquet_path,
-    check_sha256,
-    read_sidecar,
-    read_table,
-    write_table,
-)
+from .store import DATA_DIR, DatasetError, StoredTable, check_parquet_path, write_table
 
 __all__ = ["SCHEMA_VERSION", "SPLITS", "H_RP", "H_D", "MIN_STENCIL_GAP", "DEFAULT_PATH",
            "SensitivityError", "SensitivitySet", "pattern_sensitivities", "stencil_y_c",
@@ -479,19 +471,11 @@ def load_sensitivities(path: str | Path | None = None,
 
     path = Path(path) if path is not None else DEFAULT_PATH
     side = path.with_suffix(".json")
-    for f, what in ((path, "sensitivity table"), (side, "metadata sidecar")):
-        if not f.exists():
-            raise SensitivityError(f"{what} {f} not found; run `flowdata sensitivities`")
-        if not f.is_file():
-            raise SensitivityError(f"{f} is not a regular file")
-    meta = read_sidecar(side, SensitivityError)
-    ver = meta.get("schema_version")
-    if ver != SCHEMA_VERSION or meta.get("generator") != GENERATOR:
-        raise SensitivityError(f"{side}: schema_version {ver!r} of generator "
-                               f"{meta.get('generator')!r} is not supported (this flowdata "
-                               f"reads flowdata.datasets.sensitivities version {SCHEMA_VERSION})")
-    check_sha256(path, meta.get("sha256"), SensitivityError)
-    df = read_table(path, SCALAR_COLUMNS + ARRAY_COLUMNS, meta.get("n_rows"), SensitivityError)
+    stored = tables.load_table(path, tables.DATASET, SCHEMA_VERSION, SensitivityError,
+                               columns=SCALAR_COLUMNS + ARRAY_COLUMNS,
+                               require={"generator": GENERATOR}, what="sensitivity table",
+                               hint="; run `flowdata sensitivities`")
+    df, meta = stored.table, stored.meta
     n_phi = meta.get("n_phi")
     if n_phi != N_PHI:
         raise SensitivityError(f"{side}: n_phi {n_phi!r}, expected {N_PHI}")

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..storage import write_text_atomic
+from reprokit.files import write_text_atomic
+
 from ..study.sweep import REFERENCE
 from . import figures
 from .markdown import markdown_table

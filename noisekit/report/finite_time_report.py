@@ -10,10 +10,11 @@ from pathlib import Path
 
 import pandas as pd
 
+from reprokit.files import write_text_atomic
+
 from ..sensor.design import SensorDesign
 from ..sensor.finite_time import finite_time_table
 from ..sensor.theory import finite_time_correction
-from ..storage import write_text_atomic
 from . import figures
 from .markdown import markdown_table
 

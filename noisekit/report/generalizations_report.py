@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..storage import write_text_atomic
+from reprokit.files import write_text_atomic
+
 from ..study.scenarios import (
     CORRELATION_THRESHOLD,
     FLAG_MARGIN,

@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from reprokit.files import write_text_atomic
+
 from ..estimation.efficient import operation_counts
-from ..storage import write_text_atomic
 from ..study.tracking import slope
 from . import figures
 from .markdown import markdown_table

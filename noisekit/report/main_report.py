@@ -7,10 +7,10 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from reprokit.files import check_output_folder, write_text_atomic
 from reprokit.tasks import worker_pool
 
 from ..sensor.design import SensorDesign
-from ..storage import check_output_folder, write_text_atomic
 from ..study.efficiency import ambiguity_diagnosis, efficiency_study
 from ..study.flow import load_flow
 from ..study.reproduce import reproduce

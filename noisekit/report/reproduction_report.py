@@ -13,12 +13,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from reprokit.files import write_text_atomic
+
 from ..estimation.evaluation import GROUPS
 from ..estimation.fourier import fourier_coefficients
 from ..sensor.constants import REFERENCE_COUNT, REFERENCE_COVERAGE, REFERENCE_SHAPE, ROBOT_RADIUS
 from ..sensor.design import SensorDesign
 from ..sensor.snr import snr_multiple, to_db
-from ..storage import write_text_atomic
 from ..study.patterns import sensor_angles
 from ..study.reproduce import Reproduction
 from . import figures

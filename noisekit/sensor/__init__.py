@@ -6,5 +6,6 @@
 ``theory`` (finite-time mean and variance), ``finite_time`` (its table), ``snr`` (closed
 forms and Monte Carlo SNR), ``response`` (mean reading under a periodic drive).
 
-Imports only the foundation modules ``noisekit.validation`` and ``noisekit.storage``.
+Imports only the foundation module ``noisekit.validation`` (and ``reprokit``, below both
+packages).
 """

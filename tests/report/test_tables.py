@@ -33,7 +33,7 @@ def test_load_table_names_each_kind_of_damage(tmp_path):
     """Found by tests/study/test_sweep_faults.py: a sidecar without its checksum was reported
     as an altered table, a sidecar holding a list raised AttributeError, and a garbage
     parquet file under a matching checksum raised pyarrow's own error."""
-    from noisekit.storage import file_sha256
+    from reprokit.files import file_sha256
 
     p = write_table(pd.DataFrame({"n": [15, 30]}), tmp_path / "t")
     side = p.with_suffix(".json")
@@ -42,7 +42,7 @@ def test_load_table_names_each_kind_of_damage(tmp_path):
     with pytest.raises(TableError, match="has no sha256 checksum"):
         load_table(p)
     side.write_text("[]")
-    with pytest.raises(TableError, match="must hold a JSON object"):
+    with pytest.raises(TableError, match="not a JSON object"):
         load_table(p)
     p.write_bytes(b"not a parquet file")
     side.write_text(json.dumps({**meta, "sha256": file_sha256(p)}))

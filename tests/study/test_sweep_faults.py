@@ -27,9 +27,9 @@ import pandas as pd
 import pytest
 
 from noisekit.report.tables import TableError, load_table
-from noisekit.storage import file_sha256
 from noisekit.study.flow import load_flow
 from noisekit.study.sweep import SweepConfig, design_grid, design_key, design_store, run_sweep
+from reprokit.files import file_sha256
 
 ARGS = ["design", "--n", "15", "--time", "1e-2,0.1,1", "--rotation", "off",
         "--realizations", "1", "--max-samples", "3", "--workers", "1", "--quiet", "--json"]
@@ -285,12 +285,12 @@ TABLE_DAMAGE = {
     "sidecar checksum deleted": (lambda p, rng: _edit_sidecar(p, lambda m: m.pop("sha256")),
                                  "has no sha256 checksum"),
     "sidecar row count edited": (lambda p, rng: _edit_sidecar(
-        p, lambda m: m.update(rows=m["rows"] + 1)), "does not hold the rows"),
+        p, lambda m: m.update(rows=m["rows"] + 1)), "rows, its sidecar says"),
     "sidecar truncated": (lambda p, rng: p.with_suffix(".json").write_text(
         p.with_suffix(".json").read_text()[:40]), "not valid JSON"),
     "sidecar a list": (lambda p, rng: p.with_suffix(".json").write_text("[]"),
-                       "must hold a JSON object"),
-    "sidecar deleted": (lambda p, rng: p.with_suffix(".json").unlink(), "is missing"),
+                       "not a JSON object"),
+    "sidecar deleted": (lambda p, rng: p.with_suffix(".json").unlink(), "not found"),
     "sidecar of another schema": (lambda p, rng: _edit_sidecar(
         p, lambda m: m.update(schema_version=2)), "schema_version must be"),
 }

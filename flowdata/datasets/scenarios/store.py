@@ -1,6 +1,7 @@
 """Stored scenarios of the paper's section "Generalizations": one parquet table and one JSON
 sidecar per scenario in ``flowdata/data/scenarios/`` (``SCENARIO_DIR``), written atomically
-with a SHA-256 checksum and validated on load, like the sample set (``store.py``).
+with a SHA-256 checksum and validated on load, like the sample set (``store.py``; both
+through :mod:`reprokit.tables`).
 
 Schema (one row per body per solved state, ``SCENARIO_SCHEMA_VERSION`` = 1):
 
@@ -35,13 +36,13 @@ whatever the scenario adds (for the curved vessel: the wall polylines).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from flowdata.datasets.store import DATA_DIR, read_table, sha256_file, write_table
+from flowdata.datasets.store import DATA_DIR, write_table
+from reprokit import tables
 
 __all__ = ["SCENARIO_SCHEMA_VERSION", "SCENARIO_DIR", "SCENARIO_COLUMNS", "ScenarioError",
            "write_scenario", "read_scenario", "scenario_path"]
@@ -83,23 +84,10 @@ def read_scenario(name: str, folder: Path | None = None,
     """Read and validate scenario ``name``: sidecar present and of this schema version,
     checksum, row count, columns and stress-array lengths. Raises ScenarioError."""
     path = scenario_path(name, folder)
-    side = path.with_suffix(".json")
-    for f in (path, side):
-        if not f.is_file():
-            raise ScenarioError(f"scenario file {f} not found; run `flowdata scenario {name}`")
-    try:
-        meta = json.loads(side.read_bytes().decode("utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ScenarioError(f"{side} is not readable JSON: {exc}") from exc
-    if not isinstance(meta, dict) or meta.get("schema_version") != SCENARIO_SCHEMA_VERSION:
-        ver = meta.get("schema_version") if isinstance(meta, dict) else None
-        raise ScenarioError(f"{side}: schema_version {ver!r} is not supported (this flowdata "
-                            f"reads version {SCENARIO_SCHEMA_VERSION})")
-    if verify and sha256_file(path) != meta.get("sha256"):
-        raise ScenarioError(f"{path}: SHA-256 does not match the recorded "
-                            f"{meta.get('sha256')} (file truncated or altered)")
-    df = read_table(path, SCENARIO_COLUMNS + ["fn", "ft"], meta.get("n_rows"), ScenarioError,
-                    sidecar="the sidecar")
+    stored = tables.load_table(path, tables.DATASET, SCENARIO_SCHEMA_VERSION, ScenarioError,
+                               columns=SCENARIO_COLUMNS + ["fn", "ft"], verify=verify,
+                               what="scenario file", hint=f"; run `flowdata scenario {name}`")
+    df, meta = stored.table, stored.meta
     lens = np.concatenate([df["fn"].map(len).to_numpy(), df["ft"].map(len).to_numpy()])
     if not np.all(lens == meta.get("n_phi")):
         raise ScenarioError(f"{path}: stress arrays do not all have n_phi = {meta.get('n_phi')}")
