@@ -9,5 +9,6 @@ forms and Monte Carlo SNR), ``response`` (mean reading under a periodic drive), 
 window-averaged, with their derivatives; the one path of the Monte Carlo, the bounds and the
 estimators' studies).
 
-Imports only the foundation modules ``noisekit.validation`` and ``noisekit.storage``.
+Imports only the foundation module ``noisekit.validation`` (and ``reprokit``, below both
+packages).
 """

@@ -910,8 +910,8 @@ def test_a_shift_below_rounding_from_a_grid_node_is_kept():
 
 def test_compiled_trigonometric_maximiser_matches_the_numpy_steps():
     from noisekit.estimation.fourier import (
-        trigonometric_maximum,
         _maximise_trigonometric_numpy,
+        trigonometric_maximum,
     )
 
     rng = np.random.default_rng(3)
@@ -928,8 +928,8 @@ def test_both_extremes_from_one_grid_match_the_numpy_steps_of_b_and_minus_b():
     evaluation (``trigonometric_extremes``): each half is the numpy reference's maximiser of
     b and of -b (negation is exact, so nothing but the shared grid differs)."""
     from noisekit.estimation.fourier import (
-        trigonometric_extremes,
         _maximise_trigonometric_numpy,
+        trigonometric_extremes,
     )
 
     rng = np.random.default_rng(4)
