@@ -129,25 +129,22 @@ def test_a_damaged_cache_entry_is_recomputed_with_a_warning(tmp_path, how):
     pd.testing.assert_frame_equal(first, third)
 
 
-def test_damaged_table_files_are_refused(tmp_path):
+def test_a_sweep_table_round_trips_through_the_table_store_and_a_truncated_one_is_refused(
+        tmp_path):
+    """The sweep's own table (every column type it has) through the table store; the other
+    damages the store refuses are tested on small tables in tests/report/test_tables.py and
+    tests/reprokit/test_tables.py."""
     points = design_grid(n=(15,), time=(1e-2,), rotation=(False,))
     config = SweepConfig(realizations=1, max_samples=3)
     table = run_sweep(points, config, workers=0, progress=False)
     from noisekit.report.tables import write_table
 
     path = write_table(table, tmp_path / "t")
+    back, _ = load_table(path)
+    pd.testing.assert_frame_equal(back, table)
     data = path.read_bytes()
     path.write_bytes(data[: len(data) - 7])
     with pytest.raises(TableError, match="checksum"):
-        load_table(path)
-    path.write_bytes(data)
-    side = path.with_suffix(".json")
-    meta = json.loads(side.read_text())
-    side.write_text(json.dumps({k: v for k, v in meta.items() if k != "sha256"}))
-    with pytest.raises(TableError, match="checksum"):
-        load_table(path)
-    side.write_text("{")
-    with pytest.raises(TableError, match="not valid JSON"):
         load_table(path)
 
 

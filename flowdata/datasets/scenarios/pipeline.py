@@ -22,21 +22,11 @@ import pandas as pd
 
 from flowdata import __version__
 from flowdata.datasets.store import check_output_files
-from flowdata.vessels.straight import MU
 from reprokit.tasks import TaskStore, plain, run_tasks, task_key
 
 from .registry import SCENARIOS, plan_scenario
 from .store import SCENARIO_COLUMNS, scenario_path, write_scenario
-from .tasks import (
-    CELL_NODES,
-    CELL_PATTERN_NOTE,
-    ELLIPSE_NODES,
-    ODE_ATOL,
-    ODE_RTOL,
-    ROBOT_NODES,
-    ScenarioPlan,
-    Task,
-)
+from .tasks import ScenarioPlan, Task, numerics
 
 __all__ = ["generate_scenario", "compute_scenario", "compute_plan", "scenario_cache_key",
            "validate_scenario_options", "run_task", "CACHE_FORMAT", "MAX_WORKERS"]
@@ -123,9 +113,7 @@ def compute_plan(plan: ScenarioPlan, workers: int = 2, cache: Path | None = None
         "generator": "flowdata.scenarios",  # the format's name, not a module path
         "package_version": __version__,
         "n_phi_angles": "phi_j = 2 pi j / n_phi, vessel frame, about each body's centre",
-        "cell_pattern_note": CELL_PATTERN_NOTE, "mu_pa_s": MU,
-        "nodes": {"circle": ROBOT_NODES, "ellipse": ELLIPSE_NODES, "cell": CELL_NODES},
-        "ode": {"method": "RK45", "rtol": ODE_RTOL, "atol_um_rad": ODE_ATOL},
+        **numerics(),
         "cases": {plan.tasks[k].case: results[k]["info"] for k in range(len(plan.tasks))},
         "cache_key": scenario_cache_key(plan), "python": platform.python_version(),
         "accuracy": {"max_force_residual": float(df["force_residual"][df["free"]].max())

@@ -42,9 +42,9 @@ from flowdata.bie.shapes import cell_shape, contact_distance, ellipse_body
 from flowdata.bie.solver import balance_residuals
 from flowdata.datasets.sampling import MOTION_DT, N_PHI
 from flowdata.vessels.scene import StraightVessel, pattern, solve_scene
-from flowdata.vessels.straight import RADIUS, SolveError, spectral_tail
+from flowdata.vessels.straight import MU, RADIUS, SolveError, spectral_tail
 
-__all__ = ["ScenarioPlan", "Task", "TaskResult", "specs_to_json", "red_cell",
+__all__ = ["ScenarioPlan", "Task", "TaskResult", "specs_to_json", "red_cell", "numerics",
            "BodySpec", "solve_specs", "rows_for", "trajectory",
            "motion_pair_task", "static_task", "protocol_task", "ROBOT_NODES",
            "ELLIPSE_NODES", "CELL_NODES",
@@ -60,6 +60,15 @@ CELL_PATTERN_NOTE = ("cell rows: f_n, f_t at the cell's curve parameter t_j = 2 
                      "(shapes.CellShape; the cell is not star-shaped about its centre), not at "
                      "polar angles")
 PHI = 2.0 * np.pi * np.arange(N_PHI) / N_PHI
+
+
+def numerics() -> dict:
+    """The numerical settings every scenario task runs with, as its sidecar records them:
+    the cell rows' angle note, the viscosity (Pa s), the boundary nodes per body shape and the
+    path integrator's tolerances (um and rad)."""
+    return {"cell_pattern_note": CELL_PATTERN_NOTE, "mu_pa_s": MU,
+            "nodes": {"circle": ROBOT_NODES, "ellipse": ELLIPSE_NODES, "cell": CELL_NODES},
+            "ode": {"method": "RK45", "rtol": ODE_RTOL, "atol_um_rad": ODE_ATOL}}
 
 
 # --- bodies ---------------------------------------------------------------------------------
