@@ -242,3 +242,24 @@ def test_legendre_derivative_columns_equal_one_evaluation_per_column(fitted):
         _, r_rp, r_d = sur.derivatives(rp, d)
         assert np.array_equal(r_rp, 2.0 * sur._combine(basis[1, 0]))
         assert np.array_equal(r_d, 1.0 / 2.5 * sur._combine(basis[0, 1]))
+
+
+def test_weights_in_place_of_the_noise_give_the_same_estimates_and_are_checked(flow, fitted):
+    """``estimate(weights=w)`` with w = n / sigma^2 is ``estimate(noise_sd=sigma)`` (the
+    weights of (ML) computed by the caller), bit for bit when w is formed the same way; the
+    likelihood the estimator shares is the one it estimates with."""
+    _, _, f = _data(flow, "test")
+    f = f[:20]
+    sd = np.array([0.3, 0.2])
+    by_sd = fitted.estimate(f, noise_sd=sd)
+    by_w = fitted.estimate(f, weights=fitted.weights(sd))
+    unchecked = fitted.estimate(f, weights=fitted.weights(sd), check=False)
+    for key in by_sd:
+        assert np.array_equal(by_sd[key], by_w[key]) and np.array_equal(by_w[key],
+                                                                         unchecked[key]), key
+    assert fitted.likelihood is fitted.likelihood
+    for bad in ([1.0], [1.0, -1.0], [np.nan, 1.0], "a"):
+        with pytest.raises(ValueError, match="weights"):
+            fitted.estimate(f, weights=bad)
+    with pytest.raises(ValueError, match="noise_sd or weights"):
+        fitted.estimate(f, noise_sd=sd, weights=fitted.weights(sd))
