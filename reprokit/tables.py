@@ -6,23 +6,35 @@ and what the sidecar holds; two are in use, and neither may change a byte of wha
 writes (stored files are compared by checksum):
 
 * :data:`DATASET` (flowdata's sample set, sensitivities and scenarios): zstd parquet; the
-  sidecar is the caller's metadata plus ``schema_version``, ``file``, ``sha256``,
-  ``n_rows``, ``bytes`` and ``environment``, as JSON with sorted keys, indent 2 and a final
-  newline;
+  sidecar is the caller's metadata plus ``schema_version``, ``sidecar_version``, ``file``,
+  ``sha256``, ``n_rows``, ``bytes``, ``environment`` and ``meta_sha256``, as JSON with
+  sorted keys, indent 2 and a final newline;
 * :data:`RESULT` (noisekit's result tables): snappy parquet (pandas' default) and a CSV
-  twin; the sidecar is ``schema_version``, ``sha256``, ``rows``, ``columns``, the caller's
-  metadata (``provenance``) and ``environment``, in that order, indent 1.
+  twin; the sidecar is ``schema_version``, ``sidecar_version``, ``sha256``, ``rows``,
+  ``columns``, the caller's metadata (``provenance``), ``environment`` and ``meta_sha256``,
+  in that order, indent 1.
 
 ``environment`` is :func:`reprokit.numerical_environment`: bit-identical regeneration is to
-be expected only in an equal one. :func:`load_table` refuses, with the caller's error type
-(a ``ValueError`` subclass) and a message naming the file, a missing file or sidecar, a
-sidecar that is not a JSON object or holds another schema version, a file that fails its
-SHA-256 (truncated or altered) or cannot be read as parquet, and a table whose rows or
-columns are not those its sidecar records.
+be expected only in an equal one. ``sha256`` is the SHA-256 of the parquet file's bytes;
+``meta_sha256`` (:func:`meta_digest`) the SHA-256 of the canonical JSON (sorted keys, no
+spaces) of every other field of the sidecar, ``environment`` and ``sha256`` included, so
+that neither the data nor any recorded field (a seed, a version, a setting) can change
+unnoticed. ``sidecar_version`` is :data:`SIDECAR_VERSION` (2); a sidecar of the first
+format (no ``sidecar_version``, no ``meta_sha256``) is refused, with the fix named:
+regenerate the table, or rewrite the sidecar of a table whose fields have been checked
+with :func:`upgrade_sidecar` (the parquet file is not touched).
+
+:func:`load_table` refuses, with the caller's error type (a ``ValueError`` subclass) and a
+message naming the file, a missing file or sidecar, a sidecar that is not a JSON object,
+of another sidecar format or schema version or of another writer (``require``), a file
+that fails its SHA-256 (truncated or altered) or cannot be read as parquet, a table whose
+rows or columns are not those its sidecar records, and a sidecar whose fields fail their
+``meta_sha256`` ("sidecar fields altered").
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,10 +45,14 @@ from .environment import numerical_environment
 from .files import atomic_write, check_output_files, file_sha256, write_atomic
 
 __all__ = ["TableFormat", "DATASET", "RESULT", "StoredTable", "write_table", "load_table",
-           "read_sidecar", "check_sha256", "read_table", "check_parquet_path"]
+           "read_sidecar", "check_sha256", "read_table", "check_parquet_path",
+           "SIDECAR_VERSION", "meta_digest", "check_meta_digest", "upgrade_sidecar"]
 
 #: The caller's metadata among a format's sidecar keys.
 META = "*"
+#: The sidecar's own format: 2 adds ``sidecar_version`` and ``meta_sha256`` (the checksum
+#: of the sidecar's fields); 1, the first format, had neither.
+SIDECAR_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -52,16 +68,50 @@ class TableFormat:
     sort_keys: bool = False
     newline: bool = False
     csv: bool = False
+    name: str = ""
 
     @property
     def rows_key(self) -> str:
         return "n_rows" if "n_rows" in self.keys else "rows"
 
 
-DATASET = TableFormat("zstd", (META, "schema_version", "file", "sha256", "n_rows", "bytes",
-                               "environment"), indent=2, sort_keys=True, newline=True)
-RESULT = TableFormat("snappy", ("schema_version", "sha256", "rows", "columns", META,
-                                "environment"), indent=1, csv=True)
+    def text(self, side: dict, allow_nan: bool = True) -> bytes:
+        """The sidecar ``side`` as this format writes it (UTF-8 JSON)."""
+        text = json.dumps(side, indent=self.indent, sort_keys=self.sort_keys,
+                          allow_nan=allow_nan)
+        return (text + ("\n" if self.newline else "")).encode()
+
+
+DATASET = TableFormat("zstd", (META, "schema_version", "sidecar_version", "file", "sha256",
+                               "n_rows", "bytes", "environment", "meta_sha256"),
+                      indent=2, sort_keys=True, newline=True, name="DATASET")
+RESULT = TableFormat("snappy", ("schema_version", "sidecar_version", "sha256", "rows",
+                                "columns", META, "environment", "meta_sha256"),
+                     indent=1, csv=True, name="RESULT")
+
+
+def meta_digest(side: dict) -> str:
+    """The ``meta_sha256`` of a sidecar: hex SHA-256 of the canonical JSON (sorted keys,
+    separators without spaces, ASCII) of every field of ``side`` but ``meta_sha256``
+    itself, as the JSON text holds them (:func:`write_table` digests the parsed text)."""
+    fields = {k: v for k, v in side.items() if k != "meta_sha256"}
+    text = json.dumps(fields, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
+                      allow_nan=True)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+def check_meta_digest(side: Path, meta: dict, error: type[ValueError]) -> None:
+    """Raise ``error`` unless ``meta`` (the sidecar ``side``'s fields) holds the
+    ``meta_sha256`` of its other fields: a mismatch means an edited field."""
+    recorded = meta.get("meta_sha256")
+    if recorded is None:
+        raise error(f"{side}: the sidecar has no meta_sha256 (the checksum of its fields): "
+                    "refused")
+    digest = meta_digest(meta)
+    if digest != recorded:
+        raise error(f"{side}: sidecar fields altered: their SHA-256 {digest} is not the "
+                    f"recorded meta_sha256 {recorded} (an edited seed, version, setting or "
+                    "checksum); refused")
 
 
 @dataclass(frozen=True)
@@ -86,8 +136,8 @@ def write_table(frame: pd.DataFrame, path, fmt: TableFormat, schema_version: int
     if fmt.csv:
         atomic_write(path.with_suffix(".csv"), lambda p: frame.to_csv(p, index=False),
                      fsync=True)
-    record = {"schema_version": schema_version, "file": path.name,
-              "sha256": file_sha256(path), "n_rows": int(len(frame)),
+    record = {"schema_version": schema_version, "sidecar_version": SIDECAR_VERSION,
+              "file": path.name, "sha256": file_sha256(path), "n_rows": int(len(frame)),
               "rows": int(len(frame)), "bytes": path.stat().st_size,
               "columns": [str(c) for c in frame.columns],
               "environment": numerical_environment()}
@@ -95,11 +145,13 @@ def write_table(frame: pd.DataFrame, path, fmt: TableFormat, schema_version: int
     for k in fmt.keys:
         if k == META:
             side.update(meta or {})
-        else:
+        elif k != "meta_sha256":
             side[k] = record[k]
-    side.update({k: record[k] for k in fmt.keys if k != META})  # the record wins
-    text = json.dumps(side, indent=fmt.indent, sort_keys=fmt.sort_keys, allow_nan=allow_nan)
-    write_atomic(path.with_suffix(".json"), (text + ("\n" if fmt.newline else "")).encode())
+    side.update({k: record[k] for k in fmt.keys if k not in (META, "meta_sha256")})
+    side.pop("meta_sha256", None)  # the record wins; the fields' digest comes last
+    # digested as the JSON text holds the fields (tuples as lists, float subclasses as floats)
+    side["meta_sha256"] = meta_digest(json.loads(json.dumps(side, allow_nan=allow_nan)))
+    write_atomic(path.with_suffix(".json"), fmt.text(side, allow_nan))
     return side
 
 
@@ -157,8 +209,10 @@ def load_table(path, fmt: TableFormat, schema_version: int, error: type[ValueErr
     checking (module docstring) its sidecar: ``schema_version`` and every item of
     ``require`` must be as given, the file's SHA-256 must match (unless not ``verify``),
     the table must hold every name of ``columns`` (exactly the sidecar's ``columns`` where
-    the format records them) and the sidecar's row count. Raises ``error``; a missing file
-    is called ``what`` in the message, followed by ``hint`` (how to make it)."""
+    the format records them) and the sidecar's row count, and the sidecar's fields must
+    match their ``meta_sha256`` (checked whatever ``verify``: it costs nothing). Raises
+    ``error``; a missing file is called ``what`` in the message, followed by ``hint`` (how
+    to make it)."""
     path = Path(path)
     side = path.with_suffix(".json")
     for f, name in ((path, what), (side, f"sidecar of {path.name}")):
@@ -167,17 +221,74 @@ def load_table(path, fmt: TableFormat, schema_version: int, error: type[ValueErr
         if not f.is_file():
             raise error(f"{f} is not a regular file")
     meta = read_sidecar(side, error)
+    _check_sidecar_version(side, path, meta, fmt, error)
     for key, want in {"schema_version": schema_version, **(require or {})}.items():
         if meta.get(key) != want:
             raise error(f"{side}: {key} must be {want!r}, got {meta.get(key)!r} (a table of "
-                        "another version or writer is not read)")
+                        "another version, writer or name is not read)")
     if verify:
         check_sha256(path, meta.get("sha256"), error)
+    frame = _read_checked(path, fmt, meta, columns, error)
+    check_meta_digest(side, meta, error)
+    return StoredTable(frame, meta)
+
+
+def _read_checked(path: Path, fmt: TableFormat, meta: dict, columns, error) -> pd.DataFrame:
     frame = read_table(path, columns, meta.get(fmt.rows_key), error)
     if "columns" in fmt.keys and list(frame.columns) != meta.get("columns"):
         raise error(f"{path}: columns {list(frame.columns)}, its sidecar lists "
                     f"{meta.get('columns')!r}")
-    return StoredTable(frame, meta)
+    return frame
+
+
+def _check_sidecar_version(side: Path, path: Path, meta: dict, fmt: TableFormat,
+                           error: type[ValueError]) -> None:
+    version = meta.get("sidecar_version")
+    if version is None and "meta_sha256" not in meta:
+        call = f"reprokit.tables.upgrade_sidecar({str(path)!r}, reprokit.tables.{fmt.name})"
+        raise error(f"{side}: a sidecar of the first format (no sidecar_version, no "
+                    "meta_sha256: its fields are not covered by a checksum) is refused; "
+                    f"regenerate the table, or, once its fields are checked, run {call}")
+    if version != SIDECAR_VERSION:
+        raise error(f"{side}: sidecar_version must be {SIDECAR_VERSION}, got {version!r} (a "
+                    "sidecar of another format is not read)")
+
+
+def upgrade_sidecar(path, fmt: TableFormat, error: type[ValueError] = ValueError) -> dict:
+    """Rewrite the first-format sidecar of the stored table ``path`` in the current one
+    (``sidecar_version`` and ``meta_sha256`` added, every other field and the layout of
+    ``fmt`` kept, the parquet file untouched); returns the new sidecar's content.
+
+    The table must pass its SHA-256 and row count (and columns) first; the fields
+    themselves cannot be checked here: upgrade only a sidecar whose fields are known to be
+    those its writer recorded. A sidecar already in the current format is verified
+    (:func:`load_table`'s checks but the schema version) and returned unchanged."""
+    path = Path(path)
+    side = path.with_suffix(".json")
+    for f in (path, side):
+        if not f.is_file():
+            raise error(f"{f} is not a regular file")
+    meta = read_sidecar(side, error)
+    if meta.get("sidecar_version") is not None or "meta_sha256" in meta:
+        _check_sidecar_version(side, path, meta, fmt, error)
+        check_sha256(path, meta.get("sha256"), error)
+        _read_checked(path, fmt, meta, (), error)
+        check_meta_digest(side, meta, error)
+        return meta
+    check_sha256(path, meta.get("sha256"), error)
+    _read_checked(path, fmt, meta, (), error)
+    own = [k for k in fmt.keys if k != META]
+    new = {}
+    for k in fmt.keys:
+        if k == META:
+            new.update({m: v for m, v in meta.items() if m not in own})
+        elif k == "sidecar_version":
+            new[k] = SIDECAR_VERSION
+        elif k in meta:
+            new[k] = meta[k]
+    new["meta_sha256"] = meta_digest(new)
+    write_atomic(side, fmt.text(new))
+    return new
 
 
 def check_parquet_path(out: Path, option: str, fmt: TableFormat = DATASET) -> Path:
