@@ -170,11 +170,14 @@ def _cmd_generate(a) -> int:
     from flowdata.datasets.generate import generate, validate_options
     from flowdata.vessels.straight import PRODUCTION
 
-    out = Path(a.out) if a.out else None
+    out = Path(a.out) if a.out else a.out
     validate_options(a.samples, a.motion_pairs, a.seed, a.workers, out, PRODUCTION,
                      names={"n_samples": "--samples", "n_pairs": "--motion-pairs",
-                            "workers": "--workers", "seed": "--seed", "out": "--out"})
-    meta = generate(a.samples, a.motion_pairs, a.seed, a.workers, out, progress=not a.json)
+                            "workers": "--workers", "seed": "--seed", "out": "--out",
+                            "replace_stored": "--replace-stored"},
+                     replace_stored=a.replace_stored)
+    meta = generate(a.samples, a.motion_pairs, a.seed, a.workers, out, progress=not a.json,
+                    replace_stored=a.replace_stored)
     _emit(meta, a.json, f"wrote {meta['n_rows']} rows, sha256 {meta['sha256']}")
     return 0
 
@@ -182,9 +185,12 @@ def _cmd_generate(a) -> int:
 def _cmd_sensitivities(a) -> int:
     from flowdata.datasets.sensitivities import compute_sensitivities, validate_options
 
-    out = validate_options(a.workers, Path(a.out) if a.out else None,
-                           names={"workers": "--workers", "out": "--out"})
-    meta = compute_sensitivities(out, a.workers, progress=not a.json)
+    out = validate_options(a.workers, Path(a.out) if a.out else a.out,
+                           names={"workers": "--workers", "out": "--out",
+                                  "replace_stored": "--replace-stored"},
+                           replace_stored=a.replace_stored)
+    meta = compute_sensitivities(out, a.workers, progress=not a.json,
+                                 replace_stored=a.replace_stored)
     _emit(meta, a.json, f"wrote {meta['n_rows']} rows to {out} ({meta['bytes']} bytes), "
                         f"sha256 {meta['sha256']}")
     return 0
@@ -193,10 +199,12 @@ def _cmd_sensitivities(a) -> int:
 def _cmd_scenario(a) -> int:
     from flowdata.datasets.scenarios import generate_scenario, validate_scenario_options
 
-    validate_scenario_options(a.name, a.workers, Path(a.out) if a.out else None,
-                              names={"name": "NAME", "workers": "--workers", "out": "--out"})
+    validate_scenario_options(a.name, a.workers, Path(a.out) if a.out else a.out,
+                              names={"name": "NAME", "workers": "--workers", "out": "--out",
+                                     "replace_stored": "--replace-stored"},
+                              replace_stored=a.replace_stored)
     meta = generate_scenario(a.name, Path(a.out) if a.out else None, a.workers,
-                             progress=not a.json)
+                             progress=not a.json, replace_stored=a.replace_stored)
     _emit(meta, a.json, f"wrote scenario {a.name}: {meta['n_rows']} rows to "
                         f"{meta['file']} ({meta['bytes']} bytes), sha256 {meta['sha256']}")
     return 0
@@ -259,6 +267,14 @@ def _workers_option(parser, most: int, note: str = "") -> None:
     parser.add_argument("--workers", type=_integer(1, most), default=2,
                         help=f"worker processes, an integer in [1, {most}] (default 2; "
                              f"{note}the output does not depend on it)")
+
+
+def _replace_stored_option(parser, what: str, path: str) -> None:
+    """The ``--replace-stored`` flag of a pipeline command (default off)."""
+    parser.add_argument("--replace-stored", action="store_true",
+                        help=f"replace the package's stored {what}: --out must then be "
+                             f"{path} (default: off; an --out inside the installed package "
+                             "is refused, so stored data is replaced only on this request)")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -335,8 +351,9 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True,
                    help="output .parquet path (required; the .json sidecar and the resumable "
                         "cache go beside it; nothing is written inside the installed "
-                        "package: to refresh the stored set of a source checkout, name "
+                        "package unless --replace-stored is given with --out "
                         "flowdata/data/samples.parquet)")
+    _replace_stored_option(g, "sample set", "flowdata/data/samples.parquet")
     from flowdata.datasets.sensitivities import H_D, H_RP, MIN_STENCIL_GAP, SPLITS
 
     se = sub.add_parser(
@@ -357,8 +374,9 @@ def _parser() -> argparse.ArgumentParser:
     se.add_argument("--out", required=True,
                     help="output .parquet path (required; the .json sidecar and the "
                          "resumable cache go beside it; nothing is written inside the "
-                         "installed package: to refresh the stored table of a source "
-                         "checkout, name flowdata/data/sensitivities.parquet)")
+                         "installed package unless --replace-stored is given with --out "
+                         "flowdata/data/sensitivities.parquet)")
+    _replace_stored_option(se, "sensitivity table", "flowdata/data/sensitivities.parquet")
     _workers_option(se, MAX_WORKERS)
     from flowdata.datasets.scenarios import SCENARIOS
     from flowdata.datasets.scenarios.pipeline import MAX_WORKERS as SC_MAX_WORKERS
@@ -378,8 +396,9 @@ def _parser() -> argparse.ArgumentParser:
                          " (required)")
     sc.add_argument("--out", required=True,
                     help="output directory (required; created if missing; nothing is "
-                         "written inside the installed package: to refresh the stored "
-                         "scenarios of a source checkout, name flowdata/data/scenarios)")
+                         "written inside the installed package unless --replace-stored is "
+                         "given with --out flowdata/data/scenarios)")
+    _replace_stored_option(sc, "scenario NAME", "flowdata/data/scenarios (the folder)")
     _workers_option(sc, SC_MAX_WORKERS, "one case per worker at a time; ")
     i = sub.add_parser("info", help="summarise and verify the stored sample set",
                        description="Verify the schema version and SHA-256 of a sample set "

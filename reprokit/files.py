@@ -10,7 +10,9 @@ and pages of ``flowdata`` and ``noisekit`` write through :func:`atomic_write`.
   (UTF-8 text) on top of it;
 * :func:`file_sha256`: the hex SHA-256 of a file's bytes;
 * :func:`check_output_files` and :func:`check_output_folder`: refuse, before any work, an
-  output path that cannot be written (``ValueError`` naming the option).
+  output path that cannot be written (``ValueError`` naming the option);
+* :func:`is_inside`: whether a path lies in a folder (both resolved: symbolic links and
+  ``..`` followed), the test of an output that would land inside an installed package.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import os
 from pathlib import Path
 
 __all__ = ["atomic_write", "write_atomic", "write_text_atomic", "file_sha256",
-           "check_output_files", "check_output_folder"]
+           "check_output_files", "check_output_folder", "is_inside"]
 
 
 def atomic_write(path, write, *, fsync: bool = False) -> Path:
@@ -98,3 +100,9 @@ def check_output_folder(path, name: str = "out") -> Path:
         raise ValueError(f"{name} must be a folder; {folder} is a file")
     _check_writable_below(folder, name)
     return folder
+
+
+def is_inside(path, folder) -> bool:
+    """Whether ``path`` is ``folder`` or lies below it, both made absolute and resolved
+    (symbolic links of their existing parts followed, ``..`` removed)."""
+    return Path(path).resolve().is_relative_to(Path(folder).resolve())

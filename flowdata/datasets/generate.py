@@ -34,7 +34,7 @@ from .sampling import (
     compute_sample,
     sample_streams,
 )
-from .store import check_parquet_path, write_dataset
+from .store import GENERATOR, check_parquet_path, check_stored_target, stored_path, write_dataset
 
 __all__ = ["generate", "DEFAULT_SEED", "task_records", "cache_key", "cache_dir",
            "task_store", "EntryError", "CACHE_FORMAT", "COMPUTE_ROOTS", "MAX_SAMPLES",
@@ -87,13 +87,16 @@ def _is_records(payload) -> bool:
 
 
 def validate_options(n_samples, n_pairs, seed, workers, out, resolution,
-                     names: dict | None = None) -> Path:
+                     names: dict | None = None, *, replace_stored: bool = False) -> Path:
     """Check every generate option before anything is written; returns the output path.
 
-    ``names`` renames the options in the messages (the CLI passes its flags).
+    ``names`` renames the options in the messages (the CLI passes its flags). ``out``
+    inside the installed package is refused unless ``replace_stored``, and with it ``out``
+    must be the stored set ``flowdata/data/samples.parquet``
+    (:func:`flowdata.datasets.store.check_stored_target`).
     """
     nm = {"n_samples": "n_samples", "n_pairs": "n_pairs", "workers": "workers",
-          "seed": "seed", "out": "out", **(names or {})}
+          "seed": "seed", "out": "out", "replace_stored": "replace_stored", **(names or {})}
     for name, v, lo, hi in (("n_samples", n_samples, 1, MAX_SAMPLES),
                             ("n_pairs", n_pairs, 0, MAX_PAIRS),
                             ("workers", workers, 1, MAX_WORKERS), ("seed", seed, 0, MAX_SEED)):
@@ -106,18 +109,22 @@ def validate_options(n_samples, n_pairs, seed, workers, out, resolution,
     if out is None or not str(out).strip():
         raise ValueError(f"{o} must be the output .parquet path (nothing is written inside "
                          f"the installed package), got {out!r}")
-    return check_parquet_path(Path(out), o)
+    out = check_parquet_path(Path(out), o)
+    return check_stored_target(out, stored_path("samples.parquet"), replace_stored, option=o,
+                               flag=nm["replace_stored"], what="the stored sample set")
 
 
 def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED,
              workers: int = 2, out: Path | None = None, resolution: Resolution = PRODUCTION,
-             progress: bool = True) -> dict:
-    """Generate (or resume) the sample set; returns the metadata written.
+             progress: bool = True, *, replace_stored: bool = False) -> dict:
+    """Generate (or resume) the sample set into ``out`` (required; the package's stored set
+    only with ``replace_stored=True``); returns the metadata written.
 
     All options are checked before anything is written (ValueError naming the option).
     Damaged cache entries are recomputed with a warning (module docstring).
     """
-    out = validate_options(n_samples, n_pairs, seed, workers, out, resolution)
+    out = validate_options(n_samples, n_pairs, seed, workers, out, resolution,
+                           replace_stored=replace_stored)
     n_samples, n_pairs, seed, workers = int(n_samples), int(n_pairs), int(seed), int(workers)
     key = cache_key(n_samples, n_pairs, seed, resolution)
     n_tasks = n_samples + n_pairs
@@ -144,7 +151,7 @@ def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED
     mean_solve = float(df["solve_seconds"].mean())
     df = df[SCALAR_COLUMNS + ["fn", "ft"]].sort_values("sample_id").reset_index(drop=True)
     meta = {
-        "generator": "flowdata.generate",  # the format's name, not a module path
+        "generator": GENERATOR,  # the format's name, not a module path
         "package_version": __version__, "seed": seed,
         "n_samples": n_samples, "n_motion_pairs": n_pairs,
         "n_train": int(0.8 * n_samples), "n_test": n_samples - int(0.8 * n_samples),
@@ -165,4 +172,4 @@ def generate(n_samples: int = 1000, n_pairs: int = 100, seed: int = DEFAULT_SEED
         "workers_this_run": workers,
         "python": platform.python_version(),
     }
-    return write_dataset(df, meta, out)
+    return write_dataset(df, meta, out, replace_stored=replace_stored)

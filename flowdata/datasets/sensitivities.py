@@ -48,10 +48,12 @@ is bit-identical for any worker count and after any resume.
 
 Storage (``SCHEMA_VERSION`` = 1): ``sensitivities.parquet`` (zstd, float64) and the JSON sidecar
 ``sensitivities.json`` (schema version, SHA-256 and size of the parquet file, the sample
-set's SHA-256, steps, stencil rule, resolution, timings), both written atomically.
-``load_sensitivities`` refuses (``SensitivityError``, a ``DatasetError``) a missing, truncated,
-altered or wrong-version file, and a table whose ids or geometries differ from the stored
-sample set. Columns:
+set's SHA-256, steps, stencil rule, resolution, timings, and ``meta_sha256``, the SHA-256 of
+all these fields), both written atomically; into the package's ``flowdata/data`` only with
+``replace_stored=True`` (``--replace-stored``). ``load_sensitivities`` refuses
+(``SensitivityError``, a ``DatasetError``) a missing, truncated, altered or wrong-version
+file, a sidecar whose fields were edited or whose steps, splits or stencil counts are not the
+table's, and a table whose ids or geometries differ from the stored sample set. Columns:
 
 =========================  ====================================================================
 sample_id, split           id and split of the stored sample ("test" | "motion_t0")
@@ -92,7 +94,15 @@ from reprokit import tables
 from reprokit.tasks import EntryError, TaskStore, plain, run_tasks, task_key
 
 from .sampling import N_PHI
-from .store import DATA_DIR, DatasetError, StoredTable, check_parquet_path, write_table
+from .store import (
+    DATA_DIR,
+    DatasetError,
+    StoredTable,
+    check_parquet_path,
+    check_stored_target,
+    stored_path,
+    write_table,
+)
 
 __all__ = ["SCHEMA_VERSION", "SPLITS", "H_RP", "H_D", "MIN_STENCIL_GAP", "DEFAULT_PATH",
            "SensitivityError", "SensitivitySet", "pattern_sensitivities", "stencil_y_c",
@@ -342,9 +352,13 @@ def _select(samples: pd.DataFrame, sample_ids) -> pd.DataFrame:
     return pool[pool["sample_id"].isin([int(i) for i in ids])]
 
 
-def validate_options(workers, out, names: dict | None = None) -> Path:
-    """Check the workers count and the output path before anything is written."""
-    nm = {"workers": "workers", "out": "out", **(names or {})}
+def validate_options(workers, out, names: dict | None = None, *,
+                     replace_stored: bool = False) -> Path:
+    """Check the workers count and the output path before anything is written: ``out``
+    inside the installed package is refused unless ``replace_stored``, and with it ``out``
+    must be the stored table ``flowdata/data/sensitivities.parquet``."""
+    nm = {"workers": "workers", "out": "out", "replace_stored": "replace_stored",
+          **(names or {})}
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) \
             or not 1 <= workers <= MAX_WORKERS:
         raise ValueError(f"{nm['workers']} must be an integer in [1, {MAX_WORKERS}], "
@@ -353,22 +367,26 @@ def validate_options(workers, out, names: dict | None = None) -> Path:
     if out is None or not str(out).strip():
         raise ValueError(f"{o} must be the output .parquet path (nothing is written inside "
                          f"the installed package), got {out!r}")
-    return check_parquet_path(Path(out), o)
+    out = check_parquet_path(Path(out), o)
+    return check_stored_target(out, stored_path("sensitivities.parquet"), replace_stored,
+                               option=o, flag=nm["replace_stored"],
+                               what="the stored sensitivity table")
 
 
 def compute_sensitivities(out: str | Path | None = None, workers: int = 2, *,
                           sample_ids=None, h_rp: float = H_RP, h_d: float = H_D,
                           resolution: Resolution = PRODUCTION,
                           samples_path: str | Path | None = None,
-                          progress: bool = True) -> dict:
-    """Compute (or resume) the sensitivity table of the stored sample set; returns its
+                          progress: bool = True, replace_stored: bool = False) -> dict:
+    """Compute (or resume) the sensitivity table of the stored sample set into ``out``
+    (required; the package's stored table only with ``replace_stored=True``); returns its
     metadata. ``sample_ids``: a subset of the SPLITS' ids (default: all of them).
 
     All options are checked before anything is written (ValueError naming the option).
     """
     from .samples import load
 
-    out = validate_options(workers, out)
+    out = validate_options(workers, out, replace_stored=replace_stored)
     _check_steps(h_rp, h_d)
     if not isinstance(resolution, Resolution):
         raise ValueError(f"resolution must be a flowdata.Resolution, got {resolution!r}")
@@ -426,13 +444,15 @@ def compute_sensitivities(out: str | Path | None = None, workers: int = 2, *,
         "wall_seconds_this_run": elapsed, "computed_this_run": len(todo),
         "workers_this_run": int(workers), "python": platform.python_version(),
     }
-    return write_sensitivities(df, meta, out)
+    return write_sensitivities(df, meta, out, replace_stored=replace_stored)
 
 
-def write_sensitivities(df: pd.DataFrame, meta: dict, path: Path) -> dict:
+def write_sensitivities(df: pd.DataFrame, meta: dict, path: Path, *,
+                        replace_stored: bool = False) -> dict:
     """Write the table and its sidecar atomically (strict JSON); returns the metadata
-    written."""
-    return write_table(df, meta, path, SCHEMA_VERSION, allow_nan=False)
+    written. A path inside the installed package only with ``replace_stored``."""
+    return write_table(df, meta, path, SCHEMA_VERSION, allow_nan=False,
+                       replace_stored=replace_stored)
 
 
 # --------------------------------------------------------------------------- loader
@@ -456,14 +476,34 @@ class SensitivitySet(StoredTable):
         return {c: np.asarray(r[c], dtype=float) for c in ARRAY_COLUMNS}
 
 
+def _check_settings(side: Path, df: pd.DataFrame, meta: dict) -> None:
+    """The sidecar's steps, splits and stencil counts against the table's columns."""
+    for key, col in (("h_rp", "h_rp"), ("h_d_um", "h_d")):
+        steps = sorted(set(df[col].astype(float)))
+        if key not in meta or (steps and steps != [meta[key]]):
+            raise SensitivityError(f"{side}: {key} = {meta.get(key)!r}, the table's {col} "
+                                   f"column holds {steps[:3]} (the sidecar does not describe "
+                                   "this table)")
+    if meta.get("splits") != list(SPLITS):
+        raise SensitivityError(f"{side}: splits {meta.get('splits')!r}, expected "
+                               f"{list(SPLITS)}")
+    counts = {f"{c}={v}": int(n) for c in ("stencil_rp", "stencil_d")
+              for v, n in df[c].value_counts().items()}
+    if "n_stencil" in meta and meta["n_stencil"] != counts:
+        raise SensitivityError(f"{side}: n_stencil {meta['n_stencil']!r}, the table holds "
+                               f"{counts}")
+
+
 def load_sensitivities(path: str | Path | None = None,
                        samples_path: str | Path | None = None) -> SensitivitySet:
     """Load and verify the sensitivity table (default ``flowdata/data/sensitivities.parquet``).
 
     Raises ``SensitivityError`` (a ``DatasetError``, a ValueError) if either file is missing,
     the sidecar is not a JSON object of schema version SCHEMA_VERSION, the parquet file fails
-    its SHA-256 (truncated or altered), columns, row count or array lengths are wrong, or the
-    table does not belong to the stored sample set (``samples_path``, default the package's):
+    its SHA-256 (truncated or altered) or the sidecar's fields their ``meta_sha256``, columns,
+    row count or array lengths are wrong, the sidecar's steps (``h_rp``, ``h_d_um``), splits
+    or stencil counts are not the table's, or the table does not belong to the stored
+    sample set (``samples_path``, default the package's):
     its SHA-256, and every row's sample id, split, u, d, y_c and rp must match, and a complete
     table must hold exactly the ids of the splits SPLITS.
     """
@@ -479,6 +519,7 @@ def load_sensitivities(path: str | Path | None = None,
     n_phi = meta.get("n_phi")
     if n_phi != N_PHI:
         raise SensitivityError(f"{side}: n_phi {n_phi!r}, expected {N_PHI}")
+    _check_settings(side, df, meta)
     for c in ARRAY_COLUMNS:
         try:
             ok = all(len(a) == N_PHI and np.isfinite(np.asarray(a, dtype=float)).all()

@@ -2,9 +2,12 @@
 ``{"error": ...}`` with --json), strict JSON, the --points guard, plot --out."""
 
 import math
+import shutil
 
+import pandas as pd
 import pytest
 
+import flowdata
 import flowdata.vessels.straight as V
 from flowdata.cli import POINTS_LIMIT, main
 from flowdata.datasets.generate import generate
@@ -122,3 +125,134 @@ def test_info_refuses_a_damaged_set_in_one_line(capsys, tiny_set, tmp_path):
 def test_usage_errors_are_one_line(capsys):
     fails(capsys, ["solve", "--diameter", "6", "--u", "1"], "--yc")
     fails(capsys, ["frobnicate"], "invalid choice")
+
+
+# ------------------------------------------------- the stored data, replaced only on request
+
+def _snapshot(folder):
+    """Every file under ``folder`` (hidden caches included) and the SHA-256 of its bytes."""
+    from reprokit.files import file_sha256
+
+    return {str(p.relative_to(folder)): file_sha256(p) if p.is_file() else "dir"
+            for p in sorted(folder.rglob("*"))}
+
+
+@pytest.fixture
+def no_work(monkeypatch):
+    """Any pipeline that starts its tasks fails the test (and writes nothing more)."""
+    import flowdata.datasets.generate as G
+    import flowdata.datasets.scenarios.pipeline as P
+    import flowdata.datasets.sensitivities as SE
+
+    def refuse(*a, **k):
+        raise AssertionError("the work started: the output was not refused first")
+
+    for module in (G, SE, P):
+        monkeypatch.setattr(module, "run_tasks", refuse)
+
+
+STORED_COMMANDS = {
+    "generate": (["generate", "--samples", "1", "--motion-pairs", "0", "--workers", "1"],
+                 "samples.parquet", "the stored sample set"),
+    "sensitivities": (["sensitivities", "--workers", "1"], "sensitivities.parquet",
+                      "the stored sensitivity table"),
+    "scenario": (["scenario", "ellipse", "--workers", "1"], "scenarios",
+                 "the folder of the stored scenarios"),
+}
+
+
+@pytest.mark.parametrize("command", list(STORED_COMMANDS))
+def test_out_at_the_stored_path_is_refused_without_replace_stored(capsys, no_work, command):
+    """The issue's BAD case (`generate --out ''` and a default --out replaced the stored
+    set): --out at the package's stored path, or anywhere inside the package, is refused in
+    one line naming --replace-stored, and no byte of the stored data changes."""
+    from flowdata.datasets.store import DATA_DIR, PACKAGE_DIR
+
+    argv, stored, what = STORED_COMMANDS[command]
+    before = _snapshot(DATA_DIR)
+    err = fails(capsys, argv + ["--out", str(DATA_DIR / stored)], "--replace-stored")
+    assert what in err and "replaced only on request" in err
+    inside = PACKAGE_DIR / ("x.parquet" if command != "scenario" else "x")
+    err = fails(capsys, argv + ["--out", str(inside)], "inside the installed package")
+    assert "--replace-stored" in err
+    fails(capsys, argv + ["--out", ""], "--out must be the output")
+    assert _snapshot(DATA_DIR) == before
+    assert not (PACKAGE_DIR / "x").exists() and not (PACKAGE_DIR / "x.parquet").exists()
+
+
+@pytest.mark.parametrize("command", list(STORED_COMMANDS))
+def test_replace_stored_with_another_out_is_refused(capsys, no_work, tmp_path, command):
+    from flowdata.datasets.store import DATA_DIR
+
+    argv, stored, what = STORED_COMMANDS[command]
+    other = tmp_path / ("s.parquet" if command != "scenario" else "o")
+    before = _snapshot(DATA_DIR)
+    err = fails(capsys, argv + ["--out", str(other), "--replace-stored"],
+                "with --replace-stored, --out must be")
+    assert what in err and str(DATA_DIR / stored) in err
+    if command != "scenario":  # another stored table is not this command's to replace
+        wrong = "sensitivities.parquet" if command == "generate" else "samples.parquet"
+        fails(capsys, argv + ["--out", str(DATA_DIR / wrong), "--replace-stored"],
+              "with --replace-stored, --out must be")
+    assert _snapshot(DATA_DIR) == before and list(tmp_path.iterdir()) == []
+
+
+def test_replace_stored_replaces_a_copy_of_the_data_folder(capsys, tmp_path, monkeypatch):
+    """With --replace-stored the stored set is replaced: here that of a temporary copy of
+    the package's data folder (the store's DATA_DIR pointed at it), with the cheapest run
+    (one geometry); the real stored files are untouched."""
+    import flowdata.datasets.store as store
+    from flowdata.datasets.scenarios.pipeline import validate_scenario_options
+    from flowdata.datasets.sensitivities import validate_options
+
+    real = _snapshot(store.DATA_DIR)
+    copy = tmp_path / "flowdata"
+    shutil.copytree(store.DATA_DIR, copy / "data")
+    monkeypatch.setattr(store, "PACKAGE_DIR", copy)
+    monkeypatch.setattr(store, "DATA_DIR", copy / "data")
+    target = copy / "data" / "samples.parquet"
+    fails(capsys, ["generate", "--samples", "1", "--motion-pairs", "0", "--out", str(target)],
+          "--replace-stored")
+    assert main(["generate", "--samples", "1", "--motion-pairs", "0", "--workers", "1",
+                 "--out", str(target), "--replace-stored", "--json"]) == 0
+    meta = strict_json(capsys.readouterr().out)
+    s = flowdata.load(target)
+    assert len(s.table) == 1 == meta["n_rows"] and s.meta["sha256"] == meta["sha256"]
+    assert s.meta["meta_sha256"] == meta["meta_sha256"]
+    # the other pipelines accept their stored path of the copy with the flag (checks only)
+    assert validate_options(1, copy / "data" / "sensitivities.parquet",
+                            replace_stored=True) == copy / "data" / "sensitivities.parquet"
+    assert validate_scenario_options("ellipse", 1, copy / "data" / "scenarios",
+                                     replace_stored=True) == copy / "data" / "scenarios"
+    monkeypatch.undo()
+    assert _snapshot(store.DATA_DIR) == real
+
+
+def test_the_api_writes_no_stored_table_by_default(tmp_path, no_work):
+    from flowdata.datasets.sensitivities import compute_sensitivities, write_sensitivities
+    from flowdata.datasets.store import DATA_DIR, write_dataset
+
+    before = _snapshot(DATA_DIR)
+    frame = pd.DataFrame({"a": [1.0]})
+    for call, match in (
+            (lambda: generate(1, 0, workers=1, progress=False), "out must be the output"),
+            (lambda: generate(1, 0, workers=1, out=DATA_DIR / "samples.parquet",
+                              progress=False), "replace_stored"),
+            (lambda: generate(1, 0, workers=1, out=tmp_path / "s.parquet", progress=False,
+                              replace_stored=1), "replace_stored must be True or False"),
+            (lambda: compute_sensitivities(workers=1, progress=False), "out must be"),
+            (lambda: compute_sensitivities(DATA_DIR / "sensitivities.parquet", 1,
+                                           progress=False), "replace_stored"),
+            (lambda: write_dataset(frame, {}, DATA_DIR / "samples.parquet"), "replace_stored"),
+            (lambda: write_sensitivities(frame, {}, DATA_DIR / "x.parquet"), "replace_stored")):
+        with pytest.raises(ValueError, match=match):
+            call()
+    assert _snapshot(DATA_DIR) == before and list(tmp_path.iterdir()) == []
+
+
+def test_help_documents_replace_stored_and_its_default(capsys):
+    for command in STORED_COMMANDS:
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        out = " ".join(capsys.readouterr().out.split())
+        assert "--replace-stored" in out and "(default: off;" in out

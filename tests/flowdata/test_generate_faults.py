@@ -30,6 +30,7 @@ from flowdata.datasets.generate import (
     task_store,
 )
 from flowdata.datasets.store import DatasetError
+from reprokit.tables import meta_digest
 from tests.flowdata._shared import CHEAP
 
 KILL_SEED = 20261215
@@ -293,12 +294,17 @@ def test_load_refuses_damaged_parquet_and_sidecar(reference, tmp_path):
     for edit, match in ((lambda m: m.pop("sha256"), "SHA-256"),
                         (lambda m: m.update(sha256="0" * 64), "SHA-256"),
                         (lambda m: m.update(n_rows=m["n_rows"] + 1), "rows"),
-                        (lambda m: m.update(n_phi=719), "n_phi"),
+                        (lambda m: m.update(n_phi=719), "sidecar fields altered"),
+                        (lambda m: m.update(seed=1), "sidecar fields altered"),
                         (lambda m: m.update(schema_version="1"), "schema_version")):
         m = dict(meta)
         edit(m)
         side.write_text(json.dumps(m))
         refused(match)
+    # re-signed (a matching meta_sha256), a wrong n_phi is still refused by the arrays
+    side.write_text(json.dumps({**meta, "n_phi": 719,
+                                "meta_sha256": meta_digest({**meta, "n_phi": 719})}))
+    refused("n_phi")
     # a consistent checksum over a table that lost rows is still refused (row count)
     df = pd.read_parquet(p).iloc[:-1]
     df.to_parquet(p, engine="pyarrow", compression="zstd", index=False)

@@ -4,6 +4,7 @@ cases, and the ``flowdata scenario`` CLI's errors."""
 
 import json
 import math
+import shutil
 import warnings
 
 import numpy as np
@@ -15,6 +16,7 @@ from flowdata.datasets import scenarios as S
 from flowdata.datasets.scenarios import tasks as T
 from flowdata.datasets.scenarios.store import (
     SCENARIO_COLUMNS,
+    SCENARIO_DIR,
     SCENARIO_SCHEMA_VERSION,
     ScenarioError,
     read_scenario,
@@ -79,6 +81,70 @@ def test_store_refuses_wrong_version_and_altered_files(tmp_path):
         read_scenario("demo", tmp_path)
     with pytest.raises(ValueError, match="lacks columns"):
         write_scenario(_table().drop(columns=["omega"]), {}, "demo", tmp_path)
+
+
+def _resign(side, change):
+    """Edit a sidecar's fields and give it a matching meta_sha256 (a forged sidecar: only
+    the checks of the fields against the table can see it)."""
+    from reprokit.tables import DATASET, meta_digest
+
+    meta = json.loads(side.read_text())
+    change(meta)
+    meta["meta_sha256"] = meta_digest(meta)
+    side.write_bytes(DATASET.text(meta))
+
+
+def test_a_scenario_stored_under_another_name_is_refused(tmp_path):
+    """The issue's case: the cells files copied over ellipse.parquet/.json were read as the
+    ellipse. Now the sidecar's scenario must be the name asked for, the table's scenario
+    column too (under a forged sidecar), and the sidecar's row count the table's."""
+    for suffix in (".parquet", ".json"):
+        shutil.copy(SCENARIO_DIR / f"cells{suffix}", tmp_path / f"ellipse{suffix}")
+    with pytest.raises(ScenarioError, match="scenario must be 'ellipse', got 'cells'") as exc:
+        read_scenario("ellipse", tmp_path)
+    assert "ellipse.json" in str(exc.value) and "\n" not in str(exc.value)
+    _resign(tmp_path / "ellipse.json", lambda m: m.update(scenario="ellipse"))
+    with pytest.raises(ScenarioError, match="rows of scenario 'cells' in the table of "
+                                            "scenario 'ellipse'"):
+        read_scenario("ellipse", tmp_path)
+    for suffix in (".parquet", ".json"):
+        shutil.copy(SCENARIO_DIR / f"cells{suffix}", tmp_path / f"cells{suffix}")
+    read_scenario("cells", tmp_path)
+    _resign(tmp_path / "cells.json", lambda m: m.update(n_rows=m["n_rows"] + 1))
+    with pytest.raises(ScenarioError, match="rows, its sidecar says 9"):
+        read_scenario("cells", tmp_path)
+
+
+@pytest.mark.parametrize("edit", [
+    lambda m: m.update(package_version="0.0.1"),
+    lambda m: m["choices"].update(position="elsewhere"),
+    lambda m: m.update(scenario="cells"),
+], ids=["package_version", "choices", "scenario"])
+def test_edited_scenario_sidecar_fields_are_refused(tmp_path, edit):
+    for suffix in (".parquet", ".json"):
+        shutil.copy(SCENARIO_DIR / f"ellipse{suffix}", tmp_path / f"ellipse{suffix}")
+    side = tmp_path / "ellipse.json"
+    meta = json.loads(side.read_text())
+    edit(meta)
+    side.write_text(json.dumps(meta))
+    with pytest.raises(ScenarioError, match="sidecar fields altered|scenario must be"):
+        read_scenario("ellipse", tmp_path)
+
+
+def test_write_scenario_needs_a_folder_and_writes_the_package_only_on_request(tmp_path):
+    before = {p.name: p.read_bytes() for p in SCENARIO_DIR.iterdir() if p.is_file()}
+    with pytest.raises(ValueError, match="folder must be the output folder"):
+        write_scenario(_table(), {"description": "demo"}, "demo")
+    with pytest.raises(ValueError, match="inside the installed package.*replace_stored"):
+        write_scenario(_table(), {"description": "demo"}, "demo", SCENARIO_DIR)
+    with pytest.raises(ValueError, match="replace_stored must be True or False"):
+        write_scenario(_table(), {"description": "demo"}, "demo", tmp_path,
+                       replace_stored="no")
+    with pytest.raises(ValueError, match="with replace_stored, path must be in the package"):
+        write_scenario(_table(), {"description": "demo"}, "demo", tmp_path,
+                       replace_stored=True)
+    assert {p.name: p.read_bytes() for p in SCENARIO_DIR.iterdir() if p.is_file()} == before
+    assert list(tmp_path.iterdir()) == []
 
 
 def _tiny_plan():
@@ -225,5 +291,5 @@ def test_cli_scenario_help_names_every_option(capsys):
     assert exc.value.code == 0
     out = " ".join(capsys.readouterr().out.split())
     for text in ("NAME", "--out", "required", "installed package", "--workers", "default 2",
-                 "--json", *STORED):
+                 "--json", "--replace-stored", "default: off", *STORED):
         assert text in out

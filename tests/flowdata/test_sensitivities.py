@@ -96,6 +96,35 @@ def test_loader_refuses_wrong_version_altered_truncated_and_foreign(tiny, tmp_pa
         load_sensitivities(p)
 
 
+@pytest.mark.parametrize("edit, resigned", [
+    (lambda m: m.update(h_rp=2 * m["h_rp"]), "h_rp = 0.00125, the table's h_rp column"),
+    (lambda m: m.update(h_d_um=0.1), "h_d_um = 0.1, the table's h_d column"),
+    (lambda m: m.update(n_stencil={"stencil_rp=central": 300}), "n_stencil"),
+    (lambda m: m.update(splits=["test"]), "splits"),
+    (lambda m: m.update(package_version="9.9"), None),
+], ids=["h_rp", "h_d", "n_stencil", "splits", "package_version"])
+def test_edited_sidecar_settings_are_refused(tiny, tmp_path, edit, resigned):
+    """An edited step (the issue's h_rp case) or version is refused by the sidecar's own
+    checksum; re-signed by hand, a step, split or stencil count that is not the table's is
+    still refused by the settings' check."""
+    from reprokit.tables import DATASET, meta_digest
+
+    p = _copy(tiny[0], tmp_path)
+    side = p.with_suffix(".json")
+    meta = json.loads(side.read_text())
+    edit(meta)
+    side.write_bytes(DATASET.text(meta))
+    with pytest.raises(SensitivityError, match="sidecar fields altered"):
+        load_sensitivities(p)
+    meta["meta_sha256"] = meta_digest(meta)
+    side.write_bytes(DATASET.text(meta))
+    if resigned is None:
+        load_sensitivities(p)  # a version field is covered by the checksum alone
+    else:
+        with pytest.raises(SensitivityError, match=resigned):
+            load_sensitivities(p)
+
+
 def test_stored_table_matches_fresh_central_difference():
     s = load_sensitivities()
     assert len(s.table) == 300 and s.meta["complete"]

@@ -154,3 +154,68 @@ def test_stored_rows_are_reproduced_by_regeneration():
         if same_environment(s.meta.get("environment")):
             for c in ("vx", "vy", "omega", "fn", "ft"):
                 np.testing.assert_array_equal(rec[c], row[c])
+
+
+# ------------------------------------------------------- sidecar fields and counts (issue 20)
+
+def _copy(src, dst):
+    shutil.copy(src, dst)
+    shutil.copy(src.with_suffix(".json"), dst.with_suffix(".json"))
+    return dst
+
+
+def _edit_sidecar(p, change, resign=False):
+    from reprokit.tables import DATASET, meta_digest
+
+    side = p.with_suffix(".json")
+    meta = json.loads(side.read_text())
+    change(meta)
+    if resign:  # a matching meta_sha256: only the counts' check can see the edit
+        meta["meta_sha256"] = meta_digest(meta)
+    side.write_bytes(DATASET.text(meta))
+
+
+@pytest.mark.parametrize("edit", [
+    lambda m: m.update(seed=m["seed"] + 1),
+    lambda m: m.update(package_version="0.0.9"),
+    lambda m: m.update(n_samples=5),
+    lambda m: m["resolution"].update(n_robot=128),
+    lambda m: m["environment"]["packages"].update(numpy="1.0"),
+], ids=["seed", "package_version", "n_samples", "resolution", "environment"])
+def test_edited_sidecar_fields_are_refused_by_load_and_info(tiny, tmp_path, capsys, edit):
+    """The issue's case: an edited seed, version or n_samples was reported with "checksum
+    verified"; now the sidecar's own checksum refuses it, in the loader and in `info`."""
+    p = _copy(tiny[0], tmp_path / "s.parquet")
+    flowdata.load(p)
+    _edit_sidecar(p, edit)
+    with pytest.raises(DatasetError, match="sidecar fields altered"):
+        flowdata.load(p)
+    assert main(["info", "--path", str(p)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "sidecar fields altered" in err[0]
+
+
+@pytest.mark.parametrize("key, value, held", [
+    ("n_samples", 5, 4), ("n_motion_pairs", 3, 1), ("n_train", 4, 3), ("n_test", 0, 1)])
+def test_counts_that_disagree_with_the_table_are_refused(tiny, tmp_path, key, value, held):
+    """Even under a matching meta_sha256 (a sidecar re-signed by hand), the counts must be
+    the table's: n_samples = train + test rows, n_motion_pairs = motion_t0 rows."""
+    p = _copy(tiny[0], tmp_path / "s.parquet")
+    _edit_sidecar(p, lambda m: m.update({key: value}), resign=True)
+    with pytest.raises(DatasetError, match=f"says {key} = {value}, the table holds {held}"):
+        flowdata.load(p)
+
+
+def test_the_committed_sample_set_with_an_edited_sidecar_is_refused(tmp_path):
+    """The stored set (1,200 rows) with n_samples edited to 5, or its seed edited."""
+    p = _copy(flowdata.datasets.samples.DEFAULT_PATH, tmp_path / "samples.parquet")
+    assert len(flowdata.load(p).table) == 1200
+    good = p.with_suffix(".json").read_bytes()
+    for edit in (lambda m: m.update(n_samples=5), lambda m: m.update(seed=1)):
+        _edit_sidecar(p, edit)
+        with pytest.raises(DatasetError, match="sidecar fields altered"):
+            flowdata.load(p, verify=False)
+        p.with_suffix(".json").write_bytes(good)
+    _edit_sidecar(p, lambda m: m.update(n_samples=5), resign=True)
+    with pytest.raises(DatasetError, match="n_samples = 5, the table holds 1000"):
+        flowdata.load(p, verify=False)

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from flowdata import __version__
-from flowdata.datasets.store import check_output_files
+from flowdata.datasets.store import check_output_files, check_stored_target, stored_path
 from reprokit.tasks import TaskStore, plain, run_tasks, task_key
 
 from .registry import SCENARIOS, plan_scenario
@@ -63,9 +63,13 @@ def _is_result(payload) -> bool:
     return isinstance(payload, dict) and "rows" in payload
 
 
-def validate_scenario_options(name, workers, out, names: dict | None = None) -> Path:
-    """Check every option before anything is written; returns the output folder."""
-    nm = {"name": "name", "workers": "workers", "out": "out", **(names or {})}
+def validate_scenario_options(name, workers, out, names: dict | None = None, *,
+                              replace_stored: bool = False) -> Path:
+    """Check every option before anything is written; returns the output folder. A folder
+    inside the installed package is refused unless ``replace_stored``, and with it the
+    folder must be the package's stored scenarios, ``flowdata/data/scenarios``."""
+    nm = {"name": "name", "workers": "workers", "out": "out",
+          "replace_stored": "replace_stored", **(names or {})}
     if not isinstance(name, str) or name not in SCENARIOS:
         raise ValueError(f"{nm['name']} must be one of {', '.join(sorted(SCENARIOS))}, "
                          f"got {name!r}")
@@ -80,6 +84,8 @@ def validate_scenario_options(name, workers, out, names: dict | None = None) -> 
     if folder.exists() and not folder.is_dir():
         raise ValueError(f"{nm['out']} {str(folder)!r} exists and is not a directory")
     target = scenario_path(name, folder)
+    check_stored_target(folder, stored_path("scenarios"), replace_stored, option=nm["out"],
+                        flag=nm["replace_stored"], what="the folder of the stored scenarios")
     check_output_files((target, target.with_suffix(".json")), folder, nm["out"])
     return folder
 
@@ -129,13 +135,15 @@ def compute_plan(plan: ScenarioPlan, workers: int = 2, cache: Path | None = None
 
 
 def generate_scenario(name: str, out: Path | None = None, workers: int = 2,
-                      progress: bool = True) -> dict:
+                      progress: bool = True, *, replace_stored: bool = False) -> dict:
     """Compute (or resume) scenario ``name`` and write it to the folder ``out`` (required:
-    nothing is written inside the installed package); returns the sidecar's content."""
-    folder = validate_scenario_options(name, workers, out)
+    nothing is written inside the installed package; its stored scenarios,
+    ``flowdata/data/scenarios``, only with ``replace_stored=True``); returns the sidecar's
+    content."""
+    folder = validate_scenario_options(name, workers, out, replace_stored=replace_stored)
     folder.mkdir(parents=True, exist_ok=True)
     plan = plan_scenario(name)
     key = scenario_cache_key(plan)
     cache = folder / f".scenario-{name}-{key[:16]}"
     df, meta = compute_plan(plan, workers, cache, progress)
-    return write_scenario(df, meta, name, folder)
+    return write_scenario(df, meta, name, folder, replace_stored=replace_stored)

@@ -31,7 +31,14 @@ fn, ft                 list<float64> of length n_phi: f_n, f_t (Pa) at the polar
 
 Sidecar: ``schema_version``, ``scenario``, ``sha256``, ``n_rows``, ``n_phi``, ``bytes``,
 ``file``, ``description`` and ``choices`` (every geometry choice, with the reason), plus
-whatever the scenario adds (for the curved vessel: the wall polylines).
+whatever the scenario adds (for the curved vessel: the wall polylines), and ``meta_sha256``,
+the SHA-256 of all these fields (:mod:`reprokit.tables`).
+
+A scenario is read under its own name only: ``read_scenario(name)`` refuses a sidecar whose
+``scenario`` is another one (say the cells files copied over ``ellipse.parquet``), and a
+table whose ``scenario`` column names another. Nothing is written into the package's
+``SCENARIO_DIR`` unless asked (``replace_stored=True``, ``flowdata scenario NAME --out
+flowdata/data/scenarios --replace-stored``).
 """
 
 from __future__ import annotations
@@ -41,7 +48,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from flowdata.datasets.store import DATA_DIR, write_table
+from flowdata.datasets.store import DATA_DIR, stored_path, write_table
 from reprokit import tables
 
 __all__ = ["SCENARIO_SCHEMA_VERSION", "SCENARIO_DIR", "SCENARIO_COLUMNS", "ScenarioError",
@@ -66,9 +73,16 @@ def scenario_path(name: str, folder: Path | None = None) -> Path:
     return Path(SCENARIO_DIR if folder is None else folder) / f"{name}.parquet"
 
 
-def write_scenario(df: pd.DataFrame, meta: dict, name: str, folder: Path | None = None) -> dict:
-    """Validate the table's columns, then write table and sidecar atomically; returns the
-    sidecar's content."""
+def write_scenario(df: pd.DataFrame, meta: dict, name: str, folder: Path | None = None, *,
+                   replace_stored: bool = False) -> dict:
+    """Validate the table's columns, then write table and sidecar atomically into ``folder``
+    (required: the package's ``SCENARIO_DIR``, or ``folder=None`` for it, only with
+    ``replace_stored=True``); returns the sidecar's content."""
+    if folder is None and replace_stored is not True:
+        raise ValueError("folder must be the output folder of the scenario (None, the "
+                         "package's stored scenarios, is written only with "
+                         "replace_stored=True)")
+    folder = stored_path("scenarios") if folder is None else folder
     missing = [c for c in SCENARIO_COLUMNS + ["fn", "ft"] if c not in df.columns]
     if missing:
         raise ValueError(f"scenario table lacks columns {missing}")
@@ -76,18 +90,26 @@ def write_scenario(df: pd.DataFrame, meta: dict, name: str, folder: Path | None 
     if len(n_phi) != 1:
         raise ValueError(f"stress arrays of unequal lengths {sorted(n_phi)}")
     return write_table(df, {**meta, "scenario": name, "n_phi": int(n_phi.pop())},
-                       scenario_path(name, folder), SCENARIO_SCHEMA_VERSION, allow_nan=False)
+                       scenario_path(name, folder), SCENARIO_SCHEMA_VERSION, allow_nan=False,
+                       replace_stored=replace_stored)
 
 
 def read_scenario(name: str, folder: Path | None = None,
                   verify: bool = True) -> tuple[pd.DataFrame, dict]:
-    """Read and validate scenario ``name``: sidecar present and of this schema version,
-    checksum, row count, columns and stress-array lengths. Raises ScenarioError."""
+    """Read and validate scenario ``name``: sidecar present, of this schema version and of
+    this scenario (``scenario`` = ``name``), checksums of the data and of the sidecar's
+    fields, row count, columns, the table's ``scenario`` column and stress-array lengths.
+    Raises ScenarioError."""
     path = scenario_path(name, folder)
     stored = tables.load_table(path, tables.DATASET, SCENARIO_SCHEMA_VERSION, ScenarioError,
                                columns=SCENARIO_COLUMNS + ["fn", "ft"], verify=verify,
-                               what="scenario file", hint=f"; run `flowdata scenario {name}`")
+                               require={"scenario": name}, what="scenario file",
+                               hint=f"; run `flowdata scenario {name}`")
     df, meta = stored.table, stored.meta
+    others = sorted(set(df["scenario"].astype(str)) - {name})
+    if others:
+        raise ScenarioError(f"{path}: rows of scenario {others[0]!r} in the table of "
+                            f"scenario {name!r}")
     lens = np.concatenate([df["fn"].map(len).to_numpy(), df["ft"].map(len).to_numpy()])
     if not np.all(lens == meta.get("n_phi")):
         raise ScenarioError(f"{path}: stress arrays do not all have n_phi = {meta.get('n_phi')}")
