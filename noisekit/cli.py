@@ -352,12 +352,30 @@ def _print_table(rec: dict) -> None:
         print(f"{key:<{width}}  {text}")
 
 
+def _check_outside_packages(out, option: str = "--out") -> None:
+    """Refuse an output folder inside an installed package (noisekit, flowdata, reprokit):
+    noisekit writes nothing there, and flowdata's stored data is replaced only by its own
+    commands, on request (``--replace-stored``)."""
+    import flowdata
+    import reprokit
+    from reprokit.files import is_inside
+
+    for init in (__file__, flowdata.__file__, reprokit.__file__):
+        package = Path(init).resolve().parent
+        if is_inside(out, package):
+            raise ValueError(f"{option} {str(out)!r} is inside the installed package "
+                             f"{package}: noisekit writes nothing there (flowdata's stored "
+                             "data is replaced only by `flowdata ... --replace-stored`); "
+                             "choose a folder outside it")
+
+
 def check_args(args) -> None:
     """Check every option of the command before any work or write (raises ValueError)."""
     from reprokit.files import check_output_folder
 
     if getattr(args, "out", None) is not None:
         check_output_folder(args.out, "--out")
+        _check_outside_packages(args.out)
     if getattr(args, "seed", None) is not None:
         require_seed("--seed", args.seed)
     if args.command in ("snr", "simulate", "finite-time"):
@@ -379,6 +397,8 @@ def check_args(args) -> None:
                cheaper="use fewer replicates (the default 1000 gives standard errors to 2 %)")
     elif args.command in ("design", "report"):
         _check_sweep(args)
+        if args.command == "report":
+            _check_scenario_files(None)
     elif args.command == "scenarios":
         require_count("--realizations", args.realizations, 1)
         _guard(args, f"--realizations {args.realizations}",
@@ -387,6 +407,19 @@ def check_args(args) -> None:
         if args.data is not None and not Path(args.data).is_dir():
             raise ValueError(f"--data must be a folder of stored scenarios; {args.data} is not "
                              "a folder")
+        _check_scenario_files(args.data, "--data: ")
+
+
+def _check_scenario_files(folder, option: str = "") -> None:
+    """Every stored scenario present in ``folder`` read and verified before any work (about
+    0.5 s for the five): a damaged or altered file, or another scenario's under this name,
+    is refused in one line (an absent one is reported as missing by the command)."""
+    from .study.scenarios import check_stored_scenarios
+
+    try:
+        check_stored_scenarios(folder)
+    except ValueError as exc:
+        raise ValueError(f"{option}stored scenario refused: {exc}") from None
 
 
 #: Seconds per noise realization of the scenario spreads (all scenarios, two averaging
@@ -603,7 +636,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "--out: print the speed and angular-velocity errors beside the paper's "
                     "and write nothing. With --out: also the noise spreads, and write "
                     "generalizations.md, its figures (figures/) and tables there. A scenario "
-                    "whose stored file is missing is reported, not an error.")
+                    "whose stored files are absent is reported, not an error; one whose files "
+                    "are there but refused (damaged, sidecar fields altered, another "
+                    "scenario's files under its name) is an error, before any work.")
     c.add_argument("--out", default=None,
                    help="folder for generalizations.md, figures/ and the generalizations_* "
                         "tables (default: none, print the comparison only)")

@@ -157,3 +157,23 @@ def test_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "unreachable" in err
+
+
+@pytest.mark.parametrize("argv", [
+    ["finite-time"], ["reproduce", "--bootstrap", "0"],
+    ["design", "--n", "15", "--time", "1e-2", "--realizations", "1", "--workers", "1"],
+    ["scenarios"], ["report", "--workers", "1"],
+])
+@pytest.mark.parametrize("package", ["noisekit", "flowdata/data", "reprokit"])
+def test_out_inside_an_installed_package_is_refused(tmp_path, capsys, argv, package):
+    """No noisekit command writes inside the installed packages (flowdata's stored data is
+    replaced only by flowdata, on request): refused in one line before any work."""
+    import flowdata.datasets.store as store
+
+    root = Path(__file__).resolve().parents[1]
+    folder = root / package / "i20-out"
+    before = sorted(p.name for p in store.DATA_DIR.iterdir())
+    assert main([*argv, "--out", str(folder)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--out" in err[0] and "inside the installed package" in err[0]
+    assert not folder.exists() and sorted(p.name for p in store.DATA_DIR.iterdir()) == before

@@ -96,7 +96,8 @@ __all__ = ["SCENARIOS", "STATIC_SCENARIOS", "MAGNITUDE_FACTOR", "CORRELATION_THR
            "scenario_readings", "ellipse_radius", "ellipse_support", "body_axes",
            "estimate_scenario", "curved_series", "extrapolation_weights",
            "noise_amplification", "locomotion_analysis", "noise_spread", "run_scenarios",
-           "ScenarioResult", "load_scenario"]
+           "ScenarioResult", "load_scenario", "scenario_files_present",
+           "check_stored_scenarios"]
 
 SCENARIOS = ("ellipse", "cells", "group", "locomotion", "curved")
 STATIC_SCENARIOS = ("ellipse", "cells", "group")
@@ -698,6 +699,24 @@ class ScenarioResult:
     missing: str | None = None
 
 
+def scenario_files_present(name: str, folder=None) -> bool:
+    """Whether the table or the sidecar of stored scenario ``name`` is in ``folder``."""
+    from flowdata.datasets.scenarios.store import scenario_path
+
+    path = scenario_path(name, folder)
+    return path.exists() or path.with_suffix(".json").exists()
+
+
+def check_stored_scenarios(folder=None, names=SCENARIOS) -> list[str]:
+    """Read every stored scenario of ``names`` whose files are in ``folder`` (default
+    flowdata's), before any work: raises ``flowdata.ScenarioError`` (a ValueError) for the
+    first one refused; returns the names present."""
+    present = [n for n in names if scenario_files_present(n, folder)]
+    for name in present:
+        load_scenario(name, folder)
+    return present
+
+
 def load_scenario(name: str, folder=None):
     """(table, sidecar) of a stored scenario through ``flowdata.datasets.scenarios.store``."""
     from flowdata.datasets.scenarios.store import read_scenario
@@ -712,17 +731,22 @@ def run_scenarios(folder=None, est: ScenarioEstimators | None = None, *, names=S
                   noise: bool = True, realizations: int = NOISE_REALIZATIONS, seed: int = 0,
                   curved_noise_times=CURVED_NOISE_TIMES) -> dict[str, ScenarioResult]:
     """Every scenario from the stored data in ``folder`` (default flowdata's); a scenario
-    whose file is missing or damaged gets ``missing`` set instead of failing."""
+    whose files are absent (neither its table nor its sidecar) gets ``missing`` set instead
+    of failing. One whose files are there but refused (damaged, altered, of another version
+    or another scenario's, e.g. the cells files copied over the ellipse's) raises
+    ``flowdata.ScenarioError``: a refused file is never taken for a missing one."""
     from flowdata.datasets.scenarios.store import ScenarioError
 
     est = est if est is not None else fit_scenario_estimators()
     out = {}
     for name in names:
-        try:
-            df, meta = load_scenario(name, folder)
-        except ScenarioError as exc:
-            out[name] = ScenarioResult(name, missing=str(exc))
-            continue
+        if not scenario_files_present(name, folder):
+            try:
+                load_scenario(name, folder)  # the reader's own "not found" message
+            except ScenarioError as exc:
+                out[name] = ScenarioResult(name, missing=str(exc))
+                continue
+        df, meta = load_scenario(name, folder)
         res = ScenarioResult(name, meta=meta, data=df)
         if name == "locomotion":
             res.locomotion = locomotion_analysis(df, est)

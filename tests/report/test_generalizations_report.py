@@ -111,6 +111,29 @@ def test_cli_refuses_in_one_line_and_writes_nothing(tmp_path, args, word):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]
 
 
+def test_cli_refuses_a_scenario_stored_under_another_name(tmp_path):
+    """The issue's case: the cells files copied over ellipse.parquet/.json were compared as
+    the ellipse. Now `noisekit scenarios --data` refuses them in one line, exit 2, before
+    any work, and writes nothing (an absent scenario is still only reported missing)."""
+    import shutil
+
+    from flowdata import ScenarioError
+    from flowdata.datasets.scenarios.store import SCENARIO_DIR
+
+    data = tmp_path / "data"
+    data.mkdir()
+    for suffix in (".parquet", ".json"):
+        shutil.copy(SCENARIO_DIR / f"cells{suffix}", data / f"ellipse{suffix}")
+    r = _cli(["--data", str(data), "--out", str(tmp_path / "o")], tmp_path)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--data" in lines[0]
+    assert "scenario must be 'ellipse', got 'cells'" in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data"]
+    with pytest.raises(ScenarioError, match="scenario must be 'ellipse'"):
+        sc.run_scenarios(data, est=object(), names=("cells", "ellipse"), noise=False)
+
+
 def test_cli_query_json_writes_nothing(tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
