@@ -165,11 +165,20 @@ def test_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys):
     ["scenarios"], ["report", "--workers", "1"],
 ])
 @pytest.mark.parametrize("package", ["noisekit", "flowdata/data", "reprokit"])
-def test_out_inside_an_installed_package_is_refused(tmp_path, capsys, argv, package):
+def test_out_inside_an_installed_package_is_refused(tmp_path, capsys, monkeypatch, argv,
+                                                    package):
     """No noisekit command writes inside the installed packages (flowdata's stored data is
-    replaced only by flowdata, on request): refused in one line before any work."""
+    replaced only by flowdata, on request): refused in one line before any work (a command
+    that starts its work fails the test instead of writing)."""
     import flowdata.datasets.store as store
+    import noisekit.cli as cli
 
+    def started(args):
+        raise AssertionError(f"{args.command} started: --out was not refused first")
+
+    for name in ("cmd_finite_time", "cmd_reproduce", "cmd_design", "cmd_scenarios",
+                 "cmd_report"):
+        monkeypatch.setattr(cli, name, started)
     root = Path(__file__).resolve().parents[1]
     folder = root / package / "i20-out"
     before = sorted(p.name for p in store.DATA_DIR.iterdir())

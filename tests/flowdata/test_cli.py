@@ -139,16 +139,19 @@ def _snapshot(folder):
 
 @pytest.fixture
 def no_work(monkeypatch):
-    """Any pipeline that starts its tasks fails the test (and writes nothing more)."""
+    """Any pipeline that starts its tasks, and any table write, fails the test (and writes
+    nothing more): a broken check cannot touch the stored data."""
     import flowdata.datasets.generate as G
     import flowdata.datasets.scenarios.pipeline as P
     import flowdata.datasets.sensitivities as SE
+    import reprokit.tables
 
     def refuse(*a, **k):
         raise AssertionError("the work started: the output was not refused first")
 
     for module in (G, SE, P):
         monkeypatch.setattr(module, "run_tasks", refuse)
+    monkeypatch.setattr(reprokit.tables, "write_table", refuse)
 
 
 STORED_COMMANDS = {

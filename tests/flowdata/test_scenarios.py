@@ -131,7 +131,14 @@ def test_edited_scenario_sidecar_fields_are_refused(tmp_path, edit):
         read_scenario("ellipse", tmp_path)
 
 
-def test_write_scenario_needs_a_folder_and_writes_the_package_only_on_request(tmp_path):
+def test_write_scenario_needs_a_folder_and_writes_the_package_only_on_request(tmp_path,
+                                                                              monkeypatch):
+    import reprokit.tables
+
+    def written(*a, **k):  # a refusal that failed writes nothing: it fails the test
+        raise AssertionError("write_scenario wrote a table it should have refused")
+
+    monkeypatch.setattr(reprokit.tables, "write_table", written)
     before = {p.name: p.read_bytes() for p in SCENARIO_DIR.iterdir() if p.is_file()}
     with pytest.raises(ValueError, match="folder must be the output folder"):
         write_scenario(_table(), {"description": "demo"}, "demo")
