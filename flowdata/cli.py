@@ -7,7 +7,10 @@ Bad input, unreadable or unwritable files and exhausted memory (ValueError, OSEr
 MemoryError, and argument errors) end in one line ``flowdata: error: ...`` on stderr and
 exit status 2; with ``--json`` the same message is also printed on stdout as
 ``{"error": ...}``. JSON output never contains NaN or Infinity (``allow_nan=False``); a
-non-finite solver result is an error, never printed.
+non-finite solver result is an error, never printed. ``generate``, ``sensitivities`` and
+``scenario`` need ``--out`` and refuse one inside the installed package unless
+``--replace-stored`` (default off) is given, and then ``--out`` must be the command's stored
+file (``flowdata/data/samples.parquet``, ``sensitivities.parquet``, ``scenarios/``).
 """
 
 from __future__ import annotations

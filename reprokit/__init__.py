@@ -8,7 +8,8 @@
   entries, spawned single-thread workers, Dask), with :mod:`reprokit.fingerprint`, the code
   fingerprint of its keys (syntax trees without docstrings, found through the imports);
 * :mod:`reprokit.tables`: the one store of tables for both packages (a parquet file and a
-  JSON sidecar with its SHA-256, verified when loaded), in flowdata's and noisekit's
+  JSON sidecar with its SHA-256 and the SHA-256 of the sidecar's own fields, both verified
+  when loaded), in flowdata's and noisekit's
   formats, on :mod:`reprokit.files`: atomic writes, SHA-256 of files and output paths
   checked before any work;
 * :mod:`reprokit.paths`: the per-user cache folder, where nothing else says where to write.
