@@ -11,7 +11,13 @@
   JSON sidecar with its SHA-256, verified when loaded), in flowdata's and noisekit's
   formats, on :mod:`reprokit.files`: atomic writes, SHA-256 of files and output paths
   checked before any work;
-* :mod:`reprokit.paths`: the per-user cache folder, where nothing else says where to write.
+* :mod:`reprokit.paths`: the per-user cache folder, where nothing else says where to write;
+* :mod:`reprokit.signals`: Ctrl-C and SIGTERM stop a run in about a second, keeping what is
+  done (:class:`~reprokit.signals.Interrupted` says what), and worker processes end with
+  their parent;
+* :mod:`reprokit.cli`: what both command lines share: the frame of their ``main`` (one line
+  and exit status 130 or 143 on an interruption, a closed stdout ends quietly) and a parser
+  that reads ``-1e3`` as a number.
 
 It imports nothing of ``flowdata`` or ``noisekit`` (``tests/test_layers.py``).
 """

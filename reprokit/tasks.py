@@ -27,7 +27,9 @@ so a record read back from the cache is bit-identical to a fresh one.
   process. An optional tqdm progress bar.
 
 Records are written by the process that computed them, so a run killed midway keeps every
-finished task, and the next run resumes.
+finished task, and the next run resumes. Ctrl-C or SIGTERM (:mod:`reprokit.signals`) stops a
+run at once: the workers are ended, not waited for, and :func:`run_tasks` raises
+:class:`reprokit.signals.Interrupted` saying how many tasks are done and kept.
 """
 
 from __future__ import annotations
@@ -45,10 +47,12 @@ import numpy as np
 
 from .files import write_atomic
 from .fingerprint import code_fingerprint, import_closure
+from .signals import ignore_sigint, interrupted, sigint_blocked, signals_ignored
 
 __all__ = ["EntryError", "TaskStore", "task_key", "plain", "encode_record", "run_tasks",
            "worker_pool", "submit_task", "single_threaded_workers", "THREAD_VARS",
-           "check_scheduler", "SCHEDULER_SCHEMES", "CONNECT_TIMEOUT"]
+           "check_scheduler", "SCHEDULER_SCHEMES", "CONNECT_TIMEOUT", "kept_entries",
+           "interrupted_run"]
 
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 SCHEDULER_SCHEMES = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
@@ -237,10 +241,13 @@ PARENT_POLL = 1.0
 
 
 def _exit_with_parent(parent: int) -> None:
-    """Pool initializer: a daemon thread ends this worker once its parent is gone (the
-    worker is then re-parented, so ``os.getppid()`` changes)."""
+    """Pool initializer: ignore Ctrl-C (it reaches the whole process group; the parent
+    decides, and ends its workers), and a daemon thread ends this worker once its parent is
+    gone (the worker is then re-parented, so ``os.getppid()`` changes)."""
     import threading
     import time
+
+    ignore_sigint()
 
     def watch():
         while os.getppid() == parent:
@@ -248,6 +255,28 @@ def _exit_with_parent(parent: int) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
+def _pool_class():
+    from concurrent.futures import ProcessPoolExecutor
+
+    class WorkerPool(ProcessPoolExecutor):
+        """A process pool whose workers start with SIGINT blocked (their initializer then
+        ignores it) and that can end its workers at once (:meth:`end_workers`)."""
+
+        def submit(self, fn, /, *args, **kwargs):
+            with sigint_blocked():  # the pool starts a worker here, at a submit
+                return super().submit(fn, *args, **kwargs)
+
+        def end_workers(self) -> None:
+            """SIGKILL every worker (a task in progress is lost, its entry not written)."""
+            for proc in list((self._processes or {}).values()):
+                try:
+                    proc.kill()
+                except (OSError, ValueError):  # already gone, or closed
+                    pass
+
+    return WorkerPool
 
 
 @contextmanager
@@ -258,25 +287,35 @@ def worker_pool(workers: int):
     Spawned, not forked, so a worker starts from a clean interpreter whatever threads this
     process runs; one BLAS thread, because the tasks are small matrix work for which a
     threaded BLAS on top of process parallelism only oversubscribes the cores. On an error
-    (or Ctrl-C) the queued tasks are cancelled before the pool is shut down. A worker whose
-    parent is gone (killed, by SIGKILL too) ends itself within ``PARENT_POLL`` seconds
-    instead of computing for nobody.
+    the queued tasks are cancelled and the running ones finish (and store their entries)
+    before the pool is shut down. On Ctrl-C or SIGTERM (a ``KeyboardInterrupt``) the workers
+    are ended at once (SIGKILL; what they stored is kept; the workers themselves ignore the
+    Ctrl-C that a terminal sends to the whole process group). A worker whose parent is gone
+    (killed, by SIGKILL too) ends itself within ``PARENT_POLL`` seconds instead of computing
+    for nobody.
     """
     import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
 
     # the pool starts its processes at the first submit, not here: the thread variables stay
     # set for the pool's whole life (measured: unset by then, the results changed in the
     # last bits)
     with single_threaded_workers():
-        pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=mp.get_context("spawn"),
-                                   initializer=_exit_with_parent, initargs=(os.getpid(),))
+        pool = _pool_class()(max_workers=int(workers), mp_context=mp.get_context("spawn"),
+                             initializer=_exit_with_parent, initargs=(os.getpid(),))
         try:
-            yield pool
-        except BaseException:
-            pool.shutdown(wait=True, cancel_futures=True)
+            try:
+                yield pool
+            except KeyboardInterrupt:
+                raise
+            except BaseException:
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
+            pool.shutdown(wait=True)
+        except KeyboardInterrupt:
+            with signals_ignored():  # a second Ctrl-C does not cut the cleanup short
+                pool.end_workers()
+                pool.shutdown(wait=True, cancel_futures=True)
             raise
-        pool.shutdown(wait=True)
 
 
 def _execute(func, args, store: TaskStore | None, ident, encode) -> bytes:
@@ -345,7 +384,9 @@ def run_tasks(func: Callable, tasks: Sequence, *, store: TaskStore | None = None
     a stored entry of the wrong shape; ``prepare(todo) -> {ident: args}``: argument
     replacements computed in this process for the tasks left to run (once connected).
     Tasks are idents in submission order; a failed task cancels the others and raises its
-    exception. A dead worker raises ChildProcessError saying how much is cached.
+    exception. A dead worker raises ChildProcessError saying how much is cached. Ctrl-C or
+    SIGTERM (a ``KeyboardInterrupt``) ends the workers at once and raises
+    :class:`reprokit.signals.Interrupted` saying how many of the tasks are done and kept.
     """
     tasks = [(ident, tuple(args)) for ident, args in tasks]
     records: dict = {}
@@ -356,26 +397,52 @@ def run_tasks(func: Callable, tasks: Sequence, *, store: TaskStore | None = None
             records, todo = store.load(todo, check)
     if not todo:
         return records
-    client, own = (None, False) if scheduler is None else _connect(scheduler)
     try:
-        args = dict(tasks)
-        if prepare is not None:
-            args.update(prepare(list(todo)))
-        work = [(i, args[i]) for i in todo]
-        if client is not None:
-            _run_dask(client, func, work, store, encode, records, progress, desc, unit)
-        elif pool is None and workers == 0:
-            with _bar(len(work), progress, desc, unit) as bar:
-                for i, a in work:
-                    records[i] = json.loads(_execute(func, a, store, i, encode))
-                    bar.update()
-        else:
-            _run_pool(func, work, store, encode, records, min(workers, len(work)), progress,
-                      desc, unit, pool)
-    finally:
-        if own:
-            client.close()
+        client, own = (None, False) if scheduler is None else _connect(scheduler)
+        try:
+            args = dict(tasks)
+            if prepare is not None:
+                args.update(prepare(list(todo)))
+            work = [(i, args[i]) for i in todo]
+            if client is not None:
+                _run_dask(client, func, work, store, encode, records, progress, desc, unit)
+            elif pool is None and workers == 0:
+                with _bar(len(work), progress, desc, unit) as bar:
+                    for i, a in work:
+                        records[i] = json.loads(_execute(func, a, store, i, encode))
+                        bar.update()
+            else:
+                _run_pool(func, work, store, encode, records, min(workers, len(work)),
+                          progress, desc, unit, pool)
+        finally:
+            if own:
+                client.close()
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: say what is kept
+        raise interrupted_run(exc, store, [i for i, _ in tasks], len(records), unit) from None
     return records
+
+
+def kept_entries(store: TaskStore, idents: Iterable) -> int:
+    """How many of ``idents`` have an entry in ``store`` (entries are written atomically,
+    so one that exists is whole; :meth:`TaskStore.load` checks it when it is read)."""
+    return sum(os.path.lexists(store.path(i)) for i in idents)
+
+
+def _plural(unit: str) -> str:
+    return unit[:-1] + "ies" if unit.endswith("y") else unit + "s"
+
+
+def interrupted_run(exc: BaseException, store: TaskStore | None, idents: Sequence,
+                    done: int = 0, unit: str = "task"):
+    """The :class:`reprokit.signals.Interrupted` of a run of the tasks ``idents`` stopped by
+    ``exc``: how many have an entry in ``store`` (a rerun resumes from them), or, without a
+    store, how many were ``done`` (nothing is kept)."""
+    units = _plural(unit)
+    if store is None:
+        return interrupted(exc, f"{done} of {len(idents)} {units} were done, none kept (no "
+                                "cache)")
+    return interrupted(exc, f"{kept_entries(store, idents)} of {len(idents)} {units} done "
+                            f"and kept in {store.folder}", resumable=True)
 
 
 def _run_pool(func, work, store, encode, records, workers, progress, desc, unit,

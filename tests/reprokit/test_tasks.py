@@ -2,6 +2,8 @@
 end (in process, a pool of spawned processes)."""
 
 import json
+import os
+import time
 import warnings
 
 import numpy as np
@@ -201,3 +203,136 @@ def test_workers_end_when_their_parent_is_killed(tmp_path):
     for w in alive:  # pragma: no cover - clean up after a failure
         os.kill(w, signal.SIGKILL)
     assert alive == [], f"workers {alive} outlived their killed parent"
+
+
+# --- signals (issue 20, item 3) ---------------------------------------------------------------
+
+_SIGNAL_SCRIPT = """
+import sys, time
+from reprokit.cli import run_command
+from reprokit.tasks import TaskStore, run_tasks
+
+
+def nap(k, seconds):
+    time.sleep(seconds)
+    return {"k": k}
+
+
+def body():
+    import __main__  # the workers find nap in this script, imported as __mp_main__
+    store = TaskStore(sys.argv[1], "test-v1", "k" * 64)
+    run_tasks(__main__.nap, [(k, (k, 0 if k < 2 else 600)) for k in range(4)], store=store,
+              workers=3)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_command(body, "tasks"))
+"""
+
+
+def quick(k: int, seconds: float) -> dict:
+    return {"k": k}
+
+
+@pytest.mark.parametrize("signum, to_group", [
+    pytest.param(2, True, id="ctrl-c"), pytest.param(2, False, id="sigint-to-parent"),
+    pytest.param(15, False, id="sigterm"), pytest.param(15, True, id="sigterm-to-group")])
+def test_a_signal_ends_the_run_and_its_workers_and_keeps_the_finished_tasks(tmp_path, signum,
+                                                                            to_group):
+    """Two quick tasks and two of 10 minutes on three workers (one of them idle at the end,
+    where a Ctrl-C used to give its traceback): once the quick ones are stored,
+    Ctrl-C (SIGINT to the whole process group, as a terminal sends it), SIGINT or SIGTERM
+    to the parent, or SIGTERM to the group ends the parent and its workers within a few
+    seconds (they used to run on, and Ctrl-C printed tracebacks of KeyboardInterrupt,
+    BrokenPipeError or "pop from an empty deque"), with one line saying what is kept and
+    exit status 128 + the signal; a rerun finds both entries and runs only the other two."""
+    from tests import _signals as sig
+
+    if not sig.HAS_PROC:
+        pytest.skip("needs Linux /proc")
+    script = tmp_path / "run.py"
+    script.write_text(_SIGNAL_SCRIPT)
+    folder = tmp_path / "c"
+    proc = sig.start([script, folder], tmp_path)
+    store = TaskStore(folder, "test-v1", "k" * 64)
+    sig.wait_until(proc, lambda: store.path(0).exists() and store.path(1).exists()
+                   and len(sig.workers(proc.pid)) == 3, 120, "the two quick tasks")
+    time.sleep(0.5)
+    assert all(sig.ignores(w, 2) for w in sig.workers(proc.pid))  # the parent decides
+    rc, seconds, _, err, running = sig.interrupt(proc, signum, to_group)
+    assert len(running) == 3
+    assert rc == 128 + signum
+    name = "Ctrl-C" if signum == 2 else "SIGTERM"
+    assert sig.one_line(err, "tasks: ") == (
+        f"tasks: interrupted ({name}): 2 of 4 tasks done and kept in {folder}; rerun to "
+        "resume")
+    assert sorted(p.name for p in folder.iterdir()) == ["task_00000.json", "task_00001.json"]
+    todo = []
+    again = run_tasks(quick, [(k, (k, 0)) for k in range(4)], store=store,
+                      prepare=lambda t: todo.extend(t) or {})
+    assert todo == [2, 3] and again == {k: {"k": k} for k in range(4)}
+
+
+def test_interrupted_says_what_is_kept():
+    from reprokit.signals import Interrupted, exit_status, interrupted
+
+    assert str(Interrupted()) == "interrupted (Ctrl-C)"
+    exc = interrupted(KeyboardInterrupt(), "3 of 12 designs done and kept in c", True)
+    assert str(exc) == "interrupted (Ctrl-C): 3 of 12 designs done and kept in c; rerun to resume"
+    assert exit_status(exc) == 130 and exit_status(KeyboardInterrupt()) == 130
+    term = interrupted(Interrupted(signum=15), "x")
+    assert str(term) == "interrupted (SIGTERM): x" and exit_status(term) == 143
+    assert interrupted(term) is term
+
+
+_CALLBACK_SCRIPT = """
+import ctypes, sys, time
+from pathlib import Path
+from reprokit.cli import run_command
+
+CMP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int))
+
+
+def slow(a, b):  # Python called back from C, as llvmlite calls numba's compiler
+    t = time.perf_counter()
+    while time.perf_counter() - t < 0.002:
+        pass
+    return a[0] - b[0]
+
+
+def body():
+    values = (ctypes.c_int * 300)(*range(300, 0, -1))
+    Path(sys.argv[1]).touch()
+    ctypes.CDLL(None).qsort(values, 300, 4, CMP(slow))  # a few seconds of callbacks
+    Path(sys.argv[2]).touch()
+    while True:  # ordinary Python work after the C call
+        sum(range(1000))
+
+
+if __name__ == "__main__":
+    sys.exit(run_command(body, "callback"))
+"""
+
+
+def test_a_stop_dropped_inside_a_c_callback_is_raised_again(tmp_path):
+    """SIGTERM during C code that calls back into Python: the exception raised in the
+    callback is dropped by ctypes (it used to print "Exception ignored on calling ctypes
+    callback function" and the work went on: a stop during numba's compiler was lost); now
+    it is raised again once the C call returns, quietly, and the command stops."""
+    from tests import _signals as sig
+
+    if not sig.HAS_PROC:
+        pytest.skip("needs Linux /proc")
+    script, sorting, sorted_ = tmp_path / "cb.py", tmp_path / "sorting", tmp_path / "sorted"
+    script.write_text(_CALLBACK_SCRIPT)
+    proc = sig.start([script, sorting, sorted_], tmp_path)
+    try:
+        sig.wait_until(proc, sorting.exists, 60, "the C call")
+        time.sleep(0.3)
+        os.kill(proc.pid, 15)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        sig.kill_group(proc)
+    assert sorted_.exists(), "the C call returned"
+    assert proc.returncode == 143 and err == "callback: interrupted (SIGTERM)\n", err
