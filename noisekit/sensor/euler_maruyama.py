@@ -23,7 +23,10 @@ Parallelism and reproducibility. Oscillators are grouped in fixed blocks of
 ``BLOCK_SIZE``; block b draws from its own ``numpy.random.Generator`` spawned from the seed
 (``SeedSequence.spawn``). Blocks run in parallel under numba's ``prange``, each block
 sequentially on one thread, so the readings depend on the seed alone, never on the thread
-count.
+count. The kernel runs in calls of at most ``CALL_STEPS`` steps per block, each block's
+oscillators carried across calls with their state (the same draws in the same order, the
+same arithmetic: bit-identical readings for any cut), so that Ctrl-C and SIGTERM, handled by
+Python between two calls, stop a run of any length within a fraction of a second.
 """
 
 from __future__ import annotations
@@ -61,6 +64,11 @@ MIN_STEPS = 1000
 #: Conservative single-thread speed of the kernel, steps per second per oscillator step
 #: (measured 1.7e8, reports/benchmarks.md); used only to estimate the cost of a run.
 STEPS_PER_SECOND = 1.0e8
+
+#: Most steps that one call of the kernel takes per block of oscillators (about 0.1-0.3 s
+#: per call at the kernel's speed): between calls, Ctrl-C and SIGTERM take effect. The
+#: readings do not depend on it.
+CALL_STEPS = 20_000_000
 
 
 def variance_bias(osc: Oscillator, dt: float) -> float:
@@ -126,32 +134,44 @@ def check_dt(osc: Oscillator, dt: float, max_bias: float = 0.05) -> float:
 
 
 @numba.njit(nogil=True, cache=True)
-def _integrate(rng, alpha, times, n_steps, dt, gamma, w2, noise, v_sd, x_sd, from_eq, out):
-    """EM over one block: alpha (nb, K) on times (K+1 if K == 1 else K,).
+def _advance(rng, alpha, times, n_steps, dt, gamma, w2, noise, v_sd, x_sd, from_eq, budget,
+             cursor, state, out):
+    """EM over one block, at most ``budget`` steps from where ``cursor`` and ``state`` left it:
+    alpha (nb, K) on times (K+1 if K == 1 else K,).
 
-    Writes the final (A, V, X) of oscillator i to out[i, 0:3].
+    The block's oscillators run one after the other, each over its ``n_steps`` steps, as one
+    uninterrupted call would run them: the same draws from ``rng`` in the same order and the
+    same arithmetic, so cutting the work into calls leaves the readings bit-identical.
+    ``cursor`` = (oscillator, its next step, its stress segment j) and ``state`` = (A, V, X,
+    slope) carry an oscillator across calls (step 0: not started). Writes the final (A, V, X)
+    of oscillator i to out[i, 0:3].
     """
     nb, k = alpha.shape
-    for i in range(nb):
+    i, n, j = cursor[0], cursor[1], cursor[2]
+    acc, v, x, slope = state[0], state[1], state[2], state[3]
+    while i < nb and budget > 0:
         a = alpha[i, 0]
-        if from_eq:
-            v = v_sd * rng.standard_normal()
-            x = a / w2 + x_sd * rng.standard_normal()
-        else:
-            v = 0.0
-            x = 0.0
-        acc = 0.0
+        if n == 0:
+            if from_eq:
+                v = v_sd * rng.standard_normal()
+                x = a / w2 + x_sd * rng.standard_normal()
+            else:
+                v = 0.0
+                x = 0.0
+            acc = 0.0
+            if k > 1:
+                j = 0
+                slope = (alpha[i, 1] - alpha[i, 0]) / (times[1] - times[0])
+        stop = min(n_steps, n + budget)
         if k == 1:
-            for _ in range(n_steps):
+            for _ in range(n, stop):
                 dv = (a - gamma * v - w2 * x) * dt + noise * rng.standard_normal()
                 acc += x * dt
                 x += v * dt
                 v += dv
         else:
-            j = 0
-            slope = (alpha[i, 1] - alpha[i, 0]) / (times[1] - times[0])
-            for n in range(n_steps):
-                t = n * dt
+            for m in range(n, stop):
+                t = m * dt
                 while j < k - 2 and t >= times[j + 1]:
                     j += 1
                     slope = (alpha[i, j + 1] - alpha[i, j]) / (times[j + 1] - times[j])
@@ -160,21 +180,29 @@ def _integrate(rng, alpha, times, n_steps, dt, gamma, w2, noise, v_sd, x_sd, fro
                 acc += x * dt
                 x += v * dt
                 v += dv
-        out[i, 0] = acc
-        out[i, 1] = v
-        out[i, 2] = x
+        budget -= stop - n
+        n = stop
+        if n == n_steps:
+            out[i, 0] = acc
+            out[i, 1] = v
+            out[i, 2] = x
+            i += 1
+            n = 0
+    cursor[0], cursor[1], cursor[2] = i, n, j
+    state[0], state[1], state[2], state[3] = acc, v, x, slope
 
 
 @numba.njit(parallel=True, cache=True)
-def _integrate_blocks(rngs, alpha, times, n_steps, dt, gamma, w2, noise, v_sd, x_sd, from_eq,
-                      block, out):
+def _advance_blocks(rngs, alpha, times, n_steps, dt, gamma, w2, noise, v_sd, x_sd, from_eq,
+                    block, budget, cursors, states, out):
+    """:func:`_advance` on every block of a group (block b: rows b*block...), in parallel."""
     n_blocks = len(rngs)
     for ib in numba.prange(n_blocks):
         b = np.int64(ib)  # prange indices are unsigned; typed-list indexing wants int64
         lo = b * block
         hi = min(lo + block, alpha.shape[0])
-        _integrate(rngs[b], alpha[lo:hi], times, n_steps, dt, gamma, w2, noise, v_sd, x_sd,
-                   from_eq, out[lo:hi])
+        _advance(rngs[b], alpha[lo:hi], times, n_steps, dt, gamma, w2, noise, v_sd, x_sd,
+                 from_eq, budget, cursors[b], states[b], out[lo:hi])
 
 
 def block_generators(seed, n_blocks: int) -> list[np.random.Generator]:
@@ -244,15 +272,24 @@ def simulate_em(
     args = (history.times, n_steps, dt, osc.gamma, osc.omega2, osc.sigma * math.sqrt(dt),
             v_sd, x_sd, start == "equilibrium", BLOCK_SIZE)
     try:
-        # Chunks of whole blocks only serve the progress bar: each block keeps its stream.
-        chunk = n_blocks if not progress else max(numba.get_num_threads(), -(-n_blocks // 100))
+        # Groups of whole blocks, each advanced by at most CALL_STEPS steps per call: a call
+        # takes a fraction of a second, and Python runs its signal handlers between calls,
+        # so Ctrl-C stops a run of any length at once. Each block keeps its stream and its
+        # order of draws, so the readings do not depend on the cuts (nor on the threads).
+        per_block = BLOCK_SIZE * n_steps
+        group = numba.get_num_threads() * max(1, CALL_STEPS // per_block)
         with tqdm(total=history.batch, unit="osc", disable=not progress, leave=False) as bar:
-            for first in range(0, n_blocks, chunk):
-                last = min(first + chunk, n_blocks)
+            for first in range(0, n_blocks, group):
+                last = min(first + group, n_blocks)
                 lo, hi = first * BLOCK_SIZE, min(last * BLOCK_SIZE, history.batch)
                 streams = numba.typed.List(generators[first:last])
-                _integrate_blocks(streams, alpha[lo:hi], *args, out[lo:hi])
-                bar.update(hi - lo)
+                cursors = np.zeros((last - first, 3), dtype=np.int64)
+                states = np.zeros((last - first, 4))
+                for _ in range(-(-min(per_block, (hi - lo) * n_steps) // CALL_STEPS)):
+                    before = int(cursors[:, 0].sum())
+                    _advance_blocks(streams, alpha[lo:hi], *args, CALL_STEPS, cursors, states,
+                                    out[lo:hi])
+                    bar.update(int(cursors[:, 0].sum()) - before)
     finally:
         numba.set_num_threads(previous)
     displacement = out[:, 0] / history.duration
