@@ -7,7 +7,10 @@ Bad input, unreadable or unwritable files and exhausted memory (ValueError, OSEr
 MemoryError, and argument errors) end in one line ``flowdata: error: ...`` on stderr and
 exit status 2; with ``--json`` the same message is also printed on stdout as
 ``{"error": ...}``. JSON output never contains NaN or Infinity (``allow_nan=False``); a
-non-finite solver result is an error, never printed.
+non-finite solver result is an error, never printed. Ctrl-C or SIGTERM stops a command in
+about a second with one line (``flowdata: interrupted (Ctrl-C): N of M tasks done and kept
+in ...; rerun to resume``), exit status 130 or 143; a closed stdout ends it quietly.
+Negative numbers in any notation are values (``--yc -1e-1``, ``--u -1e3``).
 """
 
 from __future__ import annotations
@@ -20,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from reprokit.cli import ArgumentParser, run_command
+
 __all__ = ["main", "POINTS_LIMIT"]
 
 POINTS_LIMIT = 20_000  # --points above this needs --force (cost and memory guard)
@@ -30,7 +35,7 @@ class _UsageError(ValueError):
     """An argument could not be parsed (argparse's message, one line)."""
 
 
-class _Parser(argparse.ArgumentParser):
+class _Parser(ArgumentParser):  # reads -1e3 as a number (reprokit.cli)
     def error(self, message):  # argparse would print the usage and exit; one line instead
         cmd = self.prog.split(" ", 1)[1] + ": " if " " in self.prog else ""
         raise _UsageError(f"{cmd}{message}")
@@ -402,7 +407,15 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run one command (module docstring). Ctrl-C or SIGTERM stops it within about a second:
+    one line saying what is done and kept (a rerun resumes from it), exit status 130 or 143;
+    a closed stdout (``flowdata info | head -1``) ends it quietly
+    (``reprokit.cli.run_command``)."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    return run_command(lambda: _main(argv), "flowdata", "--json" in argv)
+
+
+def _main(argv: list) -> int:
     as_json = "--json" in argv
     try:
         args = _parser().parse_args(argv)
@@ -412,6 +425,8 @@ def main(argv=None) -> int:
                "info": _cmd_info,
                "plot": _cmd_plot}[args.command]
         return cmd(args)
+    except BrokenPipeError:  # stdout closed by its reader: reprokit.cli.run_command
+        raise
     except (ValueError, OSError, MemoryError) as exc:  # DatasetError, SolveError, bad --out
         msg = _one_line(exc) if str(exc) else type(exc).__name__
         if isinstance(exc, MemoryError):

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from reprokit.cli import ArgumentParser, run_command
+
 from . import __version__
 from .sensor.constants import REFERENCE_COUNT, REFERENCE_COVERAGE, REFERENCE_SHAPE, ROBOT_RADIUS
 from .sensor.design import Fluid, SensorDesign
@@ -27,7 +29,7 @@ class UsageError(Exception):
     """A malformed command line (argparse's complaint), reported in one line with exit 2."""
 
 
-class _Parser(argparse.ArgumentParser):
+class _Parser(ArgumentParser):  # reads -1e3 as a number (reprokit.cli)
     def error(self, message):  # argparse would print the usage and exit; one line instead
         raise UsageError(f"{self.prog}: error: {message}")
 
@@ -65,13 +67,15 @@ def _design_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("sensor design (SI units)")
     g.add_argument("--n", type=int, default=REFERENCE_COUNT,
                    help=f"number of sensor sites n (default {REFERENCE_COUNT})")
-    g.add_argument("--coverage", type=float, default=REFERENCE_COVERAGE,
+    # --coverage and --radius default to None so that one given beside --size is refused
+    g.add_argument("--coverage", type=float, default=None,
                    help="fraction lambda of the robot surface covered by sensors (default "
-                        f"{REFERENCE_COVERAGE:g})")
-    g.add_argument("--radius", type=float, default=ROBOT_RADIUS,
-                   help=f"robot radius r, m (default {ROBOT_RADIUS:g})")
+                        f"{REFERENCE_COVERAGE:g}; not with --size)")
+    g.add_argument("--radius", type=float, default=None,
+                   help=f"robot radius r, m (default {ROBOT_RADIUS:g}; not with --size)")
     g.add_argument("--size", type=float, default=None,
-                   help="sensor size s, m; overrides s^2 = 4 pi r^2 lambda / n")
+                   help="sensor size s, m, in place of s^2 = 4 pi r^2 lambda / n (not with "
+                        "--coverage or --radius)")
     g.add_argument("--shape", type=_shape, default=REFERENCE_SHAPE,
                    help="shape factor g: a number or sphere | disk-face-on | disk-edge-on "
                         f"(default {REFERENCE_SHAPE:g}, disk face-on)")
@@ -356,6 +360,7 @@ def check_args(args) -> None:
     """Check every option of the command before any work or write (raises ValueError)."""
     from reprokit.files import check_output_folder
 
+    _check_conflicts(args)
     if getattr(args, "out", None) is not None:
         check_output_folder(args.out, "--out")
     if getattr(args, "seed", None) is not None:
@@ -387,6 +392,55 @@ def check_args(args) -> None:
         if args.data is not None and not Path(args.data).is_dir():
             raise ValueError(f"--data must be a folder of stored scenarios; {args.data} is not "
                              "a folder")
+
+
+def _conflict(first: str, second: str, why: str) -> ValueError:
+    return ValueError(f"{first} and {second} cannot be given together: {why}")
+
+
+def _check_conflicts(args) -> None:
+    """Refuse options that conflict or would be ignored beside others (naming both), then
+    set the defaults that the parser leaves as None so that a given option can be told from
+    a default."""
+    command = args.command
+    if command in ("snr", "simulate", "finite-time"):
+        for name in ("coverage", "radius"):
+            if args.size is not None and getattr(args, name) is not None:
+                raise _conflict("--size", f"--{name}", "--size sets the sensor size, --coverage "
+                                "and --radius derive it (s^2 = 4 pi r^2 lambda / n); give one "
+                                "or the other")
+        args.coverage = REFERENCE_COVERAGE if args.coverage is None else args.coverage
+        args.radius = ROBOT_RADIUS if args.radius is None else args.radius
+    if command == "simulate" and args.integrator != "em":
+        for name in ("dt", "threads"):
+            if getattr(args, name) is not None:
+                raise _conflict(f"--{name}", f"--integrator {args.integrator}",
+                                f"--{name} sets the Euler-Maruyama integrator (--integrator "
+                                "em); the exact path has no step and no threads")
+    if command == "design":
+        if args.size is not None and args.coverage is not None:
+            raise _conflict("--size", "--coverage", "--size gives the sensor sizes in place "
+                            "of the coverages; give one or the other")
+        if args.stem is not None and args.out is None:
+            raise ValueError("--stem names the files written to --out: give --out too "
+                             "(without it nothing is written)")
+        args.coverage = (REFERENCE_COVERAGE,) if args.coverage is None else args.coverage
+        args.stem = "design-custom" if args.stem is None else args.stem
+    if command in ("design", "report") and args.workers is not None \
+            and args.scheduler is not None:
+        raise _conflict("--workers", "--scheduler", "with a Dask scheduler the cluster's "
+                        "workers run the tasks; --workers sets local processes")
+    if command == "scenarios":
+        if args.realizations is not None:  # a bad value is named as such first
+            require_count("--realizations", args.realizations, 1)
+        if args.seed is not None:
+            require_seed("--seed", args.seed)
+        for name, default in (("realizations", 30), ("seed", 0)):
+            if getattr(args, name) is not None and args.out is None:
+                raise ValueError(f"--{name} sets the noise spreads, computed with --out only: "
+                                 "give --out too, or leave it out")
+            if getattr(args, name) is None:
+                setattr(args, name, default)
 
 
 #: Seconds per noise realization of the scenario spreads (all scenarios, two averaging
@@ -483,13 +537,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--integrator", choices=("em", "exact"), default="exact",
                    help="em: numba Euler-Maruyama (reference); exact: Gaussian fast path")
     s.add_argument("--dt", type=float, default=None,
-                   help="EM step, s (default: 1%% stationary-variance bias)")
+                   help="EM step, s (default: 1%% stationary-variance bias; --integrator em "
+                        "only)")
     s.add_argument("--start", choices=("rest", "equilibrium"), default="rest",
                    help="initial state of the oscillator (default rest)")
     _seed_option(s)
     s.add_argument("--threads", type=int, default=None,
                    help="numba threads for em, an integer >= 1 (default: numba's setting, all "
-                        "CPUs); the readings do not depend on it")
+                        "CPUs; --integrator em only); the readings do not depend on it")
     _force_option(s)
     _design_options(s)
 
@@ -537,10 +592,12 @@ def build_parser() -> argparse.ArgumentParser:
     g = d.add_argument_group("grid (comma-separated lists)")
     g.add_argument("--n", type=_ints, default=(REFERENCE_COUNT,),
                    help=f"sensor counts (default {REFERENCE_COUNT})")
-    g.add_argument("--coverage", type=_floats, default=(REFERENCE_COVERAGE,),
-                   help=f"surface coverage lambda in (0, 1] (default {REFERENCE_COVERAGE:g})")
+    g.add_argument("--coverage", type=_floats, default=None,
+                   help=f"surface coverage lambda in (0, 1] (default {REFERENCE_COVERAGE:g}; "
+                        "not with --size)")
     g.add_argument("--size", type=_floats, default=None,
-                   help="explicit sensor sizes s, m (replace --coverage)")
+                   help="explicit sensor sizes s, m, in place of the coverages (not with "
+                        "--coverage)")
     g.add_argument("--shape", type=_shapes, default=(REFERENCE_SHAPE,),
                    help="shape factors g: numbers or sphere | disk-face-on | disk-edge-on "
                         f"(default {REFERENCE_SHAPE:g})")
@@ -567,8 +624,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", default=None,
                    help="folder for the tables, page, figures and the resumable cache "
                         "(default: none, print the results only and write nothing)")
-    d.add_argument("--stem", default="design-custom",
-                   help="file-name stem of the outputs (default design-custom)")
+    d.add_argument("--stem", default=None,
+                   help="file-name stem of the outputs in --out (default design-custom)")
     d.add_argument("--quiet", action="store_true", help="no progress bar")
     d.add_argument("--json", action="store_true", help="print the table as JSON records")
 
@@ -609,10 +666,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "tables (default: none, print the comparison only)")
     c.add_argument("--data", default=None,
                    help="folder of the stored scenarios (default: flowdata/data/scenarios)")
-    c.add_argument("--realizations", type=int, default=30,
+    c.add_argument("--realizations", type=int, default=None,
                    help="noise realizations per scenario state and averaging time (5 and 20 "
-                        "ms) for the spreads, with --out (default 30)")
-    c.add_argument("--seed", type=int, default=0, help="random seed of the noise (default 0)")
+                        "ms) for the spreads, with --out only (default 30)")
+    c.add_argument("--seed", type=int, default=None,
+                   help="random seed of the noise spreads, with --out only (default 0)")
     _force_option(c)
     c.add_argument("--json", action="store_true", help="print the results as JSON")
     return parser
@@ -639,17 +697,27 @@ def _force_option(p: argparse.ArgumentParser) -> None:
 
 def _parallel_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=None,
-                   help="local worker processes (default: all CPUs; 1: in this process)")
+                   help="local worker processes (default: all CPUs; 1: in this process; not "
+                        "with --scheduler)")
     p.add_argument("--scheduler", default=None,
                    help="Dask scheduler address, e.g. tcp://10.0.0.1:8786 (needs "
-                        "noisekit[cluster]); default: local process pool")
+                        "noisekit[cluster]; not with --workers); default: local process "
+                        "pool")
 
 
 def main(argv=None) -> int:
     """Run one command. Every error (a malformed option, a refused value, an unwritable
     folder, memory) is one line on stderr and exit status 2; with --json it is also an
-    ``{"error": ...}`` object on stdout."""
+    ``{"error": ...}`` object on stdout. Ctrl-C or SIGTERM stops any command within about a
+    second: one line saying what is done and kept (a rerun resumes from it), exit status 130
+    or 143; a closed stdout (``noisekit snr | head -1``) ends it quietly
+    (``reprokit.cli.run_command``)."""
     argv = sys.argv[1:] if argv is None else list(argv)
+    label = f"noisekit {argv[0]}" if argv and not argv[0].startswith("-") else "noisekit"
+    return run_command(lambda: _main(argv), label, "--json" in argv)
+
+
+def _main(argv: list) -> int:
     as_json = "--json" in argv
     parser = build_parser()
     try:
@@ -658,6 +726,8 @@ def main(argv=None) -> int:
         rec = args.func(args)
     except UsageError as exc:
         return _fail(str(exc), as_json)
+    except BrokenPipeError:  # stdout closed by its reader: reprokit.cli.run_command
+        raise
     except (ValueError, OSError, MemoryError, OverflowError) as exc:
         command = argv[0] if argv else ""
         return _fail(f"noisekit {command}: error: {_one_line(exc)}", as_json)

@@ -2,8 +2,10 @@
 
 import json
 import os
+import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +14,8 @@ import scipy.stats
 
 from noisekit.cli import main
 from tests._stats import ALPHA
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_json(capsys, *argv):
@@ -157,3 +161,172 @@ def test_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "unreachable" in err
+
+
+# --- issue 20: negative numbers, conflicting options, a closed pipe, signals -----------------
+
+def test_negative_numbers_in_e_notation_are_values(capsys):
+    """argparse took -1e3 for an option ("expected one argument"); now any notation of a
+    negative number is a value, and a value out of range is refused by its own check."""
+    assert run_json(capsys, "snr", "--stress", "-1e3")["stress"] == -1000.0
+    assert run_json(capsys, "simulate", "--stress", "-1e-1", "--trials", "3")["stress"] == -0.1
+    for argv, word in ((["design", "--speed-scale", "-1e0"], "speed_scale"),
+                       (["design", "--time", "-1e-3,2e-3"], "time"),
+                       (["snr", "--temperature", "-3.1E+2"], "temperature")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert word in err and "expected one argument" not in err, err
+
+
+@pytest.mark.parametrize("argv, first, second", [
+    (["snr", "--size", "1e-7", "--coverage", "0.3"], "--size", "--coverage"),
+    (["snr", "--size", "1e-7", "--radius", "2e-6"], "--size", "--radius"),
+    (["finite-time", "--size", "1e-7", "--coverage", "0.3"], "--size", "--coverage"),
+    (["simulate", "--size", "1e-7", "--radius", "2e-6"], "--size", "--radius"),
+    (["simulate", "--dt", "1e-10"], "--dt", "--integrator exact"),
+    (["simulate", "--integrator", "exact", "--threads", "1"], "--threads", "--integrator exact"),
+    (["design", "--size", "1e-7", "--coverage", "0.3"], "--size", "--coverage"),
+    (["design", "--workers", "2", "--scheduler", "tcp://127.0.0.1:9"], "--workers",
+     "--scheduler"),
+    (["report", "--workers", "2", "--scheduler", "tcp://127.0.0.1:9", "--out", "o"],
+     "--workers", "--scheduler"),
+    (["design", "--stem", "s"], "--stem", "--out"),
+    (["scenarios", "--realizations", "5"], "--realizations", "--out"),
+    (["scenarios", "--seed", "5"], "--seed", "--out"),
+])
+def test_conflicting_options_are_refused_naming_both(tmp_path, monkeypatch, capsys, argv,
+                                                     first, second):
+    """--radius and --coverage were silently ignored beside --size (and --dt, --threads
+    beside the exact integrator, --workers beside --scheduler, the noise options of
+    scenarios and --stem without --out): now one line naming both, exit 2, nothing done."""
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and first in err and second in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_options_alone_still_work(capsys):
+    """The other half of each pair, alone, as before."""
+    size = run_json(capsys, "snr", "--size", "1e-7")
+    cover = run_json(capsys, "snr", "--coverage", "0.3", "--radius", "2e-6")
+    assert size["sensor_size"] == 1e-7 and "snr_n_closed_form" not in size
+    assert cover["sensor_size"] == pytest.approx(np.sqrt(4 * np.pi * 4e-12 * 0.3 / 30))
+    assert run_json(capsys, "simulate", "--integrator", "em", "--dt", "1e-10", "--threads", "1",
+                    "--time", "1e-7", "--trials", "3")["dt"] == pytest.approx(1e-10)
+
+
+def test_a_closed_stdout_ends_quietly():
+    """`noisekit snr | head -0`: the reader is gone before the output; no BrokenPipeError
+    message, exit status 141 (128 + SIGPIPE, as a shell reports such a tool)."""
+    from tests import _signals as sig
+
+    proc = sig.start(["-m", "noisekit.cli", "snr"], ROOT)
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 141 and err == ""
+
+
+_EM_SCRIPT = """
+import sys
+from pathlib import Path
+import noisekit.sensor.euler_maruyama as em
+from noisekit.cli import main
+
+kernel, calls = em._advance_blocks, []
+
+
+def marked(*args):  # the second call: the kernel is compiled and running
+    calls.append(1)
+    if len(calls) == 2:
+        Path(sys.argv[1]).touch()
+    return kernel(*args)
+
+
+em._advance_blocks = marked
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+@pytest.mark.parametrize("signum", [2, 15], ids=["ctrl-c", "sigterm"])
+def test_a_signal_stops_simulate_em_within_a_second(tmp_path, signum):
+    """64 readings of 50 ms by Euler-Maruyama (9e9 steps, about a minute and a half): Ctrl-C
+    used to wait for the numba kernel to return; now the kernel runs in calls of CALL_STEPS
+    steps and the command stops between two of them, with one line, exit 130 (143)."""
+    from noisekit import SensorDesign, simulate_em
+    from tests import _signals as sig
+
+    if not sig.HAS_PROC:
+        pytest.skip("needs Linux /proc")
+    simulate_em(SensorDesign.reference().oscillator(), np.ones(2), 1e-7)  # numba's cache
+    script, mark = tmp_path / "em.py", tmp_path / "running"
+    script.write_text(_EM_SCRIPT)
+    proc = sig.start([script, mark, "simulate", "--integrator", "em", "--trials", "64",
+                      "--time", "5e-2", "--json"], tmp_path)
+    sig.wait_until(proc, mark.exists, 120, "the kernel's second call")
+    time.sleep(0.5)
+    rc, seconds, out, err, _ = sig.interrupt(proc, signum, to_group=signum == 2)
+    name = "Ctrl-C" if signum == 2 else "SIGTERM"
+    assert rc == 128 + signum and seconds < sig.STOP_SECONDS
+    assert sig.one_line(err, "noisekit simulate: ") == f"noisekit simulate: interrupted ({name})"
+    assert json.loads(out) == {"error": f"noisekit simulate: interrupted ({name})"}
+
+
+SWEEP = ["--n", "15", "--time", "1e-2,2e-2", "--realizations", "1", "--workers", "2",
+         "--json"]
+
+
+@pytest.mark.parametrize("command, signum, to_group", [
+    pytest.param("design", 2, True, id="design-ctrl-c"),
+    pytest.param("report", 15, False, id="report-sigterm")])
+def test_a_signal_stops_design_and_report_and_ends_their_workers(tmp_path, command, signum,
+                                                                 to_group):
+    """Once the pool's two workers run: Ctrl-C (SIGINT to the whole group) or SIGTERM stops
+    the command within seconds, ends its workers (they used to run on for half an hour,
+    0.2-0.5 GB each) and says in one line how many designs are kept for the rerun."""
+    from tests import _signals as sig
+
+    if not sig.HAS_PROC:
+        pytest.skip("needs Linux /proc")
+    out = tmp_path / "out"
+    argv = (["design", *SWEEP, "--max-samples", "3", "--rotation", "off"] if command == "design"
+            else ["report", "--realizations", "1", "--workers", "2", "--json"])
+    proc = sig.start(["-m", "noisekit.cli", *argv, "--out", out], tmp_path)
+    sig.wait_until(proc, lambda: len(sig.workers(proc.pid)) == 2, 180, "two workers")
+    time.sleep(1.0)
+    rc, seconds, stdout, err, running = sig.interrupt(proc, signum, to_group)
+    assert rc == 128 + signum and len(running) == 2
+    line = sig.one_line(err, f"noisekit {command}: ")
+    name = "Ctrl-C" if signum == 2 else "SIGTERM"
+    assert re.fullmatch(rf"noisekit {command}: interrupted \({name}\): \d+ of \d+ designs "
+                        rf"done and kept in {re.escape(str(out))}/\.cache/sweep; rerun to "
+                        "resume", line), line
+    assert json.loads(stdout) == {"error": line}
+
+
+@pytest.mark.slow  # a long validation (python3 -m pytest -m slow): 135 s on 2 loaded cores
+def test_an_interrupted_design_resumes_from_its_kept_designs(tmp_path):
+    """Ctrl-C after the first of three designs is stored: the line says 1 of 3; the rerun
+    reads that entry (unchanged), computes the other two and writes the same table as an
+    uninterrupted run's records for that design."""
+    from tests import _signals as sig
+
+    if not sig.HAS_PROC:
+        pytest.skip("needs Linux /proc")
+    out = tmp_path / "out"
+    argv = ["-m", "noisekit.cli", "design", "--n", "15", "--time", "1e-2,2e-2,5e-2",
+            "--realizations", "1", "--workers", "2", "--max-samples", "3", "--rotation", "off",
+            "--json", "--out", out]
+    cache = out / ".cache" / "sweep"
+    proc = sig.start(argv, tmp_path)
+    sig.wait_until(proc, lambda: len(list(cache.glob("design_*.json"))) >= 1, 600,
+                   "the first design")
+    rc, _, _, err, _ = sig.interrupt(proc, 2, to_group=True)
+    kept = {p: p.stat().st_mtime_ns for p in cache.glob("design_*.json")}
+    assert rc == 130 and f"{len(kept)} of 3 designs done and kept" in err
+    again = subprocess.run([sys.executable, *map(str, argv)], cwd=tmp_path, env=sig.env(),
+                           capture_output=True, text=True, timeout=900)
+    assert again.returncode == 0, again.stderr
+    assert all(p.stat().st_mtime_ns == t for p, t in kept.items())
+    assert len(list(cache.glob("design_*.json"))) == 3
+    assert len(json.loads(again.stdout)["table"]) > 0

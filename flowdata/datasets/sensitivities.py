@@ -89,7 +89,7 @@ from flowdata.vessels.straight import (
     validate_resolution,
 )
 from reprokit import tables
-from reprokit.tasks import EntryError, TaskStore, plain, run_tasks, task_key
+from reprokit.tasks import EntryError, TaskStore, interrupted_run, plain, run_tasks, task_key
 
 from .sampling import N_PHI
 from .store import DATA_DIR, DatasetError, StoredTable, check_parquet_path, write_table
@@ -388,9 +388,13 @@ def compute_sensitivities(out: str | Path | None = None, workers: int = 2, *,
     except OSError as exc:
         raise OSError(f"out: {exc}") from exc
     records, todo = store.load(ids, _is_record)
-    records.update(run_tasks(sample_task, [t for t in tasks if t[0] in set(todo)],
-                             store=store, workers=workers, progress=progress,
-                             desc="flowdata sensitivities", unit="geometry", resume=False))
+    try:
+        records.update(run_tasks(sample_task, [t for t in tasks if t[0] in set(todo)],
+                                 store=store, workers=workers, progress=progress,
+                                 desc="flowdata sensitivities", unit="geometry",
+                                 resume=False))
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: count the geometries loaded here
+        raise interrupted_run(exc, store, ids, unit="geometry") from None
     elapsed = time.perf_counter() - t0
     table = []
     for sid in ids:

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from reprokit.files import check_output_folder, write_text_atomic
-from reprokit.tasks import worker_pool
+from reprokit.tasks import interrupted_run, worker_pool
 
 from ..sensor.design import SensorDesign
 from ..study.bound_attainment import ambiguity_diagnosis, efficiency_study
@@ -18,6 +18,8 @@ from ..study.sweep import (
     SweepConfig,
     check_parallel,
     default_grid,
+    design_key,
+    design_store,
     run_sweep,
     shortest_times,
     submit_designs,
@@ -118,6 +120,9 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
     as tasks of the sweep's process pool, submitted before its designs, while this process
     batches the designs' bound rows: every core stays busy. Each stage computes the same
     thing wherever it runs (its seed fixes it), so the pages do not depend on the workers.
+    Ctrl-C or SIGTERM ends the workers at once and raises ``reprokit.signals.Interrupted``
+    saying how many designs are kept in the cache (the other stages are not cached: a rerun
+    computes them again).
     """
     out = check_output_folder(out, "out")
     config = SweepConfig(realizations=realizations, seed=seed)
@@ -126,12 +131,16 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
     grid = default_grid()
     cache_dir = str(out / ".cache" / "sweep")
     stages = _stages(out, realizations, seed, version)
-    if scheduler is None and workers > 1:
-        done, table = _run_pooled(stages, grid, config, workers, cache_dir, progress)
-    else:
-        done = {name: fn(*args) for name, (fn, args) in stages.items()}
-        table = run_sweep(grid, config, workers=workers, scheduler=scheduler,
-                          cache_dir=cache_dir, progress=progress)
+    every = list(dict.fromkeys(design_key(p, config) for p in grid))  # before any work
+    try:
+        if scheduler is None and workers > 1:
+            done, table = _run_pooled(stages, grid, config, workers, cache_dir, progress)
+        else:
+            done = {name: fn(*args) for name, (fn, args) in stages.items()}
+            table = run_sweep(grid, config, workers=workers, scheduler=scheduler,
+                              cache_dir=cache_dir, progress=progress)
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM (the workers are ended by now)
+        raise interrupted_run(exc, design_store(cache_dir), every, unit="design") from None
     page_rep, scenarios = done["reproduction"], done["generalizations"]
     efficiency, per_geometry, ambiguity = done["efficiency"]
     tracking = done["tracking"]

@@ -29,6 +29,7 @@ from reprokit.tasks import (
     THREAD_VARS,
     TaskStore,
     check_scheduler,
+    interrupted_run,
     run_tasks,
     submit_task,
     task_key,
@@ -286,7 +287,9 @@ def run_sweep(points, config: SweepConfig = SweepConfig(), *, workers: int | Non
     is bit-identical for any count; 0 runs in this process, for debugging: its BLAS may
     differ in the last bits); ``scheduler``: a Dask scheduler address or
     ``distributed.Client``;
-    ``cache_dir``: finished designs kept there (``reprokit.tasks``), so a rerun resumes."""
+    ``cache_dir``: finished designs kept there (``reprokit.tasks``), so a rerun resumes.
+    Ctrl-C or SIGTERM raises ``reprokit.signals.Interrupted`` saying how many designs are
+    kept."""
     points = list(points)
     if not points or not all(isinstance(p, DesignPoint) for p in points):
         raise ValueError("points must hold at least one DesignPoint, and only DesignPoints")
@@ -304,10 +307,15 @@ def run_sweep(points, config: SweepConfig = SweepConfig(), *, workers: int | Non
         rows = bound_records([tasks[k][0] for k in todo], config)
         return {k: (*tasks[k][:2], row) for k, row in zip(todo, rows, strict=True)}
 
-    records.update(run_tasks(run_design, list(tasks.items()), store=store, workers=workers,
-                             scheduler=scheduler, progress=progress, desc="design sweep",
-                             unit="design", encode=encode_records, resume=False,
-                             prepare=with_bounds))
+    try:
+        records.update(run_tasks(run_design, list(tasks.items()), store=store,
+                                 workers=workers, scheduler=scheduler, progress=progress,
+                                 desc="design sweep", unit="design", encode=encode_records,
+                                 resume=False, prepare=with_bounds))
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: count the designs loaded here too
+        if store is None:
+            raise
+        raise interrupted_run(exc, store, list(dict.fromkeys(keys)), unit="design") from None
     return sweep_table([records[k] for k in keys])
 
 

@@ -2,9 +2,14 @@
 ``{"error": ...}`` with --json), strict JSON, the --points guard, plot --out."""
 
 import math
+import re
+import subprocess
+import sys
+import time
 
 import pytest
 
+import flowdata
 import flowdata.vessels.straight as V
 from flowdata.cli import POINTS_LIMIT, main
 from flowdata.datasets.generate import generate
@@ -122,3 +127,88 @@ def test_info_refuses_a_damaged_set_in_one_line(capsys, tiny_set, tmp_path):
 def test_usage_errors_are_one_line(capsys):
     fails(capsys, ["solve", "--diameter", "6", "--u", "1"], "--yc")
     fails(capsys, ["frobnicate"], "invalid choice")
+
+
+# --- issue 20: negative numbers, a closed pipe, signals ---------------------------------------
+
+def test_negative_numbers_in_e_notation_are_values(capsys):
+    """argparse took -1e-1 and -1e3 for options ("expected one argument")."""
+    assert main(["solve", "--diameter", "6", "--yc", "-1e-1", "--u", "-1e3", "--xc", "-5E-1",
+                 "--points", "8", "--json"]) == 0
+    out = strict_json(capsys.readouterr().out)
+    assert (out["y_c"], out["u"], out["x_c"]) == (-0.1, -1000.0, -0.5)
+    err = fails(capsys, ["solve", "--diameter", "-6e0", "--yc", "0", "--u", "1"], "--diameter")
+    assert "expected one argument" not in err and "[2.02, 1000]" in err
+
+
+def test_a_closed_stdout_ends_quietly():
+    """`flowdata info | head -1` printed a BrokenPipeError message (exit 2): the reader is
+    gone before the output; now nothing on stderr, exit status 141 (128 + SIGPIPE)."""
+    from tests import _signals as sig
+
+    proc = sig.start(["-m", "flowdata.cli", "info"], sig.ROOT)
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 141 and err == ""
+
+
+def _pipeline(command: str, tmp_path):
+    if command == "generate":
+        return ["generate", "--samples", "6", "--motion-pairs", "0", "--out",
+                tmp_path / "s.parquet"], "tasks", tmp_path.glob(".generate-*")
+    if command == "sensitivities":
+        return ["sensitivities", "--out", tmp_path / "x.parquet"], "geometries", \
+            tmp_path.glob(".sensitivities-*")
+    return ["scenario", "ellipse", "--out", tmp_path], "cases", tmp_path.glob(".scenario-*")
+
+
+@pytest.mark.parametrize("command, signum, to_group", [
+    pytest.param("generate", 2, True, id="generate-ctrl-c"),
+    pytest.param("sensitivities", 15, False, id="sensitivities-sigterm"),
+    pytest.param("scenario", 2, False, id="scenario-sigint")])
+def test_a_signal_stops_the_pipelines_and_ends_their_workers(tmp_path, command, signum,
+                                                             to_group):
+    """Once the two workers run: Ctrl-C (SIGINT to the whole group), SIGINT or SIGTERM to
+    the command stops it within seconds, ends its workers (1-2 of 0.2-0.5 GB each used to
+    run on) and prints one line saying how much is kept in its cache for the rerun."""
+    from tests import _signals as sig
+
+    if not sig.HAS_PROC:
+        pytest.skip("needs Linux /proc")
+    argv, units, _ = _pipeline(command, tmp_path)
+    proc = sig.start(["-m", "flowdata.cli", *argv, "--workers", "2", "--json"], tmp_path)
+    sig.wait_until(proc, lambda: len(sig.workers(proc.pid)) == 2, 180, "two workers")
+    time.sleep(1.0)
+    rc, seconds, out, err, running = sig.interrupt(proc, signum, to_group)
+    assert rc == 128 + signum and len(running) == 2
+    name = "Ctrl-C" if signum == 2 else "SIGTERM"
+    line = sig.one_line(err, "flowdata: ")
+    (cache,) = _pipeline(command, tmp_path)[2]
+    assert re.fullmatch(rf"flowdata: interrupted \({name}\): \d+ of \d+ {units} done and kept "
+                        rf"in {re.escape(str(cache))}; rerun to resume", line), line
+    assert strict_json(out) == {"error": line}
+    assert not [p for p in tmp_path.iterdir() if p.suffix in (".parquet", ".json")]
+
+
+@pytest.mark.slow  # a long validation (python3 -m pytest -m slow): 75 s on 2 loaded cores
+def test_an_interrupted_generate_resumes_from_its_kept_solves(tmp_path):
+    """Ctrl-C after the first of 3 solves is stored: one line saying so, exit 130; the rerun
+    reads that entry (unchanged), solves the other two and writes the set."""
+    from tests import _signals as sig
+
+    if not sig.HAS_PROC:
+        pytest.skip("needs Linux /proc")
+    out = tmp_path / "s.parquet"
+    argv = ["-m", "flowdata.cli", "generate", "--samples", "3", "--motion-pairs", "0",
+            "--workers", "2", "--json", "--out", out]
+    proc = sig.start(argv, tmp_path)
+    entries = lambda: list(tmp_path.glob(".generate-*/task_*.json"))  # noqa: E731
+    sig.wait_until(proc, lambda: len(entries()) >= 1, 600, "the first solve")
+    rc, _, _, err, _ = sig.interrupt(proc, 2, to_group=True)
+    kept = {p: p.stat().st_mtime_ns for p in entries()}
+    assert rc == 130 and f"{len(kept)} of 3 tasks done and kept" in err and not out.exists()
+    again = subprocess.run([sys.executable, *map(str, argv)], cwd=tmp_path, env=sig.env(),
+                           capture_output=True, text=True, timeout=900)
+    assert again.returncode == 0, again.stderr
+    assert all(p.stat().st_mtime_ns == t for p, t in kept.items()) and len(entries()) == 3
+    assert flowdata.load(out).meta["n_rows"] == 3

@@ -44,6 +44,7 @@ from flowdata.vessels.curved import (
 )
 from flowdata.vessels.straight import MU, PRODUCTION, RADIUS, Resolution
 from reprokit.paths import user_cache_dir
+from reprokit.signals import interrupted
 from reprokit.tasks import TaskStore, run_tasks, task_key, worker_pool
 
 from .tasks import TaskResult
@@ -115,20 +116,28 @@ def curved_path(vessel: CurvedVessel = PAPER_VESSEL, resolution: Resolution = PR
         return np.array([rec["vx"], rec["vy"], rec["omega"]])
 
     states = [(0, float(times[0]), X0, Y0, ANGLE0)]
-    with worker_pool(1) as pool:  # one spawned worker, started at its first solve
-        ode = RK45(fun, 0.0, np.array([X0, Y0, ANGLE0]), t_bound=t_end, rtol=RTOL,
-                   atol=ATOL, max_step=MAX_STEP)
-        nxt = 1
-        while ode.status == "running":
-            ode.step()
-            if ode.status == "failed":
-                raise RuntimeError(f"RK45 failed at t = {ode.t} s")
-            stats["steps"] += 1
-            dense = ode.dense_output()
-            while nxt < len(times) and times[nxt] <= ode.t + 1e-15:
-                x, y, a = (float(v) for v in dense(times[nxt]))
-                states.append((nxt, float(times[nxt]), x, y, a))
-                nxt += 1
+    ode = None
+    try:
+        with worker_pool(1) as pool:  # one spawned worker, started at its first solve
+            ode = RK45(fun, 0.0, np.array([X0, Y0, ANGLE0]), t_bound=t_end, rtol=RTOL,
+                       atol=ATOL, max_step=MAX_STEP)
+            nxt = 1
+            while ode.status == "running":
+                ode.step()
+                if ode.status == "failed":
+                    raise RuntimeError(f"RK45 failed at t = {ode.t} s")
+                stats["steps"] += 1
+                dense = ode.dense_output()
+                while nxt < len(times) and times[nxt] <= ode.t + 1e-15:
+                    x, y, a = (float(v) for v in dense(times[nxt]))
+                    states.append((nxt, float(times[nxt]), x, y, a))
+                    nxt += 1
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: the solved states are kept
+        kept = len(list(store.folder.glob("rhs_*.json")))
+        reached = 0.0 if ode is None else float(ode.t)
+        raise interrupted(exc, f"curved path at t = {reached:.4g} s of "
+                               f"{t_end:g} s, {kept} right-hand sides kept in "
+                               f"{store.folder}", resumable=True) from None
     stats["t_final"] = float(ode.t)
     return tuple(states), stats
 
