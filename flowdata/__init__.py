@@ -11,8 +11,8 @@ Sub-packages, bottom up (a module imports its own sub-package and those below it
 * ``flowdata.vessels``: the straight vessel (``solve_vessel``), scenes of several bodies
   (``solve_scene``) and the curved vessel (``solve_curved``);
 * ``flowdata.sphere``: the room of the 3D solver (empty until it lands);
-* ``flowdata.datasets``: the stored sample set (``load``; its pipeline
-  ``flowdata.datasets.generate.generate``), the pattern sensitivities
+* ``flowdata.datasets``: the stored sample set (``load``; its pipeline ``generate``, from
+  ``flowdata.datasets.generate``), the pattern sensitivities
   (``load_sensitivities``) and the scenarios (``read_scenario``, ``SCENARIOS``,
   ``generate_scenario``);
 * ``flowdata.fourier``, ``flowdata.plot``, ``flowdata.cli``: features, figures, commands.
@@ -46,10 +46,15 @@ def __getattr__(name):  # the scenario registry loads on first use (it imports e
         from flowdata.datasets import scenarios
 
         return getattr(scenarios, name)
+    if name == "generate":  # the stored sample set's pipeline (the sidecar's "generator")
+        from flowdata.datasets.generate import generate
+
+        return generate
     raise AttributeError(f"module 'flowdata' has no attribute {name!r}")
 
 
 __all__ = ["solve_vessel", "Resolution", "PRODUCTION", "FINE", "VesselSolution", "load",
+           "generate",
            "SampleSet", "DatasetError", "SolveError", "load_sensitivities", "SensitivitySet",
            "SensitivityError", "read_scenario", "ScenarioError", "generate_scenario",
            "SCENARIOS", "solve_scene", "StraightVessel", "CurvedVessel", "PAPER_VESSEL",

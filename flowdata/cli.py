@@ -243,9 +243,12 @@ def _cmd_plot(a) -> int:
     from flowdata.plot import flow_figure
     from flowdata.vessels.straight import solve_vessel
 
+    target = _plot_target(a.out, a.sample)  # the output path first, before any work
     s = load(a.path)
-    row = s.samples.loc[s.row(a.sample)["sample_id"]]
-    target = _plot_target(a.out, a.sample)
+    try:
+        row = s.samples.loc[s.row(a.sample)["sample_id"]]
+    except ValueError as exc:  # name the argument as given: SAMPLE, not sample_id
+        raise ValueError(str(exc).replace("sample_id", "SAMPLE", 1)) from None
     sol = solve_vessel(float(row["d"]), float(row["y_c"]), float(row["u"]), float(row["x_c"]))
     written = flow_figure(sol, float(row["psi"]), target,
                           title=f"sample {a.sample} ({row['split']}): d={row['d']:.2f} um, "
@@ -389,7 +392,8 @@ def _parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="flow figure of one stored sample",
                         description="Re-solve one stored sample and draw its streamlines and "
                                     "surface tractions as a PNG figure.")
-    pl.add_argument("sample", type=_integer(0), help="sample id of the stored set")
+    pl.add_argument("sample", metavar="SAMPLE", type=_integer(0),
+                    help="sample id of the stored set")
     pl.add_argument("--out", required=True,
                     help="PNG file to write, or an existing directory (then "
                          "<dir>/flow_sample<id>.png); the path written is reported (required)")

@@ -15,6 +15,8 @@ Motion of a body is either free (force- and torque-free, velocity solved for) or
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,7 +24,10 @@ import numpy as np
 from .quadrature import gauss_legendre
 
 __all__ = ["Body", "Segment", "Curve", "Wall", "circle_body", "clustered_circle_body",
-           "cluster_angle", "cluster_parameter", "vessel_box", "graded_breakpoints"]
+           "cluster_angle", "cluster_parameter", "vessel_box", "graded_breakpoints",
+           "MIN_NODES", "MAX_NODES", "check_nodes", "check_radius", "finite_number",
+           "finite_numbers",
+           "require_flag"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +54,13 @@ class Body:
     param: object = None
     slip: np.ndarray | None = None
 
+    def __post_init__(self):
+        # the public boundary of every body constructor: a flag, not a truthy string; finite
+        # numbers of the right count (ValueError naming the field)
+        object.__setattr__(self, "free", require_flag("free", self.free))
+        object.__setattr__(self, "velocity", finite_numbers("velocity", self.velocity, 3))
+        object.__setattr__(self, "center", finite_numbers("center", self.center, 2))
+
     @property
     def N(self) -> int:
         return self.x.shape[0]
@@ -74,13 +86,70 @@ class Body:
         return (2.0 * np.pi / self.N) * self.speed
 
 
+#: Fewest nodes of a body (the shapes' rule): the periodic trapezoidal rule with the Kress
+#: log correction needs an even count, and fewer than 8 nodes do not resolve a closed curve.
+MIN_NODES = 8
+#: Most nodes of a body (the dense system grows as N^2: 2^15 nodes alone take 34 GB).
+MAX_NODES = 2**15
+
+
+def require_flag(name: str, value) -> bool:
+    """``value`` as a bool if it is one (numpy bools too); "no", 0 and None are refused."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise ValueError(f"{name} must be True or False; got {value!r}")
+
+
+def finite_numbers(name: str, value, count: int) -> tuple[float, ...]:
+    """``value`` as a tuple of ``count`` finite floats (ValueError naming ``name``)."""
+    try:
+        items = None if isinstance(value, (str, bytes)) else list(value)
+    except TypeError:
+        items = None
+    if items is None or len(items) != count or not all(
+            isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) for v in items):
+        raise ValueError(f"{name} must be {count} finite numbers; got {value!r}")
+    if not all(math.isfinite(v) for v in items):
+        raise ValueError(f"{name} must be finite; got {value!r}")
+    return tuple(float(v) for v in items)
+
+
+def finite_number(name: str, value) -> float:
+    """``value`` as a float if it is a finite real number (bools and strings refused)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) \
+            or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number; got {value!r}")
+    return float(value)
+
+
+def check_nodes(name: str, N) -> int:
+    """``N`` as an int if it is an even node count in [MIN_NODES, MAX_NODES]."""
+    if isinstance(N, (bool, np.bool_)) or not isinstance(N, (int, np.integer)) \
+            or not MIN_NODES <= N <= MAX_NODES or N % 2:
+        raise ValueError(f"{name} must be an even node count in [{MIN_NODES}, {MAX_NODES}]; "
+                         f"got {N!r}")
+    return int(N)
+
+
+def check_radius(name: str, radius) -> float:
+    """``radius`` as a float if it is a finite number > 0 (um)."""
+    if isinstance(radius, (bool, np.bool_)) or not isinstance(radius, numbers.Real) \
+            or not (math.isfinite(radius) and radius > 0):
+        raise ValueError(f"{name} must be a finite number > 0 (um); got {radius!r}")
+    return float(radius)
+
+
 def circle_body(center, radius: float, N: int, free: bool = True, velocity=(0.0, 0.0, 0.0),
                 slip=None):
     """Circle of given radius sampled at phi_j = 2 pi j / N (phi from +x, counterclockwise).
 
+    ``radius`` > 0 (um); ``N``: an even node count in [``MIN_NODES``, ``MAX_NODES``];
     ``slip``: optional tangential surface velocity (um/s) at the nodes, an (N,) array or a
-    function of phi (rad, vessel frame).
+    function of phi (rad, vessel frame). Bad input: ValueError naming the parameter.
     """
+    center = finite_numbers("center", center, 2)
+    radius = check_radius("radius", radius)
+    N = check_nodes("N", N)
     phi = 2.0 * np.pi * np.arange(N) / N
     c = np.asarray(center, dtype=float)
     x = c + radius * np.column_stack([np.cos(phi), np.sin(phi)])
@@ -129,7 +198,9 @@ def clustered_circle_body(center, radius: float, N: int, phi0: float, k: float, 
     direction(s) of the nearest wall. The curve stays analytic in t, so the periodic
     trapezoidal rule with Kress weights keeps its spectral accuracy.
     """
-    c = np.asarray(center, dtype=float)
+    c = np.asarray(finite_numbers("center", center, 2))
+    radius = check_radius("radius", radius)
+    N = check_nodes("N", N)
 
     def param(t):
         dl, ddl = cluster_angle(t, k, m)

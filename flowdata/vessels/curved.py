@@ -40,7 +40,14 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import brentq
 
-from flowdata.bie.geometry import Curve, Segment, Wall, circle_body, graded_breakpoints
+from flowdata.bie.geometry import (
+    Curve,
+    Segment,
+    Wall,
+    check_radius,
+    circle_body,
+    graded_breakpoints,
+)
 from flowdata.bie.quadrature import gauss_legendre
 from flowdata.bie.solver import BoundarySolution, solve_boundaries
 
@@ -53,7 +60,9 @@ from .straight import (
     RADIUS,
     Resolution,
     SolveError,
+    check_viscosity,
     spectral_tail,
+    validate_resolution,
 )
 
 __all__ = ["CurvedVessel", "CurvedSolution", "EmptyResolution", "EMPTY_PRODUCTION",
@@ -548,6 +557,15 @@ def solve_curved(x_c: float, y_c: float, vessel: CurvedVessel = PAPER_VESSEL, *,
         if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) \
                 or not math.isfinite(v):
             raise ValueError(f"{name} must be a finite number, got {v!r}")
+    check_radius("radius", radius)
+    if not isinstance(vessel, CurvedVessel):
+        raise ValueError(f"vessel must be a CurvedVessel (e.g. PAPER_VESSEL); got {vessel!r}")
+    validate_resolution(resolution)
+    if not isinstance(empty_resolution, EmptyResolution):
+        raise ValueError(f"empty_resolution must be an EmptyResolution (e.g. EMPTY_PRODUCTION); "
+                         f"got {empty_resolution!r}")
+    mu = check_viscosity(mu)
+    check_radius("h_bump", h_bump)
     c = np.array([float(x_c), float(y_c)])
     if not vessel.contains(c):
         raise ValueError(f"the robot centre ({x_c}, {y_c}) um is outside the vessel")

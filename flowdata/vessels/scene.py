@@ -24,16 +24,29 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from flowdata.bie.geometry import Body, vessel_box
+from flowdata.bie.geometry import Body, check_radius, finite_number, vessel_box
 from flowdata.bie.quadrature import trig_interpolate
 from flowdata.bie.shapes import body_distance
 from flowdata.bie.solver import BoundarySolution, solve_boundaries
 from flowdata.bie.stokes import poiseuille_velocity
 
-from .straight import MU, PRODUCTION, Resolution, SolveError, spectral_tail
+from .straight import (
+    MU,
+    PRODUCTION,
+    U_MAX,
+    U_MIN,
+    Resolution,
+    SolveError,
+    check_viscosity,
+    spectral_tail,
+    validate_resolution,
+)
 
 __all__ = ["StraightVessel", "SceneSolution", "solve_scene", "pattern", "polar_parameter",
-           "min_gap"]
+           "min_gap", "MIN_GAP"]
+
+#: Smallest gap (um) between two bodies' surfaces or a body and a wall that a scene accepts.
+MIN_GAP = 1e-3
 
 
 @dataclass(frozen=True)
@@ -42,6 +55,16 @@ class StraightVessel:
 
     d: float
     u: float
+
+    def __post_init__(self):
+        d, u = finite_number("d", self.d), finite_number("u", self.u)
+        if not d > 0:
+            raise ValueError(f"d must be a vessel diameter > 0 um; got {d!r}")
+        if u != 0 and not U_MIN <= abs(u) <= U_MAX:
+            raise ValueError(f"u must be 0 or have {U_MIN:g} <= |u| <= {U_MAX:g} um/s; "
+                             f"got {u!r}")
+        object.__setattr__(self, "d", float(d))
+        object.__setattr__(self, "u", float(u))
 
     def background(self, points):
         return poiseuille_velocity(points, self.d, self.u)
@@ -72,15 +95,46 @@ class SceneSolution:
 
 def min_gap(bodies, d: float | None = None) -> float:
     """Smallest surface-to-surface distance (um) between bodies and (if d is given) from
-    each body to the straight walls y = +-d/2, from the bodies' upsampled curves."""
+    each body to the straight walls y = +-d/2, from the bodies' upsampled curves; negative
+    where bodies overlap or a body crosses a wall (minus the depth reached)."""
+    gaps = _gaps(bodies, d)
+    return min(g[0] for g in gaps) if gaps else math.inf
+
+
+def _gaps(bodies, d: float | None) -> list[tuple[float, str, bool | None]]:
+    """(gap in um, the bodies it separates, whether they overlap; None for the walls) of
+    every pair of bodies and of every body and the walls; a negative gap is an overlap:
+    minus the depth of the deepest point of one curve inside the other (or beyond a wall)."""
+    dense = [_dense(B) for B in bodies]
+    # each curve and, where it lies inside, its body's centre (a coincident curve has every
+    # point on the other's surface: its centre is what lies inside)
+    probes = [pts if _depth_inside(np.asarray([B.center]), pts, B) == 0.0
+              else np.vstack([pts, B.center]) for B, pts in zip(bodies, dense, strict=True)]
     gaps = []
-    for i, B in enumerate(bodies):
-        pts = _dense(B)
+    for i, pts in enumerate(dense):
         if d is not None:
-            gaps.append(float(np.min(0.5 * d - np.abs(pts[:, 1]))))
-        for C in bodies[i + 1:]:
-            gaps.append(float(body_distance(pts, [C]).min()))
-    return min(gaps) if gaps else math.inf
+            gaps.append((float(np.min(0.5 * d - np.abs(pts[:, 1]))), f"body {i}", None))
+        for j in range(i + 1, len(bodies)):
+            gap = float(body_distance(pts, [bodies[j]]).min())
+            depth = max(_depth_inside(probes[i], dense[j], bodies[j]),
+                        _depth_inside(probes[j], pts, bodies[i]))
+            gaps.append((-depth if depth > 0.0 else gap, f"bodies {i} and {j}", depth > 0.0))
+    return gaps
+
+
+def _depth_inside(points: np.ndarray, polygon: np.ndarray, body: Body) -> float:
+    """How far (um) the deepest of ``points`` lies inside the closed curve ``polygon`` (of
+    ``body``): 0 if none is inside (even-odd rule on the upsampled curve)."""
+    x, y = points[:, 0][:, None], points[:, 1][:, None]
+    xa, ya = polygon[:, 0][None, :], polygon[:, 1][None, :]
+    xb, yb = np.roll(polygon[:, 0], -1)[None, :], np.roll(polygon[:, 1], -1)[None, :]
+    straddle = (ya > y) != (yb > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = xa + (y - ya) * (xb - xa) / (yb - ya)
+    inside = (np.count_nonzero(straddle & (x < cross), axis=1) % 2).astype(bool)
+    if not inside.any():
+        return 0.0
+    return float(body_distance(points[inside], [body]).max())
 
 
 def _dense(B: Body, factor: int = 4) -> np.ndarray:
@@ -98,19 +152,37 @@ def solve_scene(bodies, vessel: StraightVessel, *, resolution: Resolution = PROD
     """Solve ``bodies`` (``flowdata.bie.geometry.Body``, built by ``circle_body``,
     ``shapes.ellipse_body``, ``shapes.CellShape.body``) in the straight ``vessel``.
 
-    Raises ValueError if a body crosses a wall or another body (gap below 0.001 um), and
-    SolveError for a non-finite result.
+    Raises ValueError (naming the parameter) if a body overlaps or crosses a wall or another
+    body (gap below ``MIN_GAP`` = 0.001 um), for a bad resolution, viscosity ``mu`` (> 0) or
+    ``R0``, and SolveError for a non-finite result.
     """
-    bodies = tuple(bodies)
+    try:
+        bodies = tuple(bodies)
+    except TypeError:
+        raise ValueError(f"bodies must be a sequence of Body; got {bodies!r}") from None
     if not bodies:
-        raise ValueError("need at least one body")
+        raise ValueError("bodies must hold at least one body")
+    for i, B in enumerate(bodies):
+        if not isinstance(B, Body):
+            raise ValueError(f"bodies[{i}] must be a flowdata.bie.geometry.Body (circle_body, "
+                             f"shapes.ellipse_body, ...); got {type(B).__name__}")
     if not isinstance(vessel, StraightVessel):
         raise ValueError("vessel must be a StraightVessel (curved vessels: "
                          "flowdata.vessels.curved)")
-    gap = min_gap(bodies, vessel.d)
-    if gap < 1e-3:
-        raise ValueError(f"bodies overlap each other or a wall (smallest gap {gap:.3g} um; "
-                         "at least 0.001 um is needed)")
+    validate_resolution(resolution)
+    mu = check_viscosity(mu)
+    if R0 is not None:
+        check_radius("R0", R0)
+    gap, what, overlap = min(_gaps(bodies, vessel.d), key=lambda g: g[0])
+    if gap < MIN_GAP:
+        if overlap is None:
+            how = (f"crosses a wall ({-gap:.3g} um beyond it)" if gap < 0 else
+                   f"is {gap:.3g} um from a wall")
+        else:
+            how = f"overlap ({-gap:.3g} um deep)" if overlap else f"are {gap:.3g} um apart"
+        raise ValueError(f"bodies: {what} {how}; at least {MIN_GAP:g} um between the "
+                         "surfaces of any two bodies and from each body to the walls is "
+                         "needed")
     t0 = time.perf_counter()
     xs = np.concatenate([_dense(B)[:, 0] for B in bodies])
     x_mid = 0.5 * (xs.min() + xs.max())

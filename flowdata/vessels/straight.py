@@ -18,10 +18,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from flowdata.bie.geometry import (
+    check_radius,
     circle_body,
     cluster_angle,
     cluster_parameter,
     clustered_circle_body,
+    finite_numbers,
+    require_flag,
     vessel_box,
 )
 from flowdata.bie.quadrature import trig_interpolate
@@ -30,7 +33,8 @@ from flowdata.bie.stokes import poiseuille_stress, poiseuille_velocity
 
 __all__ = ["Resolution", "VesselSolution", "solve_vessel", "validate_geometry", "MU",
            "RADIUS", "PRODUCTION", "FINE", "NEAR_CONTACT_GAP", "MIN_SOLVE_GAP", "U_MAX",
-           "D_MAX", "X_MAX", "SolveError", "robot_nodes", "validate_resolution"]
+           "D_MAX", "X_MAX", "MU_MIN", "MU_MAX", "SolveError", "robot_nodes",
+           "validate_resolution", "check_viscosity"]
 
 MU = 1e-3  # Pa s
 RADIUS = 1.0  # um
@@ -41,6 +45,7 @@ U_MAX = 1e6  # um/s: largest |u| accepted (1 m/s; Stokes flow needs Re << 1 long
 U_MIN = 1e-6  # um/s: smallest nonzero |u| accepted (the problem is linear in u)
 D_MAX = 1000.0  # um: largest vessel diameter accepted
 X_MAX = 1e4  # um: largest |x_c| accepted (coordinates keep ~1e-12 um resolution)
+MU_MIN, MU_MAX = 1e-6, 1e3  # Pa s: viscosities accepted (noisekit's physical range)
 
 
 class SolveError(ValueError):
@@ -114,8 +119,21 @@ def validate_geometry(d, y_c, u, x_c=0.0, radius=RADIUS, min_gap=0.0):
             f"{lim - min_gap:g} um")
 
 
-def validate_resolution(res: Resolution) -> None:
+def check_viscosity(mu, name: str = "mu") -> float:
+    """``mu`` as a float if it is a viscosity in [MU_MIN, MU_MAX] Pa s (ValueError naming
+    ``name``): > 0, since a fluid without viscosity has no Stokes flow and no stress."""
+    _number(name, mu)
+    if not MU_MIN <= mu <= MU_MAX:
+        raise ValueError(f"{name} must be a viscosity in [{MU_MIN:g}, {MU_MAX:g}] Pa s (> 0); "
+                         f"got {mu!r}")
+    return float(mu)
+
+
+def validate_resolution(res: Resolution, name: str = "resolution") -> None:
     """Raise ValueError naming the field unless ``res`` is a usable discretisation."""
+    if not isinstance(res, Resolution):
+        raise ValueError(f"{name} must be a flowdata.Resolution (flowdata.PRODUCTION, "
+                         f"flowdata.FINE or Resolution(...)); got {res!r}")
     if not (isinstance(res.n_robot, int) and not isinstance(res.n_robot, bool)
             and 16 <= res.n_robot <= 8192 and res.n_robot % 2 == 0):
         raise ValueError(f"n_robot must be an even integer in [16, 8192], got {res.n_robot!r}")
@@ -240,11 +258,17 @@ def solve_vessel(d: float, y_c: float, u: float, x_c: float = 0.0, *,
     d: vessel diameter (um), y_c: robot centre height from the axis (um, signed),
     u: signed maximum Poiseuille speed (um/s), x_c: axial position (um, irrelevant for the
     infinite vessel). With ``free=False`` the robot moves with ``velocity`` (vx, vy, omega).
+    ``resolution``: a ``Resolution`` (``PRODUCTION``, ``FINE``); ``mu``: viscosity in
+    [``MU_MIN``, ``MU_MAX``] Pa s; ``free``: True or False; ``R0``: the log kernel's reference
+    length (um, > 0; default from the geometry). Bad input: ValueError naming the parameter.
     """
     validate_geometry(d, y_c, u, x_c, radius, min_gap=MIN_SOLVE_GAP * radius / RADIUS)
-    for name, v in zip(("vx", "vy", "omega"), velocity, strict=True):
-        _number(f"velocity {name}", v)
     validate_resolution(resolution)
+    mu = check_viscosity(mu)
+    free = require_flag("free", free)
+    velocity = finite_numbers("velocity", velocity, 3)
+    if R0 is not None:
+        check_radius("R0", R0)
     t0 = time.perf_counter()
     lay = robot_nodes(d, y_c, radius, resolution)
     if lay["m"] == 0:  # production layout (bit-identical to the stored set's solver)

@@ -105,8 +105,10 @@ def test_plot_into_a_directory_reports_the_file_it_wrote(capsys, tiny_set, tmp_p
     for argv, name in (([str(tmp_path / "f.pdf")], "--out"),
                        ([str(tmp_path / "missing" / "f.png")], "--out")):
         fails(capsys, ["plot", "1", "--path", str(tiny_set), "--out"] + argv, name)
-    fails(capsys, ["plot", "99", "--path", str(tiny_set), "--out", str(tmp_path)], "sample_id")
-    fails(capsys, ["plot", "1e300", "--path", str(tiny_set), "--out", str(tmp_path)], "sample")
+    # named as given (SAMPLE), not as the loader calls it (sample_id)
+    fails(capsys, ["plot", "99", "--path", str(tiny_set), "--out", str(tmp_path)],
+          "SAMPLE must be an id in")
+    fails(capsys, ["plot", "1e300", "--path", str(tiny_set), "--out", str(tmp_path)], "SAMPLE")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["flow_sample1.png"]
 
 
