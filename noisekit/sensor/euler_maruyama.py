@@ -40,6 +40,7 @@ from ..validation import (
     require_count,
     require_in_range,
     require_physical,
+    require_positive,
     require_random_state,
 )
 from .design import Oscillator, check_oscillator
@@ -61,6 +62,10 @@ MIN_STEPS = 1000
 #: Conservative single-thread speed of the kernel, steps per second per oscillator step
 #: (measured 1.7e8, reports/benchmarks.md); used only to estimate the cost of a run.
 STEPS_PER_SECOND = 1.0e8
+
+#: Default cost guard of :func:`simulate_em`, estimated seconds of wall time (the command
+#: line's budget, ``noisekit.cli.BUDGET_SECONDS``); ``max_seconds=None`` lifts it.
+MAX_SECONDS = 600.0
 
 
 def variance_bias(osc: Oscillator, dt: float) -> float:
@@ -103,22 +108,23 @@ def em_seconds(osc: Oscillator, batch: int, time: float, dt: float | None = None
     return batch * em_steps(osc, time, dt) / (STEPS_PER_SECOND * max(1, threads))
 
 
-def check_dt(osc: Oscillator, dt: float, max_bias: float = 0.05) -> float:
-    """Refuse a step that makes the scheme unstable or biased by more than ``max_bias``."""
-    dt = require_physical("dt", dt, "time")
+def check_dt(osc: Oscillator, dt: float, max_bias: float = 0.05, name: str = "dt") -> float:
+    """Refuse a step that makes the scheme unstable or biased by more than ``max_bias``
+    (ValueError naming ``name``, e.g. the command line's ``--dt``)."""
+    dt = require_physical(name, dt, "time")
     max_bias = require_in_range("max_bias", max_bias, 0.0, 1.0)
     gdt, wdt = osc.gamma * dt, osc.omega * dt
     safe = default_dt(osc)
     if spectral_radius(osc, dt) >= 1.0:
         raise ValueError(
-            f"dt={dt:.3g} s makes Euler-Maruyama unstable (gamma*dt={gdt:.3g}, "
+            f"{name}={dt:.3g} s makes Euler-Maruyama unstable (gamma*dt={gdt:.3g}, "
             f"omega*dt={wdt:.3g}; stability needs gamma*dt < 2 and omega^2*dt < gamma); "
             f"use dt <= {safe:.3g} s"
         )
     bias = variance_bias(osc, dt)
     if bias > max_bias:
         raise ValueError(
-            f"dt={dt:.3g} s is too coarse: gamma*dt={gdt:.3g}, omega*dt={wdt:.3g} give a "
+            f"{name}={dt:.3g} s is too coarse: gamma*dt={gdt:.3g}, omega*dt={wdt:.3g} give a "
             f"relative variance bias of {bias:.3g} > max_bias={max_bias:g}; "
             f"use dt <= {max_bias / bias * dt:.3g} s (default {safe:.3g} s)"
         )
@@ -195,6 +201,7 @@ def simulate_em(
     max_bias: float = 0.05,
     threads: int | None = None,
     progress: bool = False,
+    max_seconds: float | None = MAX_SECONDS,
 ) -> Readings:
     """Readings of a batch of sensor axes by Euler-Maruyama (reference integrator).
 
@@ -220,6 +227,11 @@ def simulate_em(
         Number of numba threads (default: numba's current setting).
     progress : bool
         Show a progress bar over blocks of oscillators (does not change the readings).
+    max_seconds : float or None
+        Cost guard: a run whose estimated wall time (:func:`em_seconds`, batch x steps at
+        ``STEPS_PER_SECOND`` per thread) exceeds it is refused with the estimate before any
+        step (default ``MAX_SECONDS``, the command line's budget); ``None`` lifts it. The
+        readings do not depend on it.
     """
     check_oscillator(osc)
     check_start(start)
@@ -229,9 +241,21 @@ def simulate_em(
     most = numba.config.NUMBA_NUM_THREADS
     if threads is not None and require_count("threads", threads, 1) > most:
         raise ValueError(f"threads must be an integer in [1, {most}]; got {threads!r}")
+    if max_seconds is not None:
+        max_seconds = require_positive("max_seconds", max_seconds)
     history = stress_history(stress, time, times)
     dt = default_dt(osc) if dt is None else check_dt(osc, dt, max_bias)
     n_steps = em_steps(osc, history.duration, dt)
+    if max_seconds is not None:
+        workers = threads if threads is not None else numba.get_num_threads()
+        seconds = history.batch * n_steps / (STEPS_PER_SECOND * workers)
+        if seconds > max_seconds:
+            raise ValueError(
+                f"simulate_em of {history.batch} oscillators x {n_steps} steps (time "
+                f"{history.duration:g} s, dt {history.duration / n_steps:.3g} s, {workers} "
+                f"threads) would take about {seconds:.3g} s, above max_seconds={max_seconds:g}; "
+                "use simulate_exact (the same distribution, one random number per reading), "
+                "a smaller batch or a shorter time, or pass max_seconds=None to run it anyway")
     dt = history.duration / n_steps
     alpha = np.ascontiguousarray(osc.alpha(history.values))
     n_blocks = -(-history.batch // BLOCK_SIZE)

@@ -17,7 +17,12 @@ import numpy as np
 import scipy.optimize
 import scipy.stats
 
-from ..validation import require_count, require_in_range, require_physical
+from ..validation import (
+    require_count,
+    require_in_range,
+    require_physical,
+    require_real_array,
+)
 from .constants import BOLTZMANN
 from .design import Oscillator, check_oscillator
 from .theory import reading_mean, reading_variance
@@ -98,10 +103,13 @@ def snr_monte_carlo(readings, level: float = 0.95) -> SNREstimate:
     N - 1 degrees of freedom and noncentrality sqrt(N) mu / sigma; inverting it in the
     noncentrality gives an exact interval for |mu| / sigma and hence for SNR = (mu/sigma)^2.
     """
-    x = np.asarray(readings, dtype=float).ravel()
+    x = require_real_array("readings", readings).ravel()
     n = x.size
     if n < 3:
         raise ValueError(f"readings must hold at least 3 values; got {n}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"readings must be finite (no NaN or inf); got {n - np.isfinite(x).sum()} "
+                         "non-finite values")
     level = require_in_range("level", level, 0.0, 1.0, high_open=True)
     mean, sd = float(np.mean(x)), float(np.std(x, ddof=1))
     if sd == 0.0:

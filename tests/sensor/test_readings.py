@@ -243,3 +243,37 @@ def test_an_empty_batch_is_refused():
     for simulate in (simulate_exact, simulate_em):
         with pytest.raises(ValueError, match="stress must hold at least one value"):
             simulate(osc, [], 1e-9)
+
+
+def test_em_cost_guard_refuses_a_long_job_before_any_step(monkeypatch):
+    """Issue 20: a job that ``noisekit simulate`` refuses (10 trials of 10 s: about 3e3
+    s on one thread) ran silently from the API. Now simulate_em refuses an estimate above
+    max_seconds (default: the command line's budget) before any step, naming max_seconds,
+    with simulate_exact and max_seconds=None as the ways out. The estimate is made to
+    exceed the budget by a slower assumed kernel, so that a missing guard fails the test
+    at once instead of integrating for hours."""
+    import noisekit.cli
+    from noisekit.sensor import euler_maruyama as em
+
+    assert em.MAX_SECONDS == noisekit.cli.BUDGET_SECONDS
+    assert em.em_seconds(PAPER.oscillator(), 10, 10.0, threads=1) > 4 * em.MAX_SECONDS
+    monkeypatch.setattr(em, "STEPS_PER_SECOND", 1.0)  # 4 x 1000 steps: "4000 s"
+    with pytest.raises(ValueError, match=r"would take about 4e\+03 s, above max_seconds=600") \
+            as exc:
+        simulate_em(OSC, np.ones(4), 1e-7, threads=1)
+    assert "simulate_exact" in str(exc.value) and "max_seconds=None" in str(exc.value)
+    assert simulate_em(OSC, np.ones(4), 1e-7, threads=1, max_seconds=None).stress.size == 4
+    for bad in (0, -1.0, math.nan, "600"):
+        with pytest.raises(ValueError, match="max_seconds must"):
+            simulate_em(OSC, np.ones(4), 1e-7, max_seconds=bad)
+
+
+def test_em_cost_guard_leaves_the_readings_unchanged():
+    """The guard only refuses: a run it allows, and the same run with it lifted, give the
+    same readings bit for bit."""
+    stress = np.linspace(-1.0, 2.0, 130)
+    a = simulate_em(OSC, stress, 3 * TAU, seed=12)
+    b = simulate_em(OSC, stress, 3 * TAU, seed=12, max_seconds=None)
+    c = simulate_em(OSC, stress, 3 * TAU, seed=12, max_seconds=1e6)
+    assert np.array_equal(a.stress, b.stress) and np.array_equal(a.stress, c.stress)
+    assert np.array_equal(a.velocity, b.velocity) and a.steps == b.steps

@@ -152,3 +152,15 @@ def test_monte_carlo_interval_of_a_huge_snr():
     z = scipy.stats.norm.ppf(0.975)
     assert est.low == pytest.approx((t - z * spread) ** 2 / 1000, rel=1e-12)
     assert est.high == pytest.approx((t + z * spread) ** 2 / 1000, rel=1e-12)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_monte_carlo_refuses_non_finite_readings(bad):
+    """Issue 20: snr_monte_carlo returned NaN on a NaN reading (and an infinite SNR interval
+    on an infinite one); now such readings are refused, naming the parameter."""
+    x = np.append(np.random.default_rng(1).standard_normal(99) + 3.0, bad)
+    with pytest.raises(ValueError, match="readings must be finite"):
+        snr_monte_carlo(x)
+    for junk in (None, ["a", "b", "c"], [1.0, 2.0, 3.0j]):
+        with pytest.raises(ValueError, match="readings must be an array of real numbers"):
+            snr_monte_carlo(junk)
