@@ -48,7 +48,7 @@ from .fingerprint import code_fingerprint, import_closure
 
 __all__ = ["EntryError", "TaskStore", "task_key", "plain", "encode_record", "run_tasks",
            "worker_pool", "submit_task", "single_threaded_workers", "THREAD_VARS",
-           "check_scheduler", "SCHEDULER_SCHEMES", "CONNECT_TIMEOUT"]
+           "check_scheduler", "scheduler_client", "SCHEDULER_SCHEMES", "CONNECT_TIMEOUT"]
 
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 SCHEDULER_SCHEMES = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
@@ -114,6 +114,17 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def _move_aside(path: Path) -> Path:
+    """Rename the folder ``path`` to the first free ``<name>.broken-<pid>[-k]`` beside it
+    (never onto an earlier one: a process id recurs, in a container on every run)."""
+    for k in range(1000):
+        aside = path.with_name(f"{path.name}.broken-{os.getpid()}" + (f"-{k}" if k else ""))
+        if not os.path.lexists(aside):
+            os.rename(path, aside)
+            return aside
+    raise OSError(f"cannot move the folder {path} aside: 1000 earlier copies are there")
+
+
 @dataclass(frozen=True)
 class TaskStore:
     """The checksummed entries of one keyed run in ``folder`` (module docstring).
@@ -148,7 +159,10 @@ class TaskStore:
         for f in folder.glob(f"{self.prefix}_*.json.partial*"):
             pid = f.name.rsplit(".partial", 1)[1]
             if pid.isdigit() and not _pid_alive(int(pid)):
-                f.unlink(missing_ok=True)
+                if f.is_dir() and not f.is_symlink():
+                    _move_aside(f)  # a folder of that name, not a writer's file
+                else:
+                    f.unlink(missing_ok=True)
         object.__setattr__(self, "_opened", True)
         return self
 
@@ -209,7 +223,7 @@ class TaskStore:
                 warnings.warn(f"{self.label}: cache entry {path} {exc}; recomputing it",
                               stacklevel=3)
                 if path.is_dir() and not path.is_symlink():
-                    os.replace(path, path.with_name(f"{path.name}.broken-{os.getpid()}"))
+                    _move_aside(path)
                 else:
                     path.unlink(missing_ok=True)
                 todo.append(i)
@@ -300,31 +314,48 @@ def _bar(total: int, progress: bool, desc: str, unit: str):
     return tqdm(total=total, disable=not progress, desc=desc, unit=unit)
 
 
-def check_scheduler(scheduler) -> None:
-    """Refuse (ValueError naming ``scheduler``) anything but a Dask address of a known scheme
+def check_scheduler(scheduler, name: str = "scheduler") -> None:
+    """Refuse (ValueError naming ``name``) anything but a Dask address of a known scheme
     or an object with ``submit`` (a ``distributed.Client``)."""
     if hasattr(scheduler, "submit"):
         return
     if not isinstance(scheduler, str) or not scheduler.startswith(SCHEDULER_SCHEMES):
-        raise ValueError(f"scheduler must be a Dask address starting with one of "
+        raise ValueError(f"{name} must be a Dask address starting with one of "
                          f"{', '.join(SCHEDULER_SCHEMES)} (or a distributed.Client); "
                          f"got {scheduler!r}")
 
 
-def _connect(scheduler):
+def _connect(scheduler, name: str = "scheduler"):
     try:
         from distributed import Client
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ValueError("scheduler needs the optional dependency dask[distributed] "
+        raise ValueError(f"{name} needs the optional dependency dask[distributed] "
                          "(pip install 'noisekit[cluster]')") from exc
     if isinstance(scheduler, Client):
         return scheduler, False
-    check_scheduler(scheduler)
+    check_scheduler(scheduler, name)
     try:
         return Client(scheduler, timeout=CONNECT_TIMEOUT), True
     except (OSError, TimeoutError) as exc:
-        raise OSError(f"scheduler {scheduler} is unreachable (no answer within "
+        raise OSError(f"{name} {scheduler} is unreachable (no answer within "
                       f"{CONNECT_TIMEOUT} s): {exc}") from None
+
+
+@contextmanager
+def scheduler_client(scheduler, name: str = "scheduler"):
+    """The ``distributed.Client`` of ``scheduler`` within the block: None for None, a Client
+    as it is, an address connected here (and closed on exit). For a pipeline that connects
+    before it writes anything: an unreachable scheduler fails first (OSError naming ``name``
+    and the address, after ``CONNECT_TIMEOUT`` seconds)."""
+    if scheduler is None:
+        yield None
+        return
+    client, own = _connect(scheduler, name)
+    try:
+        yield client
+    finally:
+        if own:
+            client.close()
 
 
 def run_tasks(func: Callable, tasks: Sequence, *, store: TaskStore | None = None,

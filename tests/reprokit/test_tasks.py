@@ -97,6 +97,54 @@ def test_a_folder_in_place_of_an_entry_is_moved_aside(tmp_path):
     assert len(list(tmp_path.glob("task_00000.json.broken-*"))) == 1
 
 
+def test_a_folder_in_place_of_an_entry_is_moved_aside_again_under_the_same_pid(tmp_path):
+    """Issue 20: a folder in an entry's place was moved to ``<name>.broken-<pid>``; when that
+    name was taken (a process id recurs: in a container, every run has the same one), the
+    move failed with "Directory not empty" and every later run stopped there."""
+    import os
+
+    store = TaskStore(tmp_path, "test-v1", "k" * 64)
+    earlier = tmp_path / f"task_00000.json.broken-{os.getpid()}"
+    (earlier / "kept").mkdir(parents=True)
+    (store.path(0) / "inside").mkdir(parents=True)
+    with pytest.warns(UserWarning, match="recomputing"):
+        run_tasks(noisy_sum, TASKS[:1], store=store)
+    assert store.read(0)["seed"] == 0
+    assert (earlier / "kept").is_dir()  # the earlier copy is left as it was
+    assert (tmp_path / f"{earlier.name}-1" / "inside").is_dir()
+
+
+def test_a_folder_named_like_a_partial_file_does_not_block_the_store(tmp_path):
+    """Issue 20: ``open`` unlinked the partial files of dead writers and failed with
+    IsADirectoryError on a folder of such a name, before every run."""
+    stale = tmp_path / "task_00000.json.partial999999999"
+    (stale / "x").mkdir(parents=True)
+    store = TaskStore(tmp_path, "test-v1", "k" * 64).open()
+    assert not stale.exists() and len(list(tmp_path.glob(f"{stale.name}.broken-*"))) == 1
+    assert run_tasks(noisy_sum, TASKS[:1], store=store)[0]["seed"] == 0
+
+
+def test_scheduler_client_connects_first_and_names_the_option(monkeypatch):
+    """The pipelines connect before they write (issue 20): ``scheduler_client`` yields None
+    for None and refuses a malformed or unreachable address naming the option."""
+    import time
+
+    import reprokit.tasks as tasks
+
+    with tasks.scheduler_client(None) as client:
+        assert client is None
+    with pytest.raises(ValueError, match="--scheduler must be a Dask address"):
+        with tasks.scheduler_client("http://x", "--scheduler"):
+            pass
+    pytest.importorskip("distributed")
+    monkeypatch.setattr(tasks, "CONNECT_TIMEOUT", 1)
+    t0 = time.perf_counter()
+    with pytest.raises(OSError, match="--scheduler tcp://127.0.0.1:9 is unreachable"):
+        with tasks.scheduler_client("tcp://127.0.0.1:9", "--scheduler"):
+            raise AssertionError("connected to nothing")
+    assert time.perf_counter() - t0 < 15
+
+
 def test_partial_files_of_dead_writers_are_removed(tmp_path):
     stale = tmp_path / "task_00000.json.partial999999999"
     stale.parent.mkdir(exist_ok=True)
