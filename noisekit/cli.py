@@ -141,8 +141,10 @@ def cmd_simulate(args) -> dict:
     stress = np.full(args.trials, args.stress)
     start = clock.perf_counter()
     if args.integrator == "em":
+        # the cost was checked (or --force given) by check_args, with the options' names
         r = simulate_em(osc, stress, args.time, dt=args.dt, start=args.start, seed=args.seed,
-                        threads=args.threads, progress=not args.json and sys.stderr.isatty())
+                        threads=args.threads, progress=not args.json and sys.stderr.isatty(),
+                        max_seconds=None)
     else:
         r = simulate_exact(osc, stress, args.time, start=args.start, seed=args.seed)
     seconds = clock.perf_counter() - start
@@ -353,14 +355,15 @@ def _print_table(rec: dict) -> None:
 
 
 def check_args(args) -> None:
-    """Check every option of the command before any work or write (raises ValueError)."""
-    from reprokit.files import check_output_folder
-
+    """Check every option of the command before any work or write (raises ValueError naming
+    the option as the user gave it): the values, the cost, every output path (the files the
+    command writes, :func:`_check_outputs`); a scheduler is connected last (:func:`main`)."""
     if getattr(args, "out", None) is not None:
-        check_output_folder(args.out, "--out")
+        _check_outputs(args)
     if getattr(args, "seed", None) is not None:
         require_seed("--seed", args.seed)
     if args.command in ("snr", "simulate", "finite-time"):
+        _check_design_options(args)
         design = _design(args)
         if args.command != "finite-time":
             require_physical("--stress", args.stress, "stress")
@@ -389,6 +392,79 @@ def check_args(args) -> None:
                              "a folder")
 
 
+def _check_outputs(args) -> None:
+    """Every file and folder the command writes under --out, checked before any work."""
+    from .report.outputs import check_outputs
+
+    out = Path(args.out)
+    folders = []
+    if args.command == "finite-time":
+        from .report.finite_time_report import finite_time_files
+
+        files = finite_time_files(out)
+    elif args.command == "reproduce":
+        from .report.reproduction_report import reproduction_files
+
+        files = [*reproduction_files(out), out / "navigation-estimator.json",
+                 out / "paper-reproduction.json"]
+    elif args.command == "design":
+        from .report.design_report import design_files
+
+        files = design_files(out, args.stem) if _plain_stem(args.stem) else []
+        folders = [] if args.no_cache else [out / ".cache" / "sweep"]
+    elif args.command == "report":
+        from .report.main_report import report_files, report_folders
+
+        files, folders = report_files(out), report_folders(out)
+    elif args.command == "scenarios":
+        from .report.generalizations_report import generalizations_files
+
+        files = generalizations_files(out)
+    else:  # pragma: no cover - every command with --out is listed above
+        raise AssertionError(args.command)
+    check_outputs(args.out, files, folders, "--out")
+
+
+def _plain_stem(stem) -> bool:
+    return bool(stem) and stem not in (".", "..") and not any(c in stem for c in "/\\")
+
+
+def _check_design_options(args) -> None:
+    """The sensor-design options of snr, simulate and finite-time, named as given; a sensor
+    size derived from --n, --coverage and --radius is blamed on them."""
+    import math
+
+    from .sensor.design import shape_factor
+    from .validation import PHYSICAL_RANGES, require_in_range
+
+    n = require_count("--n", args.n, 1)
+    coverage = require_in_range("--coverage", args.coverage, 0.0, 1.0)
+    radius = require_physical("--radius", args.radius, "robot_radius")
+    if args.size is not None:
+        require_physical("--size", args.size, "size")
+    else:
+        size = math.sqrt(4.0 * math.pi * radius**2 * coverage / n)
+        low, high = PHYSICAL_RANGES["size"]
+        if not low <= size <= high:
+            bound = (f"--n <= {math.floor(4.0 * math.pi * radius**2 * coverage / low**2):d}"
+                     if size < low else
+                     f"--n >= {math.ceil(4.0 * math.pi * radius**2 * coverage / high**2):d}")
+            raise ValueError(
+                f"--n {n} with --coverage {coverage:g} and --radius {radius:g} m gives sensors "
+                f"of size s = sqrt(4 pi r^2 lambda / n) = {size:.3g} m, outside the accepted "
+                f"[{low:g}, {high:g}] m: use {bound}, another --coverage or --radius, or give "
+                "--size")
+    try:
+        shape_factor(args.shape)
+    except ValueError as exc:
+        raise ValueError(f"--shape: {exc}") from None
+    require_physical("--density", args.density, "density")
+    if args.stiffness is not None:
+        require_physical("--stiffness", args.stiffness, "stiffness")
+    require_physical("--temperature", args.temperature, "temperature")
+    require_physical("--viscosity", args.viscosity, "viscosity")
+
+
 #: Seconds per noise realization of the scenario spreads (all scenarios, two averaging
 #: times, both families; about 0.05 s measured on 2 loaded cores).
 SCENARIO_SECONDS_PER_REALIZATION = 0.1
@@ -402,18 +478,22 @@ FIT_BYTES_PER_SENSOR = 1.5e5
 
 
 def _check_simulate(args, design: SensorDesign) -> None:
-    from .sensor.euler_maruyama import em_seconds
+    import numba
+
+    from .sensor.euler_maruyama import check_dt, em_seconds
 
     trials = require_count("--trials", args.trials, 1)
     if args.dt is not None:
         require_physical("--dt", args.dt, "time")
-    if args.threads is not None:
-        require_count("--threads", args.threads, 1)
+    most = numba.config.NUMBA_NUM_THREADS
+    if args.threads is not None and require_count("--threads", args.threads, 1) > most:
+        raise ValueError(f"--threads must be an integer in [1, {most}] (the CPUs numba "
+                         f"uses); got {args.threads}")
     nbytes = 8.0 * 8 * trials  # a few float arrays of the batch
     if args.integrator == "em":
-        import numba
-
-        threads = args.threads or numba.config.NUMBA_NUM_THREADS
+        if args.dt is not None:
+            check_dt(design.oscillator(), args.dt, name="--dt")
+        threads = args.threads or most
         seconds = em_seconds(design.oscillator(), trials, args.time, args.dt, threads)
         _guard(args, f"--integrator em with {trials} trials of {args.time:g} s", seconds, nbytes,
                "use --integrator exact (the same distribution, one random number per "
@@ -427,15 +507,16 @@ def _check_sweep(args) -> None:
     from .study.sweep import check_parallel, default_grid
 
     realizations = require_count("--realizations", args.realizations, 1)
-    workers = check_parallel(args.workers, args.scheduler)
+    workers = check_parallel(args.workers, args.scheduler, ("--workers", "--scheduler"))
     if args.command == "design":
         stem = args.stem
-        if not stem or stem in (".", "..") or any(c in stem for c in "/\\"):
+        if not _plain_stem(stem):
             raise ValueError(f"--stem must be a plain file-name stem (no folder); got {stem!r}")
         if args.max_samples is not None:
             require_count("--max-samples", args.max_samples, 1)
         require_positive("--target-wall-deg", args.target_wall_deg)
         require_positive("--target-rp", args.target_rp)
+        _check_grid_options(args)
         points = _design_points(args)
         samples = args.max_samples or 200
     else:
@@ -446,6 +527,25 @@ def _check_sweep(args) -> None:
     _guard(args, f"{len(points)} designs x {samples} geometries x {realizations} realizations",
            seconds / workers, max(nbytes, FIT_BYTES_PER_SENSOR * n_max),
            "use fewer --realizations, designs or --max-samples")
+
+
+def _check_grid_options(args) -> None:
+    """Every value of design's grid options, named as given (the grid's own checks name
+    the API's fields)."""
+    from .validation import require_in_range
+
+    for v in args.n:
+        require_count("--n", v, 3)
+    for v in args.time:
+        require_physical("--time", v, "time")
+    if args.size is not None:
+        for v in args.size:
+            require_physical("--size", v, "size")
+    else:
+        for v in args.coverage:
+            require_in_range("--coverage", v, 0.0, 1.0)
+    for v in args.speed_scale:
+        require_physical("--speed-scale", v, "speed_scale")
 
 
 def _design_points(args):
@@ -655,7 +755,14 @@ def main(argv=None) -> int:
     try:
         args = parser.parse_args(argv)
         check_args(args)
-        rec = args.func(args)
+        from reprokit.tasks import scheduler_client
+
+        # connected after every other check and before any work or write; the command uses
+        # this client, so an unreachable scheduler fails with nothing written
+        with scheduler_client(getattr(args, "scheduler", None), "--scheduler") as client:
+            if client is not None:
+                args.scheduler = client
+            rec = args.func(args)
     except UsageError as exc:
         return _fail(str(exc), as_json)
     except (ValueError, OSError, MemoryError, OverflowError) as exc:

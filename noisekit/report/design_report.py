@@ -15,7 +15,7 @@ from reprokit.files import write_text_atomic
 from ..study.sweep import REFERENCE
 from . import figures
 from .markdown import markdown_table
-from .tables import write_table
+from .tables import table_files, write_table
 
 __all__ = ["write_design_report", "reference_rows", "MODEL_LABELS", "FAMILIES",
            "answer_table"]
@@ -450,6 +450,22 @@ def findings(table: pd.DataFrame, shortest: pd.DataFrame) -> list[str]:
                 f"designs); relative-position RMS {sel['rp_rms'].median():.3g} overall vs "
                 f"{sel['rp_rms_unflagged'].median():.3g} unflagged (medians over designs).")
     return out
+
+
+#: The figures of a design page, ``figures/<stem>_<name>.png`` (each drawn when the table
+#: holds its data), and its tables ``<stem>_<name>`` (.parquet, .csv, .json).
+FIGURES = ("snr_heatmap", "errors_vs_time", "errors_vs_time_efficient",
+           "errors_vs_time_turning", "rotation_cost", "shortest_time", "efficiency",
+           "feasibility", "plausibility")
+TABLES = ("table", "shortest_time", "feasibility")
+
+
+def design_files(out_dir, stem: str = "design") -> list[Path]:
+    """Every file :func:`write_design_report` may write under ``out_dir`` (checked before
+    the work: ``noisekit.report.outputs``)."""
+    out = Path(out_dir)
+    return [*(f for name in TABLES for f in table_files(out / f"{stem}_{name}")),
+            out / f"{stem}.md", *(out / "figures" / f"{stem}_{name}.png" for name in FIGURES)]
 
 
 def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,

@@ -41,6 +41,12 @@ def plot_finite_time(table: pd.DataFrame, path) -> None:
     figures.finish(fig, path, dpi=120, left=0.7, right=0.15, bottom=0.55, top=0.35)
 
 
+def finite_time_files(out) -> list[Path]:
+    """The files :func:`write_finite_time_report` writes under ``out``."""
+    out = Path(out)
+    return [out / "finite_time.md", out / "finite_time.csv", out / "figures" / "finite_time.png"]
+
+
 def write_finite_time_report(design: SensorDesign, out, command: str, version: str) -> dict:
     """Write finite_time.md, finite_time.csv and figures/finite_time.png under ``out``."""
 

@@ -39,7 +39,7 @@ from ..study.scenarios import (
 from . import figures
 from .markdown import markdown_table, rounding_or
 from .paper_values import PAPER_GENERALIZATIONS as PAPER
-from .tables import write_table
+from .tables import table_files, write_table
 
 __all__ = ["write_generalizations_report", "comparison_table", "GAP_FACTOR", "EXPLANATIONS"]
 
@@ -883,6 +883,21 @@ def _noise_section(results: dict[str, ScenarioResult]) -> tuple[list[str], pd.Da
 
 
 # -- the page -------------------------------------------------------------------------------
+#: The page's tables ``generalizations_<name>`` (.parquet, .csv, .json; each written when
+#: its scenarios are stored) and figures ``figures/generalizations_<name>.png``.
+TABLES = ("curved", "locomotion", "estimates", "comparison", "noise")
+FIGURES = ("arrows_ellipse", "arrows_cells", "arrows_group", "arrows_curved", "curved_path",
+           "curved_omega", "curved_series")
+
+
+def generalizations_files(out_dir) -> list[Path]:
+    """Every file :func:`write_generalizations_report` may write under ``out_dir``."""
+    out = Path(out_dir)
+    return [out / "generalizations.md",
+            *(f for name in TABLES for f in table_files(out / f"generalizations_{name}")),
+            *(out / "figures" / f"generalizations_{name}.png" for name in FIGURES)]
+
+
 def write_generalizations_report(out_dir="reports", *, results=None, est=None, folder=None,
                                  command: str = "noisekit scenarios --out reports",
                                  version: str = "", seed: int = 0,

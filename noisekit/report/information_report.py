@@ -18,7 +18,7 @@ from ..estimation.efficient.estimator import operation_counts
 from ..study.tracking import slope
 from . import figures
 from .markdown import markdown_table
-from .tables import write_table
+from .tables import table_files, write_table
 
 __all__ = ["write_information_report"]
 
@@ -253,6 +253,15 @@ def _span_ratio(a: pd.Series, b: pd.Series) -> str:
     """'lo-hi' of the ratios a / b, two significant digits."""
     r = (a.to_numpy() / b.to_numpy())
     return f"{r.min():.2g}-{r.max():.2g}"
+
+
+def information_files(out_dir) -> list[Path]:
+    """The files :func:`write_information_report` writes under ``out_dir``."""
+    out = Path(out_dir)
+    return [out / "information-limit.md",
+            *(f for name in ("efficiency", "tracking")
+              for f in table_files(out / f"information_{name}")),
+            *(out / "figures" / f"information_{name}.png" for name in ("efficiency", "tracking"))]
 
 
 def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFrame,

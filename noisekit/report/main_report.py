@@ -7,8 +7,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from reprokit.files import check_output_folder, write_text_atomic
-from reprokit.tasks import worker_pool
+from reprokit.files import write_text_atomic
+from reprokit.tasks import scheduler_client, worker_pool
 
 from ..sensor.design import SensorDesign
 from ..study.bound_attainment import ambiguity_diagnosis, efficiency_study
@@ -24,17 +24,39 @@ from ..study.sweep import (
     sweep_table,
 )
 from ..study.tracking import tracking_study
-from .design_report import answer, answer_block, write_design_report
-from .finite_time_report import write_finite_time_report
-from .generalizations_report import write_generalizations_report
-from .information_report import write_information_report
-from .reproduction_report import write_reproduction_report
+from .design_report import answer, answer_block, design_files, write_design_report
+from .finite_time_report import finite_time_files, write_finite_time_report
+from .generalizations_report import generalizations_files, write_generalizations_report
+from .information_report import information_files, write_information_report
+from .outputs import check_outputs
+from .reproduction_report import reproduction_files, write_reproduction_report
 
-__all__ = ["run_report", "EFFICIENCY_TIMES", "TRACKING_REALIZATIONS"]
+__all__ = ["run_report", "report_files", "report_folders", "check_report_outputs",
+           "EFFICIENCY_TIMES", "TRACKING_REALIZATIONS"]
 
 EFFICIENCY_TIMES = (5e-3, 2e-2, 0.1, 1.0)  # s, the frozen robot's efficiency study
 AMBIGUITY_TIMES = (5e-3, 2e-2, 0.1)  # s, where the efficient estimator misses its goal
 TRACKING_REALIZATIONS = 10  # noise draws per geometry and window count in the tracking study
+
+
+def report_files(out="reports") -> list[Path]:
+    """Every file the main job may write under ``out``: the index ``README.md`` and the
+    pages, tables and figures of its stages."""
+    out = Path(out)
+    return [out / "README.md", *reproduction_files(out), *design_files(out),
+            *information_files(out), *generalizations_files(out), *finite_time_files(out)]
+
+
+def report_folders(out="reports") -> list[Path]:
+    """The folders the main job writes in below ``out``: the figures and the sweep's cache."""
+    out = Path(out)
+    return [out / "figures", out / ".cache" / "sweep"]
+
+
+def check_report_outputs(out="reports", name: str = "out") -> Path:
+    """``out`` as a Path once every output path of the main job is checked (before any
+    work): ValueError naming ``name`` and the path that cannot be written."""
+    return check_outputs(out, report_files(out), report_folders(out), name)
 
 
 def _reference() -> SensorDesign:
@@ -112,16 +134,24 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
                scheduler=None, progress: bool = True, version: str = "") -> dict:
     """Run everything and write the index; returns the paths and the headline answer.
 
-    Every option is checked before anything is computed or written. With local workers
+    Every option and every output path (:func:`report_files`) is checked, and a
+    ``scheduler`` address connected, before anything is computed or written. With local workers
     (more than one, no scheduler) the stages that do not need the sweep (the reproduction,
     the finite-time note, the generalizations page, the efficiency and tracking studies) run
     as tasks of the sweep's process pool, submitted before its designs, while this process
     batches the designs' bound rows: every core stays busy. Each stage computes the same
     thing wherever it runs (its seed fixes it), so the pages do not depend on the workers.
     """
-    out = check_output_folder(out, "out")
+    out = check_report_outputs(out, "out")
     config = SweepConfig(realizations=realizations, seed=seed)
     workers = check_parallel(workers, scheduler)
+    with scheduler_client(scheduler) as client:  # connected before any write
+        return _run_report(out, config, realizations, seed, workers, client, progress,
+                           version)
+
+
+def _run_report(out: Path, config: SweepConfig, realizations: int, seed: int, workers: int,
+                scheduler, progress: bool, version: str) -> dict:
     t0 = time.perf_counter()
     grid = default_grid()
     cache_dir = str(out / ".cache" / "sweep")

@@ -264,6 +264,17 @@ def _figures(rep: Reproduction, example: dict, figdir: Path) -> dict[str, str]:
     return out
 
 
+#: The page's figures, ``figures/reproduction_<name>.png``.
+FIGURES = ("rp", "diameter", "distance", "omega", "speed", "pca", "example")
+
+
+def reproduction_files(out_dir) -> list[Path]:
+    """The files :func:`write_reproduction_report` writes under ``out_dir``."""
+    out = Path(out_dir)
+    return [out / "paper-reproduction.md",
+            *(out / "figures" / f"reproduction_{name}.png" for name in FIGURES)]
+
+
 def write_reproduction_report(rep: Reproduction, out_dir, *, command: str, seed: int,
                               version: str) -> Path:
     """Write ``paper-reproduction.md`` and its figures under ``out_dir``; return the page."""

@@ -33,6 +33,12 @@ def write_table(frame: pd.DataFrame, path, provenance: dict | None = None) -> Pa
     return path
 
 
+def table_files(path) -> list[Path]:
+    """The files :func:`write_table` writes for ``path``: the .parquet, .csv and .json."""
+    path = Path(path).with_suffix(".parquet")
+    return [path, path.with_suffix(".csv"), path.with_suffix(".json")]
+
+
 def load_table(path) -> tuple[pd.DataFrame, dict]:
     """Load a table written by :func:`write_table` after checking its sidecar."""
     stored = tables.load_table(Path(path).with_suffix(".parquet"), tables.RESULT,

@@ -80,8 +80,13 @@ def load_flow(path=None) -> FlowSet:
 
     The set must be solved for noisekit's robot (``radius_um`` = ``ROBOT_RADIUS_UM``, 1 um):
     every design and estimator assumes that radius (ValueError otherwise)."""
+    import os
+
     import flowdata
 
+    if path is not None and (not isinstance(path, (str, os.PathLike)) or not str(path).strip()):
+        raise ValueError(f"path must be the .parquet path of a stored flow set or None (the "
+                         f"package's); got {path!r}")
     s = flowdata.load(path)
     radius = s.meta.get("radius_um")
     if radius != ROBOT_RADIUS_UM:

@@ -30,6 +30,7 @@ from reprokit.tasks import (
     TaskStore,
     check_scheduler,
     run_tasks,
+    scheduler_client,
     submit_task,
     task_key,
 )
@@ -125,6 +126,9 @@ class SweepConfig:
         if not isinstance(self.fluid, Fluid):
             raise ValueError(f"fluid must be a Fluid; got {type(self.fluid).__name__}")
 
+
+#: Most local worker processes accepted.
+MAX_WORKERS = 1024
 
 DEFAULT_TIMES = (1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0,
                  50.0)
@@ -292,22 +296,27 @@ def run_sweep(points, config: SweepConfig = SweepConfig(), *, workers: int | Non
         raise ValueError("points must hold at least one DesignPoint, and only DesignPoints")
     if not isinstance(config, SweepConfig):
         raise ValueError(f"config must be a SweepConfig; got {type(config).__name__}")
+    progress = require_bool("progress", progress)
+    if cache_dir is not None and (not isinstance(cache_dir, (str, os.PathLike))
+                                  or not str(cache_dir).strip()):
+        raise ValueError(f"cache_dir must be a folder path or None; got {cache_dir!r}")
     workers = 0 if workers == 0 else check_parallel(workers, scheduler)
     keys, tasks = _design_tasks(points, config)
-    store = None if cache_dir is None else design_store(cache_dir)
-    records = {}
-    if store is not None:
-        records, todo = store.open().load(list(tasks), _is_records)
-        tasks = {k: tasks[k] for k in todo}
+    with scheduler_client(scheduler) as client:  # connected before the cache is written
+        store = None if cache_dir is None else design_store(cache_dir)
+        records = {}
+        if store is not None:
+            records, todo = store.open().load(list(tasks), _is_records)
+            tasks = {k: tasks[k] for k in todo}
 
-    def with_bounds(todo):  # the bound rows, batched here once connected (one per design)
-        rows = bound_records([tasks[k][0] for k in todo], config)
-        return {k: (*tasks[k][:2], row) for k, row in zip(todo, rows, strict=True)}
+        def with_bounds(todo):  # the bound rows, batched here once connected (one per design)
+            rows = bound_records([tasks[k][0] for k in todo], config)
+            return {k: (*tasks[k][:2], row) for k, row in zip(todo, rows, strict=True)}
 
-    records.update(run_tasks(run_design, list(tasks.items()), store=store, workers=workers,
-                             scheduler=scheduler, progress=progress, desc="design sweep",
-                             unit="design", encode=encode_records, resume=False,
-                             prepare=with_bounds))
+        records.update(run_tasks(run_design, list(tasks.items()), store=store,
+                                 workers=workers, scheduler=client, progress=progress,
+                                 desc="design sweep", unit="design", encode=encode_records,
+                                 resume=False, prepare=with_bounds))
     return sweep_table([records[k] for k in keys])
 
 
@@ -335,15 +344,16 @@ def submit_designs(pool, points, config: SweepConfig, cache_dir: str | None):
     return keys, records, futures
 
 
-def check_parallel(workers, scheduler) -> int:
-    """The number of local workers (default: CPU count), after checking both options."""
+def check_parallel(workers, scheduler, names=("workers", "scheduler")) -> int:
+    """The number of local workers (default: CPU count), after checking both options
+    (``names``: theirs in the messages, e.g. the command line's)."""
     if scheduler is not None:
-        check_scheduler(scheduler)
+        check_scheduler(scheduler, names[1])
     if workers is None:
         return os.cpu_count() or 1
-    workers = require_count("workers", workers)
-    if workers > 1024:
-        raise ValueError(f"workers must be an integer in [1, 1024]; got {workers}")
+    workers = require_count(names[0], workers)
+    if workers > MAX_WORKERS:
+        raise ValueError(f"{names[0]} must be an integer in [1, {MAX_WORKERS}]; got {workers}")
     return workers
 
 
@@ -404,9 +414,29 @@ def shortest_times(table: pd.DataFrame, targets: dict | None = None) -> pd.DataF
     reached, first_reached_at_grid_start, best, best_time, and the paper's horizon: the time
     horizon_kd_s (s) in which the robot moves k = 1, 2 of its diameters at the test set's
     median speed, with within_kd telling whether the target is met within it."""
-    targets = TARGETS if targets is None else targets
-    pairs = list(targets.items()) if isinstance(targets, dict) else list(targets)
+    if not isinstance(table, pd.DataFrame):
+        raise ValueError(f"table must be a sweep table (a DataFrame from run_sweep); got "
+                         f"{type(table).__name__}")
     keys = ["n", "coverage", "size", "shape", "speed_scale", "rotation", "variant"]
+    missing = [k for k in [*keys, "time"] if k not in table]
+    if missing:
+        raise ValueError(f"table must have the sweep table's columns; it lacks {missing}")
+    targets = TARGETS if targets is None else targets
+    try:
+        pairs = (list(targets.items()) if isinstance(targets, dict)
+                 else [tuple(p) for p in targets])
+    except TypeError:
+        raise ValueError(f"targets must be (metric, value) pairs or a dict of them; got "
+                         f"{targets!r}") from None
+    for pair in pairs:
+        ok = len(pair) == 2 and isinstance(pair[0], str)
+        try:
+            ok = ok and not isinstance(pair[1], bool) and math.isfinite(float(pair[1]))
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ValueError(f"targets must pair a metric name with a finite value; got "
+                             f"{pair!r}")
     rows = []
     grouped = table.assign(coverage=table["coverage"].fillna(-1), size=table["size"].fillna(-1))
     for key, g in grouped.groupby(keys, sort=False):

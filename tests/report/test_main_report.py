@@ -2,10 +2,15 @@
 what the serial path gives (the stages' results and the sweep table, exactly)."""
 
 import math
+import subprocess
+from pathlib import Path
 
 import pandas as pd
+import pytest
 
-from noisekit.report.main_report import _run_pooled
+import noisekit.report.main_report as job
+import reprokit.tasks
+from noisekit.report.main_report import _run_pooled, report_files
 from noisekit.study.sweep import SweepConfig, design_grid, run_sweep
 
 
@@ -20,3 +25,40 @@ def test_pooled_stages_and_designs_equal_the_serial_run(tmp_path):
     # the pooled run's cache entries are those a serial run reads back
     again = run_sweep(pts, cfg, workers=1, progress=False, cache_dir=str(tmp_path / "cache"))
     pd.testing.assert_frame_equal(again, serial, check_exact=True)
+
+
+#: Files under reports/ that other commands write (the benchmark script, flowdata plot,
+#: noisekit reproduce --out), not the main job.
+NOT_THE_MAIN_JOB = {"benchmarks.md", "figures/flow_example.png", "figures/flow_sample0.png",
+                    "navigation-estimator.json", "paper-reproduction.json"}
+
+
+def test_the_main_jobs_output_list_is_what_it_wrote_in_reports():
+    """The files checked before the main job (issue 20) are the files it writes: every
+    tracked file of reports/ but those of other commands, and no other."""
+    root = Path(__file__).resolve().parents[2]
+    tracked = subprocess.run(["git", "ls-files", "reports"], cwd=root, capture_output=True,
+                             text=True, check=True).stdout.split()
+    if not tracked:
+        pytest.skip("reports/ is not tracked in this checkout")
+    written = {str(Path(p).relative_to("reports")) for p in tracked} - NOT_THE_MAIN_JOB
+    listed = {str(p.relative_to(root / "reports")) for p in report_files(root / "reports")}
+    assert listed == written
+
+
+def test_run_report_checks_outputs_and_connects_before_any_work(tmp_path, monkeypatch):
+    """The API as the command line (issue 20): a folder in place of an output file and an
+    unreachable scheduler are refused before a stage runs or a file is written."""
+    def stages(out, *args):
+        raise AssertionError("a stage started")
+
+    monkeypatch.setattr(job, "_stages", stages)
+    (tmp_path / "o" / "information_tracking.json").mkdir(parents=True)
+    with pytest.raises(ValueError, match="information_tracking.json' exists and is not a "
+                                         "regular file"):
+        job.run_report(tmp_path / "o", workers=1, progress=False)
+    pytest.importorskip("distributed")
+    monkeypatch.setattr(reprokit.tasks, "CONNECT_TIMEOUT", 1)
+    with pytest.raises(OSError, match="scheduler tcp://127.0.0.1:9 is unreachable"):
+        job.run_report(tmp_path / "p", scheduler="tcp://127.0.0.1:9", progress=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]

@@ -3,6 +3,7 @@ interpolation; refused grid points; the `noisekit design` command.
 """
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -88,6 +89,11 @@ def test_cli_design_json(tmp_path):
     assert {"n", "target", "time"} <= set(out["shortest_time"][0])
     assert (tmp_path / "design-custom.md").exists()
     load_table(tmp_path / "design-custom_table.parquet")
+    from noisekit.report.design_report import design_files
+
+    # every file written is one that was checked before the work (issue 20)
+    written = {p for p in tmp_path.rglob("*") if p.is_file() and ".cache" not in p.parts}
+    assert written and written <= set(design_files(tmp_path, "design-custom"))
 
 
 @pytest.mark.parametrize("args, match", [
@@ -114,6 +120,33 @@ def test_design_grid_wants_sequences(kwargs, match):
     and design_grid(n="15") iterated the characters."""
     with pytest.raises(ValueError, match=match):
         design_grid(**kwargs)
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda: run_sweep(design_grid(n=(15,)), progress="yes"), "progress must be True or False"),
+    (lambda: run_sweep(design_grid(n=(15,)), cache_dir=3, progress=False),
+     "cache_dir must be a folder path"),
+    (lambda: shortest_times(None), "table must be a sweep table"),  # AttributeError before
+    (lambda: shortest_times(pd.DataFrame({"n": [30]})), "table must have the sweep table's"),
+    (lambda: shortest_times(pd.DataFrame({k: [] for k in ("n", "coverage", "size", "shape",
+                                                          "speed_scale", "rotation",
+                                                          "variant", "time")}),
+                            [("rp_rms", math.nan)]), "targets must pair a metric name"),
+    (lambda: shortest_times(pd.DataFrame(), 5), "table must"),
+])
+def test_sweep_api_checks_its_arguments(call, match):
+    """Issue 20 (a fuzz of the public names): these raised AttributeError and TypeError
+    without a parameter's name, or ran with a truthy string as a flag."""
+    with pytest.raises(ValueError, match=match):
+        call()
+
+
+def test_load_flow_names_a_bad_path():
+    from noisekit.study.flow import load_flow
+
+    for bad in (3, "", [1]):
+        with pytest.raises(ValueError, match="path must be the .parquet path"):
+            load_flow(bad)
 
 
 def test_limit_blas_threads_sets_every_loaded_openblas_of_the_process():

@@ -256,6 +256,36 @@ def test_more_damaged_cache_entries_are_recomputed_and_rewritten(sweep_case, tmp
         assert design_store(tmp_path).read(ident) is not None
 
 
+def test_folders_in_place_of_cache_entries_do_not_block_the_sweep(sweep_case, tmp_path):
+    """Issue 20: a folder in place of a sweep-cache entry blocked every later ``noisekit
+    design``. A lone folder was already moved aside; a second one, once the first's
+    ``.broken-<pid>`` name was taken (a process id recurs: in a container, on every run),
+    and a folder named like a dead writer's partial file stopped the sweep with an OSError.
+    Each is moved aside now, and the table and entries are those of a clean run."""
+    table, pristine = sweep_case
+    names = sorted(pristine)
+    (tmp_path / f"{names[0]}.broken-{os.getpid()}" / "earlier").mkdir(parents=True)
+    (tmp_path / names[0] / "x").mkdir(parents=True)
+    (tmp_path / f"{names[1]}.partial999999999" / "x").mkdir(parents=True)
+    with pytest.warns(UserWarning, match="recomputing"):
+        again = run_sweep(POINTS, CONFIG, workers=0, cache_dir=str(tmp_path), progress=False)
+    pd.testing.assert_frame_equal(again, table, check_exact=True)
+    assert {p.name: p.read_bytes() for p in tmp_path.glob("*.json")} == pristine
+    assert len(list(tmp_path.glob("*.broken-*"))) == 3  # the earlier copy kept, two moved
+
+
+def test_an_unreachable_scheduler_leaves_no_cache_folder(tmp_path, monkeypatch):
+    """Issue 20: the sweep created its cache folder, then tried the scheduler."""
+    pytest.importorskip("distributed")
+    import reprokit.tasks
+
+    monkeypatch.setattr(reprokit.tasks, "CONNECT_TIMEOUT", 1)
+    with pytest.raises(OSError, match="scheduler tcp://127.0.0.1:9 is unreachable"):
+        run_sweep(POINTS, CONFIG, scheduler="tcp://127.0.0.1:9", progress=False,
+                  cache_dir=str(tmp_path / "cache"))
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_cache_entries_are_named_by_their_design_keys(sweep_case):
     _, pristine = sweep_case
     assert sorted(pristine) == sorted(f"design_{design_key(p, CONFIG)}.json" for p in POINTS)
