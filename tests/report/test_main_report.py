@@ -1,5 +1,6 @@
 """The main job's pooled run: its stages and the sweep's designs on one process pool give
-what the serial path gives (the stages' results and the sweep table, exactly)."""
+what the serial path gives (the stages' results and the sweep table, exactly); its output
+paths and scheduler are checked before any work (issue 20)."""
 
 import math
 import subprocess
