@@ -11,8 +11,9 @@ non-finite solver result is an error, never printed. ``generate``, ``sensitiviti
 ``scenario`` need ``--out`` and refuse one inside the installed package unless
 ``--replace-stored`` (default off) is given, and then ``--out`` must be the command's stored
 file (``flowdata/data/samples.parquet``, ``sensitivities.parquet``, ``scenarios/``).
-Ctrl-C or SIGTERM stops a command in about a second with one line (``flowdata: interrupted (Ctrl-C): N of M tasks done and kept
-in ...; rerun to resume``), exit status 130 or 143; a closed stdout ends it quietly.
+Ctrl-C or SIGTERM stops a command in about a second with one line (``flowdata: interrupted
+(Ctrl-C): N of M tasks done and kept in ...; rerun to resume``), exit status 130 or 143; a
+closed stdout ends it quietly.
 Negative numbers in any notation are values (``--yc -1e-1``, ``--u -1e3``).
 """
 
@@ -259,9 +260,12 @@ def _cmd_plot(a) -> int:
     from flowdata.plot import flow_figure
     from flowdata.vessels.straight import solve_vessel
 
+    target = _plot_target(a.out, a.sample)  # the output path first, before any work
     s = load(a.path)
-    row = s.samples.loc[s.row(a.sample)["sample_id"]]
-    target = _plot_target(a.out, a.sample)
+    try:
+        row = s.samples.loc[s.row(a.sample)["sample_id"]]
+    except ValueError as exc:  # name the argument as given: SAMPLE, not sample_id
+        raise ValueError(str(exc).replace("sample_id", "SAMPLE", 1)) from None
     sol = solve_vessel(float(row["d"]), float(row["y_c"]), float(row["u"]), float(row["x_c"]))
     written = flow_figure(sol, float(row["psi"]), target,
                           title=f"sample {a.sample} ({row['split']}): d={row['d']:.2f} um, "
@@ -416,7 +420,8 @@ def _parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="flow figure of one stored sample",
                         description="Re-solve one stored sample and draw its streamlines and "
                                     "surface tractions as a PNG figure.")
-    pl.add_argument("sample", type=_integer(0), help="sample id of the stored set")
+    pl.add_argument("sample", metavar="SAMPLE", type=_integer(0),
+                    help="sample id of the stored set")
     pl.add_argument("--out", required=True,
                     help="PNG file to write, or an existing directory (then "
                          "<dir>/flow_sample<id>.png); the path written is reported (required)")
