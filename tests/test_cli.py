@@ -205,9 +205,9 @@ def test_negative_numbers_in_e_notation_are_values(capsys):
     negative number is a value, and a value out of range is refused by its own check."""
     assert run_json(capsys, "snr", "--stress", "-1e3")["stress"] == -1000.0
     assert run_json(capsys, "simulate", "--stress", "-1e-1", "--trials", "3")["stress"] == -0.1
-    for argv, word in ((["design", "--speed-scale", "-1e0"], "speed_scale"),
-                       (["design", "--time", "-1e-3,2e-3"], "time"),
-                       (["snr", "--temperature", "-3.1E+2"], "temperature")):
+    for argv, word in ((["design", "--speed-scale", "-1e0"], "--speed-scale"),
+                       (["design", "--time", "-1e-3,2e-3"], "--time"),
+                       (["snr", "--temperature", "-3.1E+2"], "--temperature")):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert word in err and "expected one argument" not in err, err
@@ -470,9 +470,8 @@ def test_report_connects_to_its_scheduler_before_writing_anything(tmp_path, caps
         return {"marker": (Path.write_text, (Path(out) / "stage-ran.txt", "x"))}
 
     monkeypatch.setattr(job, "_stages", stages)
-    refused(capsys, ["report", "--out", "out", "--scheduler", "tcp://127.0.0.1:1",
-                     "--workers", "1"], "--scheduler tcp://127.0.0.1:1 is unreachable",
-            tmp_path)
+    refused(capsys, ["report", "--out", "out", "--scheduler", "tcp://127.0.0.1:1"],
+            "--scheduler tcp://127.0.0.1:1 is unreachable", tmp_path)
 
 
 @pytest.mark.parametrize("argv, match", [
@@ -490,7 +489,8 @@ def test_report_connects_to_its_scheduler_before_writing_anything(tmp_path, caps
     (["snr", "--size", "1e-20"], "--size must lie in"),
     (["simulate", "--integrator", "em", "--dt", "1e-3"], "--dt=0.001 s makes Euler-Maruyama "
                                                          "unstable"),
-    (["simulate", "--threads", "100000"], "--threads must be an integer in [1, "),
+    (["simulate", "--integrator", "em", "--threads", "100000"],
+     "--threads must be an integer in [1, "),
     (["design", "--n", "2"], "--n must be an integer >= 3"),
     (["design", "--time", "0"], "--time must lie in"),
     (["design", "--coverage", "2"], "--coverage must lie in"),
