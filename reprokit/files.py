@@ -11,6 +11,8 @@ and pages of ``flowdata`` and ``noisekit`` write through :func:`atomic_write`.
 * :func:`file_sha256`: the hex SHA-256 of a file's bytes;
 * :func:`check_output_files` and :func:`check_output_folder`: refuse, before any work, an
   output path that cannot be written (``ValueError`` naming the option);
+* :func:`path_argument`: a path given to a public function, refused with a ``ValueError``
+  naming the parameter when it is not a non-empty ``str`` or ``os.PathLike``;
 * :func:`is_inside`: whether a path lies in a folder (both resolved: symbolic links and
   ``..`` followed), the test of an output that would land inside an installed package.
 """
@@ -22,7 +24,7 @@ import os
 from pathlib import Path
 
 __all__ = ["atomic_write", "write_atomic", "write_text_atomic", "file_sha256",
-           "check_output_files", "check_output_folder", "is_inside"]
+           "check_output_files", "check_output_folder", "path_argument", "is_inside"]
 
 
 def atomic_write(path, write, *, fsync: bool = False) -> Path:
@@ -100,6 +102,17 @@ def check_output_folder(path, name: str = "out") -> Path:
         raise ValueError(f"{name} must be a folder; {folder} is a file")
     _check_writable_below(folder, name)
     return folder
+
+
+def path_argument(value, name: str, default=None) -> Path:
+    """``value`` as a Path (``default`` where ``value`` is None); a ``ValueError`` naming
+    ``name`` unless it is a non-empty ``str`` or ``os.PathLike``."""
+    if value is None and default is not None:
+        return Path(default)
+    if not isinstance(value, (str, os.PathLike)) or not str(value).strip():
+        raise ValueError(f"{name} must be a file or folder path (str or os.PathLike), "
+                         f"got {value!r}")
+    return Path(value)
 
 
 def is_inside(path, folder) -> bool:

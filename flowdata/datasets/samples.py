@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from flowdata.bie.quadrature import trig_interpolate
+from reprokit.files import path_argument
 
 from .store import DATA_DIR, DatasetError, StoredTable, read_dataset
 
@@ -91,7 +92,7 @@ def load(path: str | Path | None = None, verify: bool = True) -> SampleSet:
     Raises ``DatasetError`` (a ValueError) if the file is missing, truncated, altered or of
     another schema version.
     """
-    df, meta = read_dataset(Path(path) if path is not None else DEFAULT_PATH, verify=verify)
+    df, meta = read_dataset(path_argument(path, "path", DEFAULT_PATH), verify=verify)
     return SampleSet(table=df, meta=meta)
 
 

@@ -91,6 +91,7 @@ from flowdata.vessels.straight import (
     validate_resolution,
 )
 from reprokit import tables
+from reprokit.files import path_argument
 from reprokit.tasks import EntryError, TaskStore, interrupted_run, plain, run_tasks, task_key
 
 from .sampling import N_PHI
@@ -513,7 +514,9 @@ def load_sensitivities(path: str | Path | None = None,
     """
     from .samples import load
 
-    path = Path(path) if path is not None else DEFAULT_PATH
+    path = path_argument(path, "path", DEFAULT_PATH)
+    if samples_path is not None:
+        path_argument(samples_path, "samples_path")
     side = path.with_suffix(".json")
     stored = tables.load_table(path, tables.DATASET, SCHEMA_VERSION, SensitivityError,
                                columns=SCALAR_COLUMNS + ARRAY_COLUMNS,

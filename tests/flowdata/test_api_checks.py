@@ -138,3 +138,29 @@ def test_every_public_name_exists():
     assert "generate" in flowdata.__all__ and flowdata.generate is generate
     assert [n for n in flowdata.__all__ if not hasattr(flowdata, n)] == []
     assert flowdata.load().meta["generator"] == "flowdata.generate"
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: flowdata.load(3), "path"),
+    (lambda: flowdata.load(""), "path"),
+    (lambda: flowdata.load_sensitivities(3.0), "path"),
+    (lambda: flowdata.load_sensitivities(None, samples_path=[]), "samples_path"),
+    (lambda: flowdata.read_scenario("ellipse", 3), "folder"),
+    (lambda: flowdata.read_scenario("ellipse", b"x"), "folder"),
+])
+def test_the_readers_name_a_path_that_is_not_one(call, name):
+    """Issue 20: a number given as a path raised pathlib's TypeError, naming no parameter."""
+    with pytest.raises(ValueError, match=rf"^{name} must be a file or folder path"):
+        call()
+
+
+def test_an_unknown_scenario_names_the_stored_ones(tmp_path):
+    """Issue 20: ``read_scenario('nope')`` told the user to run ``flowdata scenario nope``,
+    which is no scenario; the message lists what the folder holds."""
+    from flowdata.datasets.scenarios.store import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"'nope' is not stored in .* \(stored there: "
+                       r"cells, curved, ellipse, group, locomotion\)"):
+        flowdata.read_scenario("nope")
+    with pytest.raises(ScenarioError, match=r"stored there: none"):
+        flowdata.read_scenario("ellipse", tmp_path)

@@ -50,6 +50,7 @@ import pandas as pd
 
 from flowdata.datasets.store import DATA_DIR, stored_path, write_table
 from reprokit import tables
+from reprokit.files import path_argument
 
 __all__ = ["SCENARIO_SCHEMA_VERSION", "SCENARIO_DIR", "SCENARIO_COLUMNS", "ScenarioError",
            "write_scenario", "read_scenario", "scenario_path"]
@@ -70,7 +71,7 @@ def scenario_path(name: str, folder: Path | None = None) -> Path:
     """The parquet path of scenario ``name`` (letters, digits, '_' and '-')."""
     if not isinstance(name, str) or not name or not all(c.isalnum() or c in "_-" for c in name):
         raise ValueError(f"scenario name must be letters, digits, '_' or '-', got {name!r}")
-    return Path(SCENARIO_DIR if folder is None else folder) / f"{name}.parquet"
+    return path_argument(folder, "folder", SCENARIO_DIR) / f"{name}.parquet"
 
 
 def write_scenario(df: pd.DataFrame, meta: dict, name: str, folder: Path | None = None, *,
@@ -101,6 +102,11 @@ def read_scenario(name: str, folder: Path | None = None,
     fields, row count, columns, the table's ``scenario`` column and stress-array lengths.
     Raises ScenarioError."""
     path = scenario_path(name, folder)
+    if not path.exists() and path.parent.is_dir():
+        known = sorted(p.stem for p in path.parent.glob("*.parquet"))
+        raise ScenarioError(f"scenario {name!r} is not stored in {path.parent} (stored there: "
+                            f"{', '.join(known) or 'none'}); `flowdata scenario --help` lists "
+                            "the scenarios it computes")
     stored = tables.load_table(path, tables.DATASET, SCENARIO_SCHEMA_VERSION, ScenarioError,
                                columns=SCENARIO_COLUMNS + ["fn", "ft"], verify=verify,
                                require={"scenario": name}, what="scenario file",
