@@ -281,12 +281,18 @@ def _workers_option(parser, most: int, note: str = "") -> None:
                              f"{note}the output does not depend on it)")
 
 
-def _replace_stored_option(parser, what: str, path: str) -> None:
-    """The ``--replace-stored`` flag of a pipeline command (default off)."""
+def _output_options(parser, output: str, what: str, path: str) -> None:
+    """A pipeline's required ``--out`` (``output``: what it names) and its
+    ``--replace-stored`` flag (default off) for the package's stored ``what`` at ``path``."""
+    parser.add_argument("--out", required=True,
+                        help=f"{output} (required; nothing is written inside the installed "
+                             f"package unless --replace-stored is given with --out {path})")
     parser.add_argument("--replace-stored", action="store_true",
                         help=f"replace the package's stored {what}: --out must then be "
-                             f"{path} (default: off; an --out inside the installed package "
-                             "is refused, so stored data is replaced only on this request)")
+                             f"{path}, and the resumable cache goes to the per-user cache "
+                             "folder ($NOISEKIT_CACHE_DIR or the platform's) (default: off; "
+                             "an --out inside the installed package is refused, so stored "
+                             "data is replaced only on this request)")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -360,12 +366,8 @@ def _parser() -> argparse.ArgumentParser:
                    help=f"random seed, an integer in [0, 2^64 - 1] (default {DEFAULT_SEED}, "
                         "the stored set's)")
     _workers_option(g, MAX_WORKERS)
-    g.add_argument("--out", required=True,
-                   help="output .parquet path (required; the .json sidecar and the resumable "
-                        "cache go beside it; nothing is written inside the installed "
-                        "package unless --replace-stored is given with --out "
-                        "flowdata/data/samples.parquet)")
-    _replace_stored_option(g, "sample set", "flowdata/data/samples.parquet")
+    _output_options(g, "output .parquet path; the .json sidecar and the resumable cache go "
+                       "beside it", "sample set", "flowdata/data/samples.parquet")
     from flowdata.datasets.sensitivities import H_D, H_RP, MIN_STENCIL_GAP, SPLITS
 
     se = sub.add_parser(
@@ -383,12 +385,8 @@ def _parser() -> argparse.ArgumentParser:
                     "and on the code, each entry checksummed, so an interrupted run resumes "
                     "and a damaged entry is recomputed (with a warning); the output is "
                     "identical for any --workers.")
-    se.add_argument("--out", required=True,
-                    help="output .parquet path (required; the .json sidecar and the "
-                         "resumable cache go beside it; nothing is written inside the "
-                         "installed package unless --replace-stored is given with --out "
-                         "flowdata/data/sensitivities.parquet)")
-    _replace_stored_option(se, "sensitivity table", "flowdata/data/sensitivities.parquet")
+    _output_options(se, "output .parquet path; the .json sidecar and the resumable cache go "
+                        "beside it", "sensitivity table", "flowdata/data/sensitivities.parquet")
     _workers_option(se, MAX_WORKERS)
     from flowdata.datasets.scenarios import SCENARIOS
     from flowdata.datasets.scenarios.pipeline import MAX_WORKERS as SC_MAX_WORKERS
@@ -406,11 +404,8 @@ def _parser() -> argparse.ArgumentParser:
     sc.add_argument("name", metavar="NAME",
                     help="scenario name, one of " + ", ".join(sorted(SCENARIOS)) +
                          " (required)")
-    sc.add_argument("--out", required=True,
-                    help="output directory (required; created if missing; nothing is "
-                         "written inside the installed package unless --replace-stored is "
-                         "given with --out flowdata/data/scenarios)")
-    _replace_stored_option(sc, "scenario NAME", "flowdata/data/scenarios (the folder)")
+    _output_options(sc, "output directory, created if missing; the resumable cache goes in "
+                        "it", "scenario NAME", "flowdata/data/scenarios")
     _workers_option(sc, SC_MAX_WORKERS, "one case per worker at a time; ")
     i = sub.add_parser("info", help="summarise and verify the stored sample set",
                        description="Verify the schema version and SHA-256 of a sample set "

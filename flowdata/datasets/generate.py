@@ -34,7 +34,14 @@ from .sampling import (
     compute_sample,
     sample_streams,
 )
-from .store import GENERATOR, check_parquet_path, check_stored_target, stored_path, write_dataset
+from .store import (
+    GENERATOR,
+    check_parquet_path,
+    check_stored_target,
+    run_cache,
+    stored_path,
+    write_dataset,
+)
 
 __all__ = ["generate", "DEFAULT_SEED", "task_records", "cache_key", "cache_dir",
            "task_store", "EntryError", "CACHE_FORMAT", "COMPUTE_ROOTS", "MAX_SAMPLES",
@@ -58,8 +65,10 @@ def cache_key(n_samples: int, n_pairs: int, seed: int, resolution: Resolution) -
 
 
 def cache_dir(out: Path, seed: int, key: str) -> Path:
-    """Cache directory of a run: beside the output, named by seed and key."""
-    return Path(out).parent / f".generate-{seed}-{key[:16]}"
+    """Cache directory of a run: beside the output (or in the per-user cache for the
+    package's stored set, :func:`~flowdata.datasets.store.run_cache`), named by seed and
+    key."""
+    return run_cache(Path(out).parent, f".generate-{seed}-{key[:16]}")
 
 
 def task_store(out: Path, seed: int, key: str) -> TaskStore:

@@ -101,6 +101,7 @@ from .store import (
     StoredTable,
     check_parquet_path,
     check_stored_target,
+    run_cache,
     stored_path,
     write_table,
 )
@@ -313,8 +314,9 @@ def cache_key(sample_ids, h_rp: float, h_d: float, resolution: Resolution,
 
 
 def cache_dir(out: Path, key: str) -> Path:
-    """Cache directory of a run: beside the output, named by the key."""
-    return Path(out).parent / f".sensitivities-{key[:16]}"
+    """Cache directory of a run: beside the output (or in the per-user cache for the
+    package's stored table, :func:`~flowdata.datasets.store.run_cache`), named by the key."""
+    return run_cache(Path(out).parent, f".sensitivities-{key[:16]}")
 
 
 def task_store(out: Path, key: str) -> TaskStore:

@@ -10,7 +10,9 @@ Stored data is replaced only on request. Nothing is written inside the installed
 (``PACKAGE_DIR``) unless the writer is asked to replace the package's stored data
 (``replace_stored=True``, ``--replace-stored`` on the command line), and then only in
 ``DATA_DIR``; the pipelines accept then exactly the stored file of their kind
-(:func:`check_stored_target`, checked before any work).
+(:func:`check_stored_target`, checked before any work). A pipeline's resumable cache goes
+beside its output, or, for an output in the package, in the per-user cache
+(:func:`run_cache`).
 
 The sample set's sidecar must agree with its table: ``n_samples``, ``n_motion_pairs``,
 ``n_train`` and ``n_test`` with the rows of each split, ``n_phi`` with the arrays.
@@ -43,12 +45,13 @@ import pandas as pd
 from reprokit import tables
 from reprokit.files import check_output_files, is_inside
 from reprokit.files import file_sha256 as sha256_file
+from reprokit.paths import user_cache_dir
 from reprokit.tables import StoredTable, check_parquet_path, check_sha256, read_sidecar, read_table
 
 __all__ = ["SCHEMA_VERSION", "StoredTable", "DatasetError", "DATA_DIR", "write_dataset",
            "write_table", "read_dataset", "sha256_file", "check_parquet_path", "check_output_files",
            "read_sidecar", "check_sha256", "read_table", "PACKAGE_DIR", "GENERATOR",
-           "stored_path", "check_stored_target"]
+           "stored_path", "check_stored_target", "run_cache"]
 
 SCHEMA_VERSION = 1
 PACKAGE_DIR = Path(__file__).resolve().parents[1]  # the installed flowdata package
@@ -67,6 +70,15 @@ class DatasetError(ValueError):
 def stored_path(*parts: str) -> Path:
     """A path of the package's stored data: ``DATA_DIR`` (read when called) / ``parts``."""
     return DATA_DIR.joinpath(*parts)
+
+
+def run_cache(folder, name: str) -> Path:
+    """The folder of a pipeline's resumable entries named ``name``: in ``folder`` (where
+    its output goes), or in ``reprokit.paths.user_cache_dir("flowdata")`` when ``folder``
+    lies inside the installed package (a ``--replace-stored`` run), which nothing but the
+    stored data is written into."""
+    inside = is_inside(folder, PACKAGE_DIR) or is_inside(folder, DATA_DIR)
+    return (user_cache_dir("flowdata") if inside else Path(folder)) / name
 
 
 def check_stored_target(target, stored=None, replace_stored: bool = False, *,

@@ -209,7 +209,8 @@ def test_replace_stored_with_another_out_is_refused(capsys, no_work, tmp_path, c
 def test_replace_stored_replaces_a_copy_of_the_data_folder(capsys, tmp_path, monkeypatch):
     """With --replace-stored the stored set is replaced: here that of a temporary copy of
     the package's data folder (the store's DATA_DIR pointed at it), with the cheapest run
-    (one geometry); the real stored files are untouched."""
+    (one geometry); the real stored files are untouched, and the run's resumable cache goes
+    to the per-user cache, not into the package (issue 20)."""
     import flowdata.datasets.store as store
     from flowdata.datasets.scenarios.pipeline import validate_scenario_options
     from flowdata.datasets.sensitivities import validate_options
@@ -219,6 +220,7 @@ def test_replace_stored_replaces_a_copy_of_the_data_folder(capsys, tmp_path, mon
     shutil.copytree(store.DATA_DIR, copy / "data")
     monkeypatch.setattr(store, "PACKAGE_DIR", copy)
     monkeypatch.setattr(store, "DATA_DIR", copy / "data")
+    monkeypatch.setenv("NOISEKIT_CACHE_DIR", str(tmp_path / "cache"))
     target = copy / "data" / "samples.parquet"
     fails(capsys, ["generate", "--samples", "1", "--motion-pairs", "0", "--out", str(target)],
           "--replace-stored")
@@ -228,6 +230,8 @@ def test_replace_stored_replaces_a_copy_of_the_data_folder(capsys, tmp_path, mon
     s = flowdata.load(target)
     assert len(s.table) == 1 == meta["n_rows"] and s.meta["sha256"] == meta["sha256"]
     assert s.meta["meta_sha256"] == meta["meta_sha256"]
+    assert list(copy.rglob(".generate-*")) == []
+    assert len(list((tmp_path / "cache" / "flowdata").glob(".generate-*/task_*.json"))) == 1
     # the other pipelines accept their stored path of the copy with the flag (checks only)
     assert validate_options(1, copy / "data" / "sensitivities.parquet",
                             replace_stored=True) == copy / "data" / "sensitivities.parquet"

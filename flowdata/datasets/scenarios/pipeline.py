@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from flowdata import __version__
-from flowdata.datasets.store import check_output_files, check_stored_target, stored_path
+from flowdata.datasets.store import check_output_files, check_stored_target, run_cache, stored_path
 from reprokit.tasks import TaskStore, plain, run_tasks, task_key
 
 from .registry import SCENARIOS, plan_scenario
@@ -144,6 +144,6 @@ def generate_scenario(name: str, out: Path | None = None, workers: int = 2,
     folder.mkdir(parents=True, exist_ok=True)
     plan = plan_scenario(name)
     key = scenario_cache_key(plan)
-    cache = folder / f".scenario-{name}-{key[:16]}"
+    cache = run_cache(folder, f".scenario-{name}-{key[:16]}")
     df, meta = compute_plan(plan, workers, cache, progress)
     return write_scenario(df, meta, name, folder, replace_stored=replace_stored)
