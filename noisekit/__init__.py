@@ -20,29 +20,40 @@ units in the sensor model; the flow side (stresses in Pa, lengths in um, speeds 
 flowdata's units.
 """
 
+from reprokit.lazy import lazy_exports
 from reprokit.paths import configure_numba_cache
 
 configure_numba_cache()  # compiled kernels go to the per-user cache, not beside the sources
 
-from .estimation.efficient.estimator import EfficientEstimator  # noqa: E402
-from .estimation.paper.navigation import NavigationEstimator  # noqa: E402
-from .sensor.design import Fluid, Oscillator, SensorDesign  # noqa: E402
-from .sensor.euler_maruyama import simulate_em  # noqa: E402
-from .sensor.exact import simulate_exact  # noqa: E402
-from .sensor.readings import Readings  # noqa: E402
-from .sensor.snr import snr_exact, snr_monte_carlo, snr_multiple, snr_single  # noqa: E402
-from .sensor.theory import reading_mean, reading_variance  # noqa: E402
-from .study.flow import FlowSet, load_flow  # noqa: E402
-from .study.montecarlo import monte_carlo  # noqa: E402
-from .study.sensor_array import SensorArray  # noqa: E402
-from .study.sweep import (  # noqa: E402
-    DesignPoint,
-    SweepConfig,
-    default_grid,
-    design_grid,
-    run_sweep,
-    shortest_times,
-)
+#: Where each exported name lives: imported on first use (PEP 562), so that ``import
+#: noisekit`` (and every spawned worker, which imports the package before the module of its
+#: task) loads numba, scipy and pandas only when a module that needs them is imported.
+_EXPORTS = {
+    "EfficientEstimator": ".estimation.efficient.estimator",
+    "NavigationEstimator": ".estimation.paper.navigation",
+    "Fluid": ".sensor.design",
+    "Oscillator": ".sensor.design",
+    "SensorDesign": ".sensor.design",
+    "simulate_em": ".sensor.euler_maruyama",
+    "simulate_exact": ".sensor.exact",
+    "Readings": ".sensor.readings",
+    "snr_exact": ".sensor.snr",
+    "snr_monte_carlo": ".sensor.snr",
+    "snr_multiple": ".sensor.snr",
+    "snr_single": ".sensor.snr",
+    "reading_mean": ".sensor.theory",
+    "reading_variance": ".sensor.theory",
+    "FlowSet": ".study.flow",
+    "load_flow": ".study.flow",
+    "monte_carlo": ".study.montecarlo",
+    "SensorArray": ".study.sensor_array",
+    "DesignPoint": ".study.sweep",
+    "SweepConfig": ".study.sweep",
+    "default_grid": ".study.sweep",
+    "design_grid": ".study.sweep",
+    "run_sweep": ".study.sweep",
+    "shortest_times": ".study.sweep",
+}
 
 __version__ = "0.1.0"
 
@@ -73,3 +84,6 @@ __all__ = [
     "snr_single",
     "__version__",
 ]
+
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

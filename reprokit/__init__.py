@@ -16,6 +16,7 @@
 * :mod:`reprokit.signals`: Ctrl-C and SIGTERM stop a run in about a second, keeping what is
   done (:class:`~reprokit.signals.Interrupted` says what), and worker processes end with
   their parent;
+* :mod:`reprokit.lazy`: a package's names imported from their modules on first use;
 * :mod:`reprokit.cli`: what both command lines share: the frame of their ``main`` (one line
   and exit status 130 or 143 on an interruption, a closed stdout ends quietly) and a parser
   that reads ``-1e3`` as a number.
@@ -23,8 +24,14 @@
 It imports nothing of ``flowdata`` or ``noisekit`` (``tests/test_layers.py``).
 """
 
-from .compare import TableMismatch, assert_tables_close, table_differences
 from .environment import numerical_environment, same_environment
+from .lazy import lazy_exports
+
+#: The comparison helpers import pandas: loaded on first use (PEP 562), so that a process
+#: that only needs the cache folder or the task runner (``reprokit.paths``, imported by
+#: ``import noisekit``) does not pay for it.
+__getattr__, __dir__ = lazy_exports(__name__, {n: ".compare" for n in (
+    "TableMismatch", "assert_tables_close", "table_differences")})
 
 __all__ = ["numerical_environment", "same_environment", "table_differences",
            "assert_tables_close", "TableMismatch"]

@@ -9,6 +9,8 @@
 * ``store``: the stored scenario files and their typed reader (``read_scenario``).
 """
 
+from reprokit.lazy import lazy_exports
+
 from .store import ScenarioError, read_scenario
 
 #: Names loaded on first use: the registry imports every plan, the pipeline the runner.
@@ -19,12 +21,6 @@ _LAZY = {"SCENARIOS": "registry", "plan_scenario": "registry",
          "TaskResult": "tasks", "BodySpec": "tasks"}
 
 
-def __getattr__(name):
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
+__getattr__, __dir__ = lazy_exports(__name__, {n: f".{m}" for n, m in _LAZY.items()})
 
 __all__ = ["read_scenario", "ScenarioError", *_LAZY]
