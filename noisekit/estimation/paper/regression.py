@@ -111,7 +111,10 @@ class GLMFit:
 
 def fit_glm(p, y, family: str, terms: str) -> GLMFit:
     """Fit y on the ``terms`` of p with the given ``family`` (see FAMILIES)."""
-    import statsmodels.api as sm
+    # the modules that statsmodels.api re-exports these from (the same objects, without the
+    # 0.7 s of importing every other model statsmodels.api offers)
+    from statsmodels.genmod import families
+    from statsmodels.genmod.generalized_linear_model import GLM
 
     x = design_matrix(p, terms)
     y = np.asarray(y, dtype=float)
@@ -124,14 +127,14 @@ def fit_glm(p, y, family: str, terms: str) -> GLMFit:
     if family == "logit":
         if np.any((y < 0) | (y > 1)):
             raise ValueError("relative position must lie in [0, 1]")
-        fam, scale = sm.families.Binomial(), 1.0
+        fam, scale = families.Binomial(), 1.0
     elif family == "gamma_log":
         if np.any(y <= 0):
             raise ValueError("diameter must be > 0")
-        fam, scale = sm.families.Gamma(link=sm.families.links.Log()), None
+        fam, scale = families.Gamma(link=families.links.Log()), None
     else:
         raise ValueError(f"family must be one of {sorted(FAMILIES)}; got {family!r}")
-    model = sm.GLM(y, x, family=fam)
+    model = GLM(y, x, family=fam)
     with warnings.catch_warnings():
         # A fractional binomial response is legitimate quasi-likelihood; silence the
         # statsmodels "non-integer" domain warning for it.

@@ -87,7 +87,9 @@ def fit_speed_ratio(rp, ratio, *, weighting: str = "relative", bootstrap: int = 
     ``weighting``: "relative" (weights 1/mu^2, default) or "uniform" (OLS); see the module
     docstring. ``bootstrap``: case-resampling replicates for ``se_bootstrap`` (0: skip).
     """
-    import statsmodels.api as sm
+    # statsmodels.api's add_constant and WLS from their own modules (the same objects)
+    from statsmodels.regression.linear_model import WLS
+    from statsmodels.tools.tools import add_constant
 
     x = odds(rp)
     y = np.asarray(ratio, dtype=float)
@@ -99,12 +101,12 @@ def fit_speed_ratio(rp, ratio, *, weighting: str = "relative", bootstrap: int = 
         raise ValueError(f"weighting must be one of {WEIGHTINGS}; got {weighting!r}")
     if weighting == "relative" and np.any(y <= 0):
         raise ValueError("ratio must be > 0 for the relative weighting")
-    design = sm.add_constant(x, has_constant="add")
+    design = add_constant(x, has_constant="add")
     params = _least_squares(design, y, weighting)
     # Standard errors at the converged weights (classical and HC3 sandwich).
     w = _weights(design @ params, weighting)
-    res = sm.WLS(y, design, weights=w).fit()
-    robust = sm.WLS(y, design, weights=w).fit(cov_type="HC3")
+    res = WLS(y, design, weights=w).fit()
+    robust = WLS(y, design, weights=w).fit(cov_type="HC3")
     se_boot = (float("nan"), float("nan"))
     if bootstrap:
         rng = np.random.default_rng(seed)
