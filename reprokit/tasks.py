@@ -256,8 +256,10 @@ PARENT_POLL = 1.0
 
 def _exit_with_parent(parent: int) -> None:
     """Pool initializer: ignore Ctrl-C (it reaches the whole process group; the parent
-    decides, and ends its workers), and a daemon thread ends this worker once its parent is
-    gone (the worker is then re-parented, so ``os.getppid()`` changes)."""
+    decides, and ends its workers), a daemon thread ends this worker once its parent is
+    gone (the worker is then re-parented, so ``os.getppid()`` changes), and a worker that the
+    pool shuts down leaves without the interpreter's teardown (:func:`_leave`)."""
+    import atexit
     import threading
     import time
 
@@ -269,6 +271,25 @@ def _exit_with_parent(parent: int) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+    atexit.register(_leave)
+
+
+def _leave() -> None:
+    """Exit a worker at once, at the start of the interpreter's teardown: by then the pool
+    has shut it down and every result was sent (the worker writes its results and cache
+    entries synchronously), and what the teardown would do, free every module and object
+    (numba, matplotlib, pandas), only keeps the parent waiting: measured 2.8 s after the
+    main job's tasks, against 0.1 s without it. The exit handlers registered later (by the
+    libraries the tasks imported) have run already; those registered before the pool's
+    initializer are skipped."""
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (AttributeError, OSError, ValueError):
+            pass
+    os._exit(0)
 
 
 def _pool_class():
@@ -306,7 +327,8 @@ def worker_pool(workers: int):
     are ended at once (SIGKILL; what they stored is kept; the workers themselves ignore the
     Ctrl-C that a terminal sends to the whole process group). A worker whose parent is gone
     (killed, by SIGKILL too) ends itself within ``PARENT_POLL`` seconds instead of computing
-    for nobody.
+    for nobody; a worker shut down with the pool exits without the interpreter's teardown
+    (:func:`_leave`), which the pool's shutdown would wait for.
     """
     import multiprocessing as mp
 
