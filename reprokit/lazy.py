@@ -10,8 +10,8 @@ and ``from package import *`` are unchanged.
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from importlib import import_module
-from typing import Callable
 
 __all__ = ["lazy_exports"]
 

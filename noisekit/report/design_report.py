@@ -17,7 +17,7 @@ from . import figures
 from .markdown import markdown_table
 from .tables import table_files, write_table
 
-__all__ = ["write_design_report", "reference_rows", "MODEL_LABELS", "FAMILIES",
+__all__ = ["write_design_report", "figure_jobs", "reference_rows", "MODEL_LABELS", "FAMILIES",
            "answer_table"]
 
 MODEL_LABELS = {
@@ -468,33 +468,61 @@ def design_files(out_dir, stem: str = "design") -> list[Path]:
             out / f"{stem}.md", *(out / "figures" / f"{stem}_{name}.png" for name in FIGURES)]
 
 
+class _Done:
+    """A result already computed, read as a future's (``result()``)."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def result(self):
+        return self.value
+
+
+def figure_jobs(table: pd.DataFrame, shortest: pd.DataFrame, out_dir,
+                stem: str = "design") -> list[tuple[str, object, tuple]]:
+    """The design page's figures as independent jobs ``(name, function, arguments)``, the
+    costliest first (each function is module-level, draws one PNG under
+    ``out_dir/figures`` and returns whether it had the data to): for
+    :func:`write_design_report` to draw here, or for a caller to run elsewhere (the main
+    job runs them on its process pool while the tables are written)."""
+    figdir = Path(out_dir) / "figures"
+
+    def png(name: str) -> Path:
+        return figdir / f"{stem}_{name}.png"
+
+    return [
+        ("errors_vs_time", _fig_errors_vs_time, (table, png("errors_vs_time"), False,
+                                                 "snapshot")),
+        ("errors_vs_time_efficient", _fig_errors_vs_time,
+         (table, png("errors_vs_time_efficient"), False, "efficient")),
+        ("errors_vs_time_turning", _fig_errors_vs_time,
+         (table, png("errors_vs_time_turning"), True, "rotation-aware")),
+        ("rotation_cost", _fig_rotation_cost, (table, png("rotation_cost"))),
+        ("snr_heatmap", _fig_snr, (table, png("snr_heatmap"))),
+        ("shortest_time", _fig_shortest, (shortest, png("shortest_time"))),
+        ("efficiency", _fig_efficiency, (table, png("efficiency"))),
+        ("feasibility", _fig_feasibility, (shortest, png("feasibility"))),
+        ("plausibility", _fig_plausibility, (table, png("plausibility"))),
+    ]
+
+
 def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
                         command: str, seed: int, version: str, seconds: float,
-                        stem: str = "design") -> dict:
-    """Write tables, figures and ``<stem>.md`` under ``out_dir``; return their paths."""
+                        stem: str = "design", figures: dict | None = None) -> dict:
+    """Write tables, figures and ``<stem>.md`` under ``out_dir``; return their paths.
+
+    ``figures``: {name: future} of the :func:`figure_jobs` of the same arguments, submitted
+    by the caller (e.g. to a process pool); each future's result (whether the figure was
+    drawn) is awaited after the tables are written. By default they are drawn here."""
     out = Path(out_dir)
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
+    if figures is None:
+        jobs = {name: (fn, args) for name, fn, args in figure_jobs(table, shortest, out, stem)}
+        figures = {name: _Done(jobs[name][0](*jobs[name][1])) for name in FIGURES}
     prov = {"command": command, "seed": seed, "noisekit_version": version}
     paths = {"table": str(write_table(table, out / f"{stem}_table", prov)),
              "shortest_time": str(write_table(shortest, out / f"{stem}_shortest_time", prov))}
-    figs = {}
-    for name, ok in (
-        ("snr_heatmap", _fig_snr(table, figdir / f"{stem}_snr_heatmap.png")),
-        ("errors_vs_time", _fig_errors_vs_time(table, figdir / f"{stem}_errors_vs_time.png",
-                                               False, "snapshot")),
-        ("errors_vs_time_efficient", _fig_errors_vs_time(
-            table, figdir / f"{stem}_errors_vs_time_efficient.png", False, "efficient")),
-        ("errors_vs_time_turning", _fig_errors_vs_time(
-            table, figdir / f"{stem}_errors_vs_time_turning.png", True, "rotation-aware")),
-        ("rotation_cost", _fig_rotation_cost(table, figdir / f"{stem}_rotation_cost.png")),
-        ("shortest_time", _fig_shortest(shortest, figdir / f"{stem}_shortest_time.png")),
-        ("efficiency", _fig_efficiency(table, figdir / f"{stem}_efficiency.png")),
-        ("feasibility", _fig_feasibility(shortest, figdir / f"{stem}_feasibility.png")),
-        ("plausibility", _fig_plausibility(table, figdir / f"{stem}_plausibility.png")),
-    ):
-        if ok:
-            figs[name] = f"figures/{stem}_{name}.png"
     feas = feasibility(shortest)
     if len(feas):
         paths["feasibility"] = str(write_table(feas, out / f"{stem}_feasibility", prov))
@@ -513,6 +541,8 @@ def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
                "value", "shortest", "within_1d", "within_2d", "best", "best_time"]
     n_designs = len(table[["n", "coverage", "size", "shape", "time", "speed_scale",
                            "rotation"]].astype(str).drop_duplicates())
+    drawn = {name: figures[name].result() for name in FIGURES}
+    figs = {name: f"figures/{stem}_{name}.png" for name, ok in drawn.items() if ok}
     lines = [
         "# Design tables: navigation accuracy from noisy sensors",
         "",

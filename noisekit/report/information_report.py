@@ -20,7 +20,7 @@ from . import figures
 from .markdown import markdown_table
 from .tables import table_files, write_table
 
-__all__ = ["write_information_report"]
+__all__ = ["write_information_report", "figure_jobs"]
 
 
 def _fig_efficiency(per_geometry: pd.DataFrame, path) -> None:
@@ -264,24 +264,44 @@ def information_files(out_dir) -> list[Path]:
             *(out / "figures" / f"information_{name}.png" for name in ("efficiency", "tracking"))]
 
 
+def _tracking_reference(design_table: pd.DataFrame) -> pd.DataFrame:
+    """The reference design's turning rows of the sweep table (the tracking figure's)."""
+    return design_table[(design_table["n"] == 30) & design_table["coverage"].eq(0.5)
+                        & np.isclose(design_table["shape"], 8.0)
+                        & np.isclose(design_table["speed_scale"], 1.0)
+                        & design_table["rotation"].astype(bool)]
+
+
+def figure_jobs(per_geometry: pd.DataFrame, tracking: pd.DataFrame,
+                design_table: pd.DataFrame, out_dir) -> list[tuple[str, object, tuple]]:
+    """The page's figures as independent jobs ``(name, function, arguments)`` (module-level
+    functions drawing one PNG under ``out_dir/figures`` each): for
+    :func:`write_information_report` to draw here, or for a caller to run elsewhere."""
+    figdir = Path(out_dir) / "figures"
+    return [("efficiency", _fig_efficiency, (per_geometry, figdir / "information_efficiency.png")),
+            ("tracking", _fig_tracking, (tracking, _tracking_reference(design_table),
+                                         figdir / "information_tracking.png"))]
+
+
 def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFrame,
                              tracking: pd.DataFrame, design_table: pd.DataFrame, out_dir, *,
                              command: str, seed: int, version: str,
-                             ambiguity: pd.DataFrame | None = None) -> dict:
+                             ambiguity: pd.DataFrame | None = None,
+                             figures: dict | None = None) -> dict:
     """Write information-limit.md, its tables and figures under ``out_dir``; ``ambiguity``:
-    the summary of :func:`noisekit.study.bound_attainment.ambiguity_diagnosis`, if run."""
+    the summary of :func:`noisekit.study.bound_attainment.ambiguity_diagnosis`, if run.
+    ``figures``: {name: future} of the :func:`figure_jobs` of the same arguments, submitted
+    by the caller (e.g. to a process pool) and awaited before returning; by default they
+    are drawn here."""
     out = Path(out_dir)
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
     prov = {"command": command, "seed": seed, "noisekit_version": version}
+    if figures is None:
+        for _, fn, args in figure_jobs(per_geometry, tracking, design_table, out):
+            fn(*args)
     paths = {"efficiency": str(write_table(efficiency, out / "information_efficiency", prov)),
              "tracking": str(write_table(tracking, out / "information_tracking", prov))}
-    _fig_efficiency(per_geometry, figdir / "information_efficiency.png")
-    ref = design_table[(design_table["n"] == 30) & design_table["coverage"].eq(0.5)
-                       & np.isclose(design_table["shape"], 8.0)
-                       & np.isclose(design_table["speed_scale"], 1.0)
-                       & design_table["rotation"].astype(bool)]
-    _fig_tracking(tracking, ref, figdir / "information_tracking.png")
     window = tracking[(tracking["time"] >= 0.02 - 1e-12) & (tracking["time"] <= 0.2 + 1e-12)]
     slope_est = slope(window["time"], window["wall_direction_median_error_deg"])
     slope_bound = slope(window["time"], window["bound_direction_median_deg"])
@@ -395,6 +415,8 @@ def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFram
         "",
     ]
     page = write_text_atomic(out / "information-limit.md", "\n".join(lines))
+    for fut in (figures or {}).values():
+        fut.result()  # drawn elsewhere: done (or its error raised) before the paths return
     paths.update(page=str(page), figures={"information_efficiency":
                                           "figures/information_efficiency.png",
                                           "information_tracking":

@@ -108,16 +108,18 @@ def _stages(out: Path, realizations: int, seed: int, version: str) -> dict:
 
 
 def _run_pooled(stages: dict, grid, config: SweepConfig, workers: int, cache_dir: str,
-                progress: bool):
-    """The stages and the sweep's designs on one pool of ``workers`` processes: the stages
-    are submitted first; the designs' bound rows are batched here meanwhile, then the
-    designs are submitted. Returns ({stage: result}, sweep table)."""
+                progress: bool, pool=None):
+    """The stages and the sweep's designs on one pool of ``workers`` processes (``pool``: an
+    open :func:`~reprokit.tasks.worker_pool` to use, kept open): the stages are submitted
+    first; the designs' bound rows are batched here meanwhile, then the designs are
+    submitted. Returns ({stage: result}, sweep table)."""
     import json
     from concurrent.futures import as_completed
+    from contextlib import nullcontext
 
     from tqdm.auto import tqdm
 
-    with worker_pool(workers) as pool:
+    with nullcontext(pool) if pool is not None else worker_pool(workers) as pool:
         side = {pool.submit(fn, *args): name for name, (fn, args) in stages.items()}
         keys, records, designs = submit_designs(pool, grid, config, cache_dir)
         done = {}
@@ -162,28 +164,59 @@ def _run_report(out: Path, config: SweepConfig, realizations: int, seed: int, wo
     cache_dir = str(out / ".cache" / "sweep")
     stages = _stages(out, realizations, seed, version)
     every = list(dict.fromkeys(design_key(p, config) for p in grid))  # before any work
+    pages = None
     try:
         if scheduler is None and workers > 1:
-            done, table = _run_pooled(stages, grid, config, workers, cache_dir, progress)
+            with worker_pool(workers) as pool:
+                done, table = _run_pooled(stages, grid, config, workers, cache_dir, progress,
+                                          pool=pool)
+                # the figures drawn on the pool while this process writes the tables and pages
+                pages = _write_pages(done, table, out, realizations, seed, version, t0, pool)
         else:
             done = {name: fn(*args) for name, (fn, args) in stages.items()}
             table = run_sweep(grid, config, workers=workers, scheduler=scheduler,
                               cache_dir=cache_dir, progress=progress)
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM (the workers are ended by now)
         raise interrupted_run(exc, design_store(cache_dir), every, unit="design") from None
-    page_rep, scenarios = done["reproduction"], done["generalizations"]
+    if pages is None:
+        pages = _write_pages(done, table, out, realizations, seed, version, t0, None)
+    return _write_index(done, table, out, seed, version, t0, *pages)
+
+
+def _write_pages(done: dict, table, out: Path, realizations: int, seed: int, version: str,
+                 t0: float, pool) -> tuple:
+    """The design and information-limit pages (tables, figures, markdown); with ``pool`` (an
+    open worker pool) their figures are drawn there, costliest first, while this process
+    writes the tables and the markdown. Returns (shortest times, design paths, limit
+    paths)."""
+    from . import design_report, information_report
+
     efficiency, per_geometry, ambiguity = done["efficiency"]
     tracking = done["tracking"]
     shortest = shortest_times(table)
+    design_figs = limit_figs = None
+    if pool is not None:
+        (out / "figures").mkdir(parents=True, exist_ok=True)
+        design_figs = {name: pool.submit(fn, *args) for name, fn, args in
+                       design_report.figure_jobs(table, shortest, out)}
+        limit_figs = {name: pool.submit(fn, *args) for name, fn, args in
+                      information_report.figure_jobs(per_geometry, tracking, table, out)}
     design = write_design_report(table, shortest, out,
                                  command=f"noisekit report --out {out} --realizations "
                                          f"{realizations} --seed {seed}",
                                  seed=seed, version=version,
-                                 seconds=time.perf_counter() - t0)
+                                 seconds=time.perf_counter() - t0, figures=design_figs)
     limit = write_information_report(efficiency, per_geometry, tracking, table, out,
                                      command=f"noisekit report --out {out}", seed=seed,
-                                     version=version, ambiguity=ambiguity)
+                                     version=version, ambiguity=ambiguity,
+                                     figures=limit_figs)
+    return shortest, design, limit
 
+
+def _write_index(done: dict, table, out: Path, seed: int, version: str, t0: float,
+                 shortest, design: dict, limit: dict) -> dict:
+    """``README.md``, the index of the pages; returns run_report's result."""
+    page_rep, scenarios = done["reproduction"], done["generalizations"]
     ans = answer(shortest)
     lines = [
         "# noisekit reports",

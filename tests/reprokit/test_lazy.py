@@ -19,7 +19,7 @@ def test_every_exported_name_is_its_modules_object_and_listed(package):
         home = sys.modules[getattr(value, "__module__", package.__name__)]
         assert getattr(home, name, value) is value
     with pytest.raises(AttributeError, match="has no attribute 'no_such_name'"):
-        package.no_such_name
+        _ = package.no_such_name
 
 
 def test_importing_noisekit_loads_no_heavy_library():
