@@ -18,7 +18,7 @@ size and shape smooth); results depend on the seed alone.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -56,9 +56,9 @@ def analytic_snr(array: SensorArray, stress: float = 1.0) -> float:
 
 def _window_means(flow: FlowSet, array: SensorArray, speed_scale: float, split: str,
                   max_samples: int | None) -> tuple[np.ndarray, np.ndarray]:
-    """Noise-free readings of both windows of ``array`` on ``split`` (read-only; shared by
-    a design's Monte Carlo, its SNR residual and its noise-free floor run, whose arrays
-    differ only in ``noise``)."""
+    """Noise-free readings of both windows of ``array`` (a :meth:`SensorArray.mean_key`) on
+    ``split`` (read-only; shared by a design's Monte Carlo, its SNR residual and its
+    noise-free floor run, and for a frozen robot by every design of its sensor count)."""
     def compute():
         samples = flow.split(split)
         if max_samples is not None:
@@ -71,7 +71,7 @@ def _window_means(flow: FlowSet, array: SensorArray, speed_scale: float, split: 
         return means
 
     return flow.cached("window means", (array, speed_scale, split, max_samples), compute,
-                       maxsize=2)
+                       maxsize=4)
 
 
 #: Conservative speed of the Monte Carlo, estimates (readings -> estimates -> errors) per
@@ -231,8 +231,7 @@ def _simulate(flow: FlowSet, array: SensorArray, *, realizations: int, seed: int
     # The stored set is validated on load and the arguments above: the array's trusted
     # internals skip the checks of its public methods.
     means = (None if array.integrator == "em" else
-             _window_means(flow, replace(array, noise=True), float(speed_scale), split,
-                           max_samples))
+             _window_means(flow, array.mean_key(), float(speed_scale), split, max_samples))
     f0, f1 = array.readings(modes_vessel, psi0, omega, realizations, rng, speed_scale, means,
                             check=False)
 

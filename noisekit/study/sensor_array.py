@@ -27,7 +27,8 @@ time / dt steps per oscillator and is meant for cross-checks at short windows.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -105,6 +106,17 @@ class SensorArray:
         (exact finite-time value, thermal-equilibrium start)."""
         return np.array([math.sqrt(reading_variance(self.design.oscillator(a), self.time))
                          for a in AXES])
+
+    def mean_key(self) -> SensorArray:
+        """An array whose noise-free readings (:meth:`mean_readings`, :meth:`window_means`)
+        are this one's, the same for every array that has them (a cache key): noise on, the
+        exact integrator and, for a frozen robot, whose mean readings are the snapshot
+        pattern at its n sensors whatever the design's size, shape and averaging time, the
+        reference design of its count and a unit time (the window interval is kept)."""
+        key = replace(self, noise=True, integrator="exact", em_dt=None)
+        if not self.rotation:
+            key = replace(key, design=_count_design(self.n), time=1.0)
+        return key
 
     def mean_readings(self, modes, psi, omega, speed_scale: float = 1.0, *,
                       check: bool = True) -> np.ndarray:
@@ -236,3 +248,9 @@ def _finite_motion(psi, omega) -> tuple[np.ndarray, np.ndarray]:
     if not (np.all(np.isfinite(psi)) and np.all(np.isfinite(omega))):
         raise ValueError("psi and omega must be finite")
     return psi, omega
+
+
+@lru_cache(maxsize=16)
+def _count_design(n: int) -> SensorDesign:
+    """The reference design of n sensors (:meth:`SensorArray.mean_key`)."""
+    return SensorDesign.from_coverage(n)  # the reference coverage and robot radius

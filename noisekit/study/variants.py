@@ -24,15 +24,15 @@ those columns as NaN, so that every variant's rows share the error table's colum
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-from functools import lru_cache
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..estimation.efficient.estimator import NOISE_FREE_SD, EfficientEstimator
 from ..estimation.efficient.sequence import sequence_estimate
 from ..estimation.fitting import fit_efficient_on_readings, fit_on_readings
-from ..estimation.paper.navigation import NavigationEstimator
+from ..estimation.fourier import fourier_coefficients
+from ..estimation.paper.navigation import NavigationEstimator, readings_part
 from ..sensor.design import AXES
 from ..sensor.forward import oscillator_susceptibility, turning_readings
 from .flow import FlowSet
@@ -54,7 +54,11 @@ class Draws:
     """What the variants estimate from: the ``array``, the noisy readings of both windows
     ``f0``, ``f1`` (G, R, 2, n), Pa, and how they were drawn (the geometries' vessel-frame
     ``modes`` (G, 2, K + 1) at the stored speed, ``psi`` rad and ``omega`` rad/s (G,), the
-    ``realizations`` R per geometry, the ``seed``, the ``speed_scale``)."""
+    ``realizations`` R per geometry, the ``seed``, the ``speed_scale``).
+
+    What several variants compute alike from the readings is computed once, on first use:
+    :meth:`coefficients` and :meth:`part` (the same arithmetic on the same inputs, so the
+    same bits as each variant computing it itself)."""
 
     array: SensorArray
     f0: np.ndarray
@@ -65,6 +69,7 @@ class Draws:
     realizations: int
     seed: int
     speed_scale: float
+    memo: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def rows(self) -> int:
@@ -74,6 +79,23 @@ class Draws:
         """Both windows' readings flattened to (G R, 2, n)."""
         n = self.array.n
         return self.f0.reshape(-1, 2, n), self.f1.reshape(-1, 2, n)
+
+    def coefficients(self, modes: int) -> tuple[np.ndarray, np.ndarray]:
+        """The Fourier coefficients k = 0..M of both windows' readings, (G R, 2, M + 1)."""
+        key = ("coefficients", modes)
+        if key not in self.memo:
+            self.memo[key] = tuple(fourier_coefficients(f, modes, check=False)
+                                   for f in self.windows())
+        return self.memo[key]
+
+    def part(self, modes: int) -> dict:
+        """:func:`~noisekit.estimation.paper.navigation.readings_part` of both windows: what
+        the paper's two families (snapshot, rotation-aware) compute alike."""
+        key = ("part", modes)
+        if key not in self.memo:
+            self.memo[key] = readings_part(*self.windows(), self.array.window_interval, modes,
+                                           self.coefficients(modes))
+        return self.memo[key]
 
 
 def _advance(e: dict, array: SensorArray) -> dict:
@@ -95,7 +117,8 @@ class Snapshot:
         return snapshot_estimator(flow, array.n, modes)
 
     def estimate(self, est: NavigationEstimator, draws: Draws):
-        e = est.estimate(*draws.windows(), draws.array.window_interval, check=False)
+        e = est.estimate(*draws.windows(), draws.array.window_interval, check=False,
+                         part=draws.part(est.modes))
         return e, est.outside_training_range(np.column_stack([e["p1"], e["p2"]]), FLAG_MARGIN)
 
 
@@ -109,9 +132,8 @@ class RotationAware(Snapshot):
         return fit_on_array(flow, array, modes, speed_scale)
 
     def estimate(self, est: NavigationEstimator, draws: Draws):
-        e = est.estimate(*draws.windows(), draws.array.window_interval, check=False)
-        _advance(e, draws.array)
-        return e, est.outside_training_range(np.column_stack([e["p1"], e["p2"]]), FLAG_MARGIN)
+        e, flagged = super().estimate(est, draws)  # the flag reads p, which the lead keeps
+        return _advance(e, draws.array), flagged
 
 
 class Efficient:
@@ -127,7 +149,7 @@ class Efficient:
         array = draws.array
         weights = array.n / array.noise_sd() ** 2 if array.noise else None
         e = est.estimate(*draws.windows(), array.window_interval, weights=weights,
-                         check=False)
+                         check=False, coefficients=draws.coefficients(est.modes))
         return _advance(_complete(e, est.radius), array), np.zeros(draws.rows, dtype=bool)
 
 
@@ -184,11 +206,11 @@ def efficient_on_array(flow: FlowSet, array: SensorArray, modes: int = 6,
     """The efficient estimators fitted on the noise-free readings of ``array`` on the training
     split (cached like :func:`fit_on_array`); with the turn, the training directions are those
     at the middle of the window, where the averaged pattern is centred."""
-    key = replace(array, noise=True, integrator="exact", em_dt=None)
+    key = array.mean_key()
     if not array.rotation:
-        # a frozen robot's noise-free readings depend on the sensor count alone: one fit
-        # serves every size, shape and averaging time
-        key = replace(key, design=_count_design(array.n), time=1.0, interval=None)
+        # a frozen robot's training readings depend on the sensor count alone: one fit
+        # serves every size, shape, averaging time and interval
+        key = replace(key, interval=None)
     speed_scale = float(speed_scale)
 
     def compute():
@@ -199,13 +221,6 @@ def efficient_on_array(flow: FlowSet, array: SensorArray, modes: int = 6,
         return fit_efficient_on_readings(train, f, modes, turn=turn)
 
     return flow.cached("efficient fit", (key, modes, speed_scale), compute)
-
-
-@lru_cache(maxsize=16)
-def _count_design(n: int):
-    from ..sensor.design import SensorDesign
-
-    return SensorDesign.from_coverage(n)  # the reference coverage and robot radius
 
 
 def snapshot_estimator(flow: FlowSet, n: int, modes: int = 6) -> NavigationEstimator:

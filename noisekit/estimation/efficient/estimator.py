@@ -143,8 +143,8 @@ class EfficientEstimator:
                 "amplitude": amp}
 
     def estimate(self, f, f_next=None, dt: float | None = None, noise_sd=None,
-                 method: str = "posterior", *, weights=None, check: bool = True
-                 ) -> dict[str, np.ndarray]:
+                 method: str = "posterior", *, weights=None, check: bool = True,
+                 coefficients=None) -> dict[str, np.ndarray]:
         """Estimates from readings ``f`` (..., 2, n), Pa, with the noise ``noise_sd`` (normal,
         tangential; Pa per reading) that weights the components and sets the posterior's
         width (default ``NOISE_FREE_SD`` = 1 mPa: readings as good as noise-free), or with
@@ -157,7 +157,9 @@ class EfficientEstimator:
         s later also omega (rad/s, from the two directions) and the speed (um/s, |a| times
         the surrogate of |v| / |u|). Keys: theta_wall, theta_motion, relative_position,
         diameter, distance_to_wall, flow_speed [, omega, speed]. ``check=False``: the
-        arguments checked by the caller (the Monte Carlo's own draws)."""
+        arguments checked by the caller (the Monte Carlo's own draws); ``coefficients``: the
+        Fourier coefficients k = 0..M of ``f`` and ``f_next`` (or None), as (B, 2, M + 1)
+        of the readings flattened to (B, 2, n), where the caller has them (read only)."""
         if check:
             if method not in METHODS:
                 raise ValueError(f"method must be one of {METHODS}; got {method!r}")
@@ -170,14 +172,19 @@ class EfficientEstimator:
         window = self.likelihood.posterior if method == "posterior" else self.likelihood.ml
         shape = f.shape[:-2]
         n = f.shape[-1]
-        c0 = fourier_coefficients(f.reshape(-1, 2, n), self.modes, check=False)[..., 1:]
+        if coefficients is None:
+            coefficients = (fourier_coefficients(f.reshape(-1, 2, n), self.modes, check=False),
+                            None if f_next is None else
+                            fourier_coefficients(f_next.reshape(-1, 2, n), self.modes,
+                                                 check=False))
+        c0 = coefficients[0][..., 1:]
         first = window(c0, w)
         out = {key: v.reshape(shape) for key, v in first.items()}
         if f_next is None:
             return out
         # omega from the shift of the pattern between the windows (weighted correlation):
         # f(theta + Delta, t + dt) = f(theta, t) with Delta = -omega dt
-        c1 = fourier_coefficients(f_next.reshape(-1, 2, n), self.modes, check=False)[..., 1:]
+        c1 = coefficients[1][..., 1:]
         out["omega"] = -weighted_shift(c0, c1, w).reshape(shape) / dt
         ratio = self.speed.evaluate(out["relative_position"], out["diameter"])[..., 0]
         out["speed"] = out["flow_speed"] * ratio

@@ -24,7 +24,8 @@ from .pca import PrincipalComponents, fit_principal_components
 from .regression import GLMFit, fit_diameter, fit_relative_position
 from .speed import WEIGHTINGS, SpeedRatioFit, fit_speed_ratio, speed
 
-__all__ = ["NavigationEstimator", "features", "check_readings", "SCHEMA_VERSION"]
+__all__ = ["NavigationEstimator", "features", "readings_part", "check_readings",
+           "SCHEMA_VERSION"]
 
 SCHEMA_VERSION = 1
 
@@ -58,9 +59,32 @@ def features(f, modes: int = DEFAULT_MODES):
     return _features(require_stress_array("f", f, n_min=2 * modes + 1), modes)
 
 
-def _features(f: np.ndarray, modes: int):
-    c = fourier_coefficients(f, modes, check=False)
+def _features(f: np.ndarray, modes: int, c=None):
+    c = fourier_coefficients(f, modes, check=False) if c is None else c
     return c, feature_vector(relative_magnitudes(c, check=False), check=False)
+
+
+def readings_part(f: np.ndarray, f_next: np.ndarray | None, dt: float | None, modes: int,
+                  coefficients=None) -> dict[str, np.ndarray]:
+    """What :meth:`NavigationEstimator.estimate` computes from the readings alone, whatever
+    its fit: the Fourier coefficients k = 0..M (``coefficients``, eq. "fourier series"), the
+    features (relative magnitudes, eq. "relative magnitudes"), the directions to the wall
+    and of motion (rad), and with ``f_next`` (``dt`` s later) its coefficients, the angular
+    velocity (rad/s) and the maximal correlations. Two estimators of M modes on the same
+    readings (the Monte Carlo's snapshot and rotation-aware families) share it: pass it as
+    their ``estimate(..., part=)``. ``coefficients``: the pair (of ``f``, of ``f_next`` or
+    None) where the caller has them. Checked readings; the result is read only."""
+    c, c_next = (None, None) if coefficients is None else coefficients
+    c, x = _features(f, modes, c)
+    theta_wall = direction_to_wall(c, check=False)
+    part = {"coefficients": c, "features": x, "theta_wall": theta_wall,
+            "theta_motion": direction_of_motion(c, theta_wall, check=False)}
+    if f_next is not None:
+        if c_next is None:
+            c_next = fourier_coefficients(f_next, modes, check=False)
+        part["coefficients_next"] = c_next
+        part["omega"], part["correlation"] = angular_velocity(c, c_next, dt, check=False)
+    return part
 
 
 @dataclass(frozen=True)
@@ -115,25 +139,26 @@ class NavigationEstimator:
             p_range=np.stack([p.min(axis=0), p.max(axis=0)], axis=-1),
         )
 
-    def estimate(self, f, f_next=None, dt: float | None = None, *, check: bool = True
-                 ) -> dict[str, np.ndarray]:
+    def estimate(self, f, f_next=None, dt: float | None = None, *, check: bool = True,
+                 part: dict | None = None) -> dict[str, np.ndarray]:
         """Estimates from readings ``f`` (2, n) or (..., 2, n); ``f_next`` ``dt`` s later
         adds angular velocity, correlations, speed ratio and speed. Returns arrays of the
         batch shape keyed by: theta_wall, theta_motion (rad), p1, p2, relative_position,
         diameter (um), distance_to_wall (um) [, omega (rad/s), correlation_n, correlation_t,
         speed_ratio, speed (um/s)].
-        ``check=False``: the readings checked by the caller (the Monte Carlo's own draws).
+        ``check=False``: the readings checked by the caller (the Monte Carlo's own draws);
+        ``part``: :func:`readings_part` of the same readings and M, where the caller has it.
         """
         if check:
             f, f_next, dt = check_readings(f, f_next, dt, self.modes, self.n_sensors)
-        c, x = _features(f, self.modes)
-        p = self.pca.transform(x)
-        theta_wall = direction_to_wall(c, check=False)
+        if part is None:
+            part = readings_part(f, f_next, dt, self.modes)
+        p = self.pca.transform(part["features"])
         rp = self.relative_position.predict(p)
         d = self.diameter.predict(p)
         out = {
-            "theta_wall": theta_wall,
-            "theta_motion": direction_of_motion(c, theta_wall, check=False),
+            "theta_wall": part["theta_wall"],
+            "theta_motion": part["theta_motion"],
             "p1": p[..., 0],
             "p2": p[..., 1],
             "relative_position": rp,
@@ -142,15 +167,14 @@ class NavigationEstimator:
         }
         if f_next is None:
             return out
-        c_next = fourier_coefficients(f_next, self.modes, check=False)
-        omega, corr = angular_velocity(c, c_next, dt, check=False)
+        corr = part["correlation"]
         ratio = self.speed_ratio.predict(rp)
         out.update(
-            omega=omega,
+            omega=part["omega"],
             correlation_n=corr[..., 0],
             correlation_t=corr[..., 1],
             speed_ratio=ratio,
-            speed=speed(ratio, omega, self.radius),
+            speed=speed(ratio, part["omega"], self.radius),
         )
         return out
 
