@@ -16,6 +16,8 @@
 * :mod:`reprokit.signals`: Ctrl-C and SIGTERM stop a run in about a second, keeping what is
   done (:class:`~reprokit.signals.Interrupted` says what), and worker processes end with
   their parent;
+* :mod:`reprokit.console`: the console scripts' start (a Ctrl-C while a command line loads
+  is one line too);
 * :mod:`reprokit.lazy`: a package's names imported from their modules on first use;
 * :mod:`reprokit.cli`: what both command lines share: the frame of their ``main`` (one line
   and exit status 130 or 143 on an interruption, a closed stdout ends quietly) and a parser
