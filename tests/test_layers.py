@@ -124,7 +124,7 @@ def test_every_layer_is_a_package_and_holds_modules():
         assert (pkg / "__init__.py").exists()
         assert len(list(pkg.glob("*.py"))) >= 3
     loose = {p.stem for p in (ROOT / "noisekit").glob("*.py")}
-    assert loose == {"__init__", "cli"} | {m.split(".")[1] for m in FOUNDATION}
+    assert loose == {"__init__", "__main__", "cli"} | {m.split(".")[1] for m in FOUNDATION}
 
 
 @pytest.mark.parametrize("where, line, layer", [

@@ -258,4 +258,4 @@ def test_noise_spread_is_reproducible_and_centred(est, circle_case):
 def test_missing_scenarios_are_reported_not_raised(tmp_path, est):
     res = sc.run_scenarios(tmp_path, est, noise=False)
     assert set(res) == set(sc.SCENARIOS)
-    assert all(r.missing and "not found" in r.missing for r in res.values())
+    assert all(r.missing and f"is not stored in {tmp_path}" in r.missing for r in res.values())
