@@ -248,13 +248,10 @@ def _shapes(text: str) -> tuple[float, ...]:
     return values
 
 
-DESIGN_JSON_KEYS = ("n", "coverage", "size", "shape", "time", "speed_scale", "rotation",
-                    "variant", "snr_analytic", "snr_mc", "snr_mc_low", "snr_mc_high",
-                    "angle_turned_deg", "distance_travelled_um",
-                    "wall_direction_error_deg", "wall_direction_error_deg_floor",
-                    "motion_direction_correct_fraction", "rp_rms", "rp_rms_floor",
-                    "diameter_rms", "diameter_rms_floor", "omega_mean_abs_error",
-                    "speed_mean_rel_error", "flagged_fraction")
+#: Names of the design table's columns under their earlier ``--json`` names, kept beside
+#: them for scripts written before every column was returned.
+DESIGN_JSON_ALIASES = {"wall_direction_error_deg": "wall_direction_mean_error_deg",
+                       "wall_direction_error_deg_floor": "wall_direction_mean_error_deg_floor"}
 
 
 def cmd_design(args) -> dict:
@@ -277,16 +274,11 @@ def cmd_design(args) -> dict:
     paths = {} if args.out is None else write_design_report(
         table, shortest, args.out, command=" ".join(sys.argv), seed=args.seed,
         version=__version__, seconds=wall.perf_counter() - t0, stem=args.stem)
-    records = table.rename(columns={"wall_direction_mean_error_deg":
-                                    "wall_direction_error_deg",
-                                    "wall_direction_mean_error_deg_floor":
-                                    "wall_direction_error_deg_floor"})
-    keys = [k for k in DESIGN_JSON_KEYS if k in records]
-    return {"table": json.loads(records[keys].to_json(orient="records")),
-            "shortest_time": json.loads(shortest[["n", "coverage", "size", "shape",
-                                                  "speed_scale", "rotation", "variant",
-                                                  "target", "value", "time", "reached"]]
-                                        .to_json(orient="records")),
+    # every column of both tables (with the 95 % intervals, *_low and *_high)
+    records = table.assign(**{alias: table[name] for alias, name in DESIGN_JSON_ALIASES.items()
+                              if name in table})
+    return {"table": json.loads(records.to_json(orient="records")),
+            "shortest_time": json.loads(shortest.to_json(orient="records")),
             "paths": paths, "seconds": wall.perf_counter() - t0}
 
 

@@ -7,7 +7,8 @@ speed, and the fitted, serialisable ``NavigationEstimator``), ``efficient`` (sub
 efficient family at the information limit: the pattern surrogate, the shared
 ``PatternLikelihood``, the ``EfficientEstimator`` and the sequence fit of a turning robot's
 windows), ``fitting`` (estimators of both families fitted from readings and truth),
-``evaluation`` (truth and error metrics), ``fisher`` (Fisher information, Cramer-Rao and Van
+``evaluation`` (truth and error metrics), ``intervals`` (95 % intervals of Monte Carlo
+metrics over clustered draws), ``fisher`` (Fisher information, Cramer-Rao and Van
 Trees bounds), ``side_flip`` (the ideal detector's wrong-side probability), ``ties`` (near ties
 decided at a stated tolerance).
 

@@ -78,11 +78,11 @@ def rms(x) -> float:
 
 
 def error_columns(e) -> dict[str, np.ndarray]:
-    """The columns of an error frame (or a dict of arrays) as numpy arrays."""
+    """The columns of an error frame (or a dict of arrays) as numpy arrays (the labels
+    ``group`` and ``variant`` left out; ``sample_id`` kept: the intervals' clusters)."""
     if isinstance(e, dict):
         return e
-    return {c: e[c].to_numpy() for c in e.columns if c not in ("group", "variant",
-                                                                "sample_id")}
+    return {c: e[c].to_numpy() for c in e.columns if c not in ("group", "variant")}
 
 
 def nan_mean(x: np.ndarray) -> float:

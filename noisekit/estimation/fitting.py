@@ -40,15 +40,30 @@ def fit_on_readings(samples: pd.DataFrame, f, modes: int = DEFAULT_MODES, *,
 
 
 def fit_efficient_on_readings(samples: pd.DataFrame, f, modes: int = DEFAULT_MODES, *,
-                              turn=0.0) -> EfficientEstimator:
+                              turn=0.0, min_gap: float | None = None,
+                              test=None) -> EfficientEstimator:
     """The efficient estimators fitted on readings ``f`` (N, 2, n), Pa, of the stored
     ``samples``; ``turn`` (rad, scalar or (N,)) is added to each sample's orientation psi to
     give the orientation at which the readings' pattern is centred (half the turn of a
-    window average; 0 for snapshots)."""
+    window average; 0 for snapshots); ``min_gap``: the prior's smallest robot-wall gap, um
+    (``EfficientEstimator.fit``). ``test``: (samples, readings, turn) of a held-out split, as
+    the training ones: the estimator then records its surrogate's relative error there
+    (``surrogate.test_error``: largest, median; NaN without ``test``)."""
+    args = _efficient_truth(samples, turn)
+    est = EfficientEstimator.fit(f, *args, modes=modes, min_gap=min_gap)
+    if test is None:
+        return est
+    held_out, f_test, turn_test = test
+    theta, sign, u, rp, d, _ = _efficient_truth(held_out, turn_test)
+    return est.with_test_error(f_test, theta, sign, u, rp, d)
+
+
+def _efficient_truth(samples: pd.DataFrame, turn) -> tuple[np.ndarray, ...]:
+    """(theta_wall at the orientation psi + ``turn``, sign(u y_c), u, rp, d, speed) of
+    stored ``samples``: what the efficient estimator is fitted and tested against."""
     scored = samples.assign(psi=samples["psi"].to_numpy() + np.asarray(turn, dtype=float))
     t = truth(scored)
     sign = np.sign(samples["u"].to_numpy() * samples["y_c"].to_numpy())
-    return EfficientEstimator.fit(
-        f, t["theta_wall_true"].to_numpy(), sign, samples["u"].to_numpy(),
-        t["relative_position_true"].to_numpy(), t["diameter_true"].to_numpy(),
-        t["speed_true"].to_numpy(), modes=modes)
+    return (t["theta_wall_true"].to_numpy(), sign, samples["u"].to_numpy(),
+            t["relative_position_true"].to_numpy(), t["diameter_true"].to_numpy(),
+            t["speed_true"].to_numpy())

@@ -12,6 +12,7 @@ import pandas as pd
 
 from reprokit.files import write_text_atomic
 
+from ..study.montecarlo import interval_names
 from ..study.sweep import REFERENCE
 from . import figures
 from .markdown import markdown_table
@@ -332,14 +333,30 @@ def answer(shortest: pd.DataFrame) -> list[dict]:
     return s.to_dict("records")
 
 
-def _cell(value: float, fmt: str) -> str:
-    return "-" if value is None or not np.isfinite(value) else fmt.format(value)
+def _cell(value: float, fmt: str, interval=None) -> str:
+    """``value`` in ``fmt``, with its 95 % ``interval`` (low, high) as ``6.0 [5.8, 6.2]``
+    where it has one; "-" for a missing value."""
+    if value is None or not np.isfinite(value):
+        return "-"
+    text = fmt.format(value)
+    if interval is not None and all(np.isfinite(v) for v in interval):
+        text += " [" + ", ".join(fmt.format(v) for v in interval) + "]"
+    return text
+
+
+def _interval(row: pd.DataFrame, key: str):
+    """(low, high) of metric ``key`` (``<metric><group>``) in a one-row frame, or None."""
+    low, high = interval_names(key)
+    if len(row) and low in row and high in row:
+        return float(row[low].iloc[0]), float(row[high].iloc[0])
+    return None
 
 
 def answer_table(table: pd.DataFrame, rotation: bool, times=(5e-3, 2e-2, 0.1),
                  group: str = "") -> str:
     """Markdown: for the reference design, each metric at each time in the three families
-    side by side (``group`` ":rp>=0.5" for the samples far from the axis)."""
+    side by side, with its 95 % interval where the table has one (the Monte Carlo
+    families'; ``group`` ":rp>=0.5" for the samples far from the axis)."""
     ref = reference_rows(table)
     ref = ref[ref["rotation"].astype(bool) == rotation]
     head = "| quantity | t | " + " | ".join(FAMILIES.values()) + " |"
@@ -357,17 +374,55 @@ def answer_table(table: pd.DataFrame, rotation: bool, times=(5e-3, 2e-2, 0.1),
                 row = at[at["variant"] == variant]
                 key = name if name in at else col
                 cells.append(_cell(float(row[key].iloc[0]) if len(row) and key in row
-                                   else float("nan"), fmt))
+                                   else float("nan"), fmt, _interval(row, key)))
             if all(c == "-" for c in cells):
                 continue
             lines.append(f"| {label} | {format_time(when)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
+def _time_interval(row: dict) -> str:
+    """`` [low, high]`` of a shortest time where its interval is known (an end the grid
+    does not reach is "beyond")."""
+    low, high = row.get("time_low", math.nan), row.get("time_high", math.nan)
+    if not (isinstance(low, float) and math.isfinite(low)):
+        return ""
+    return f" [{format_time(low)}, {format_time(high) if math.isfinite(high) else 'beyond'}]"
+
+
+def wide_intervals(table: pd.DataFrame, rotation: bool, times=(5e-3, 2e-2, 0.1),
+                   limit: float = 0.1) -> list[str]:
+    """The answer table's Monte Carlo numbers whose 95 % interval reaches further than
+    ``limit`` (relative) from the value, as "family metric at t (-a %, +b %)"."""
+    ref = reference_rows(table)
+    ref = ref[ref["rotation"].astype(bool) == rotation]
+    out = []
+    for col, label, _ in ANSWER_ROWS:
+        low, high = interval_names(col)
+        if low not in ref:
+            continue
+        for when in times:
+            for variant in ("snapshot", "efficient"):
+                row = ref[np.isclose(ref["time"], when) & (ref["variant"] == variant)]
+                if row.empty or not np.isfinite(row[low].iloc[0]):
+                    continue
+                v, lo, hi = (float(row[c].iloc[0]) for c in (col, low, high))
+                if v > 0 and max(v - lo, hi - v) > limit * v:
+                    out.append(f"{FAMILIES[variant]}: {label.split(' (')[0]} at "
+                               f"{format_time(when)} (-{(v - lo) / v:.0%}, +{(hi - v) / v:.0%})")
+    return out
+
+
 def answer_block(table: pd.DataFrame, shortest: pd.DataFrame, rotation: bool) -> list[str]:
-    """The page lines of the answer at the reference design: its three-column table and
-    the shortest times to each target, each followed by a blank line."""
-    return [answer_table(table, rotation=rotation), "",
+    """The page lines of the answer at the reference design: its three-column table (95 %
+    intervals over the geometries and the noise, and which of them are wider than +-10 %)
+    and the shortest times to each target, each followed by a blank line."""
+    wide = wide_intervals(table, rotation)
+    note = ("95 % intervals in brackets (geometries as clusters: "
+            "`noisekit.estimation.intervals`). Wider than +-10 % of the value: "
+            + "; ".join(wide) + "."
+            if wide else "95 % intervals in brackets; all within +-10 % of their value.")
+    return [answer_table(table, rotation=rotation), "", note, "",
             shortest_table(shortest, rotation=rotation), ""]
 
 
@@ -400,7 +455,7 @@ def shortest_table(shortest: pd.DataFrame, rotation: bool = False) -> str:
                 continue
             h = hit[0]
             mark = " (1 d)" if h["within_1d"] else " (2 d)" if h["within_2d"] else ""
-            cells.append(format_time(h["time"]) + mark)
+            cells.append(format_time(h["time"]) + _time_interval(h) + mark)
         lines.append(f"| {target} <= {value:g} | " + " | ".join(cells) + " |")
     lines += ["", "(1 d) / (2 d): reached within the time the robot moves one / two of its "
               "diameters. Bound columns for rp and d are the Bayesian (Van Trees) bound; the "

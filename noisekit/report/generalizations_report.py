@@ -285,7 +285,8 @@ def _plausibility_rows(results: dict[str, ScenarioResult]) -> pd.DataFrame:
                          "p1": float(r.paper_p1), "p2": float(r.paper_p2),
                          "correlation": float(min(r.paper_correlation_n,
                                                   r.paper_correlation_t)),
-                         "flags (paper's estimates)": ", ".join(flags) or "none"})
+                         "flags (paper's estimates)": ", ".join(flags) or "none",
+                         "efficient misfit flag": bool(r.efficient_misfit_flag)})
     return pd.DataFrame(rows)
 
 
@@ -297,6 +298,7 @@ def _plausibility_summary(p: pd.DataFrame) -> pd.DataFrame:
                      "magnitude flag": int(f.str.contains("magnitude").sum()),
                      "PC flag": int(f.str.contains("principal").sum()),
                      "correlation flag": int(f.str.contains("correlation").sum()),
+                     "efficient misfit flag": int(g["efficient misfit flag"].sum()),
                      "ratio min": float(g["measured / predicted magnitude"].min()),
                      "ratio max": float(g["measured / predicted magnitude"].max())})
     return pd.DataFrame(rows)
@@ -994,7 +996,10 @@ def write_generalizations_report(out_dir="reports", *, results=None, est=None, f
     plaus = _plausibility_rows(results)
     lines += ["## Plausibility", ""]
     if len(plaus):
-        lines += ["Counts of flagged states per scenario (paper's estimates):", "",
+        lines += ["Counts of flagged states per scenario: the paper's three tests on its "
+                  "estimates, and the efficient family's misfit test (chi-square of the "
+                  "readings against its fitted pattern, 1 % level; noise-free readings "
+                  "against the surrogate's own accuracy):", "",
                   markdown_table(_plausibility_summary(plaus)), "",
                   "Every state with a 5 ms partner (when there are more than 40, the "
                   "flagged ones and, per scenario, a summary of the rest):", "",

@@ -283,6 +283,25 @@ def figure_jobs(per_geometry: pd.DataFrame, tracking: pd.DataFrame,
                                          figdir / "information_tracking.png"))]
 
 
+def _surrogate_line() -> str:
+    """The efficient family's surrogate error on the test split (reference design, frozen
+    robot: the fit every frozen design of n = 30 shares)."""
+    from ..sensor.design import SensorDesign
+    from ..study.flow import load_flow
+    from ..study.sensor_array import SensorArray
+    from ..study.variants import efficient_on_array
+
+    flow = load_flow()
+    est = efficient_on_array(flow, SensorArray(SensorDesign.reference(), 5e-3, rotation=False))
+    largest, median = est.surrogate.test_error
+    da, db = est.surrogate.degrees
+    return (f"The efficient family's pattern surrogate (Legendre degrees {da} in rp and {db} in "
+            f"d, fitted on the {len(flow.split('train'))} training geometries' noise-free "
+            f"readings, prior rp <= 1 - {flow.min_gap:g} um / (d/2 - r) as the sampling "
+            f"recipe): relative error on the {len(flow.split('test'))} test geometries, "
+            f"median {median:.2g}, largest {largest:.2g}.")
+
+
 def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFrame,
                              tracking: pd.DataFrame, design_table: pd.DataFrame, out_dir, *,
                              command: str, seed: int, version: str,
@@ -342,6 +361,8 @@ def write_information_report(efficiency: pd.DataFrame, per_geometry: pd.DataFram
         "(goal: at most 1.5x).",
         "",
         markdown_table(efficiency[eff_cols]),
+        "",
+        _surrogate_line(),
         "",
         *_oracle_section(efficiency),
         *_ambiguity_section(ambiguity),

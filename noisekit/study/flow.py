@@ -62,6 +62,14 @@ class FlowSet:
         a, b = self.split("motion_t0"), self.split("motion_t1")
         return a.merge(b, on="pair_id", suffixes=("", "_t1"), validate="one_to_one")
 
+    @property
+    def min_gap(self) -> float:
+        """The smallest robot-wall gap of the stored set's sampling recipe, um (flowdata's
+        ``MIN_GAP``): the support of the efficient estimators' prior in rp."""
+        from flowdata.datasets.sampling import MIN_GAP
+
+        return float(MIN_GAP)
+
     def rows(self, sample_ids) -> np.ndarray:
         return self.samples.index.get_indexer(np.asarray(sample_ids))
 

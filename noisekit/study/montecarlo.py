@@ -43,7 +43,7 @@ from .variants import (  # noqa: F401 - the fitted estimators, public here as be
 
 __all__ = ["MonteCarloResult", "monte_carlo", "monte_carlo_cost", "fit_on_array",
            "efficient_on_array", "VARIANTS", "sequence_windows",
-           "analytic_snr"]
+           "analytic_snr", "design_metrics", "interval_names"]
 
 
 
@@ -152,28 +152,56 @@ def _summary_rows(variant_columns) -> list[dict]:
 DESIGN_GROUPS = {"": None, ":rp>=0.5": 0.5, ":rp>=0.2": 0.2}
 
 
+def interval_names(metric: str) -> tuple[str, str]:
+    """The columns of the 95 % interval of a design metric (``<metric><group>``, the group
+    ":rp>=0.5", ":rp>=0.2" or none): ``<metric>_low<group>``, ``<metric>_high<group>``."""
+    name, sep, group = metric.partition(":")
+    return f"{name}_low{sep}{group}", f"{name}_high{sep}{group}"
+
+
 def design_metrics(e) -> dict:
     """The design answer's metrics of one error frame (or a dict of its columns as arrays),
     for every sample and per group (keys suffixed ":rp>=0.5", ":rp>=0.2"): median and mean
     wall-direction error (deg), the wrong-side fraction (error > 90 deg), rp and diameter
-    RMS, omega's mean absolute error and the speed's mean relative error."""
+    RMS, omega's mean absolute error and the speed's mean relative error; and each one's 95 %
+    interval over geometries and noise realizations, ``<metric>_low<group>`` and
+    ``<metric>_high<group>`` (:mod:`noisekit.estimation.intervals`, the geometries as
+    clusters; the all-sample mean, RMS and speed values themselves are :func:`summary`'s)."""
+    from ..estimation import intervals
     from ..estimation.evaluation import error_columns, nan_mean, nan_median
 
     c = error_columns(e)
     rp_true = c["relative_position_true"]
     out = {}
+
+    def put(name, label, value, interval, x, cluster):
+        if value is not None:
+            out[f"{name}{label}"] = value
+        low, high = interval_names(f"{name}{label}")
+        out[low], out[high] = interval(x, cluster)
+
     for label, low in DESIGN_GROUPS.items():
         sel = slice(None) if low is None else rp_true >= low
+        cluster = c["sample_id"][sel]
         wall = c["wall_direction_error_deg"][sel]
-        out[f"wall_direction_median_error_deg{label}"] = nan_median(wall)
-        out[f"wrong_side_fraction{label}"] = nan_mean(wall > 90.0)
-        if label:
-            out[f"wall_direction_mean_error_deg{label}"] = nan_mean(wall)
-            out[f"rp_rms{label}"] = float(np.sqrt(nan_mean(c["rp_error"][sel] ** 2)))
-            out[f"diameter_rms{label}"] = float(np.sqrt(nan_mean(c["diameter_error"][sel] ** 2)))
-            if "omega_error" in c:
-                out[f"omega_mean_abs_error{label}"] = nan_mean(np.abs(c["omega_error"][sel]))
-                out[f"speed_mean_rel_error{label}"] = nan_mean(c["speed_rel_error"][sel])
+        wrong = wall > 90.0
+        put("wall_direction_median_error_deg", label, nan_median(wall),
+            intervals.median_interval, wall, cluster)
+        put("wrong_side_fraction", label, nan_mean(wrong), intervals.fraction_interval,
+            wrong, cluster)
+        rp, d = c["rp_error"][sel], c["diameter_error"][sel]
+        put("wall_direction_mean_error_deg", label, nan_mean(wall) if label else None,
+            intervals.mean_interval, wall, cluster)
+        put("rp_rms", label, float(np.sqrt(nan_mean(rp**2))) if label else None,
+            intervals.rms_interval, rp, cluster)
+        put("diameter_rms", label, float(np.sqrt(nan_mean(d**2))) if label else None,
+            intervals.rms_interval, d, cluster)
+        if "omega_error" in c:
+            omega, speed = np.abs(c["omega_error"][sel]), c["speed_rel_error"][sel]
+            put("omega_mean_abs_error", label, nan_mean(omega) if label else None,
+                intervals.mean_interval, omega, cluster)
+            put("speed_mean_rel_error", label, nan_mean(speed) if label else None,
+                intervals.mean_interval, speed, cluster)
     return out
 
 

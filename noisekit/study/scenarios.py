@@ -178,7 +178,9 @@ def fit_scenario_estimators(flow: FlowSet | None = None, n: int = DEFAULT_SENSOR
     train = flow.split("train")
     f_train = flow.stresses(train.index, n)
     paper = fit_on_train(flow, n, modes, bootstrap=0)
-    efficient = fit_efficient_on_readings(train, f_train, modes)
+    test = flow.split("test")
+    efficient = fit_efficient_on_readings(train, f_train, modes, min_gap=flow.min_gap,
+                                          test=(test, flow.stresses(test.index, n), 0.0))
     speed_true = np.hypot(train["vx"].to_numpy(), train["vy"].to_numpy())
     magnitude = fit_magnitude_model(f_train, train["relative_position"].to_numpy(),
                                     train["d"].to_numpy(), speed_true, modes)
@@ -349,6 +351,10 @@ def _apply(est: ScenarioEstimators, f: np.ndarray, prev: np.ndarray, dt: float,
     eff = est.efficient.estimate(f, weights=weights, check=False)
     for k in ("theta_wall", "theta_motion", "relative_position", "diameter", "flow_speed"):
         out[f"efficient_{k}"] = eff[k]
+    # the efficient family's calibrated test: the readings' chi-square misfit (1 % level)
+    out["efficient_misfit_flag"] = est.efficient.implausible(
+        fourier_coefficients(f, est.modes, check=False), eff,
+        est.efficient.weights() if weights is None else weights)
     e_omega = np.full(len(f), np.nan)
     if has.any():
         e_omega[has] = est.efficient.estimate(prev[has], f[has], dt, weights=weights,

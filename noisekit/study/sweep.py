@@ -416,12 +416,28 @@ def limit_blas_threads(threads: int = 1) -> list[str]:
     return done
 
 
+def _first_time(t: np.ndarray, y: np.ndarray, value: float) -> float:
+    """The first time the curve y(t) (times increasing) is at or below ``value``, by log-log
+    interpolation between the bracketing grid times (NaN if it never is)."""
+    hit = np.flatnonzero(y <= value)
+    if not hit.size:
+        return math.nan
+    i = int(hit[0])
+    if i == 0:
+        return float(t[0])
+    ly0, ly1 = math.log(y[i - 1]), math.log(max(y[i], 1e-300))
+    frac = (ly0 - math.log(value)) / (ly0 - ly1) if ly0 != ly1 else 1.0
+    return float(math.exp(math.log(t[i - 1]) + frac * math.log(t[i] / t[i - 1])))
+
+
 def shortest_times(table: pd.DataFrame, targets: dict | None = None) -> pd.DataFrame:
     """For each (design except time, variant) and target metric <= value: the shortest
     averaging time reaching it, by log-log interpolation between the bracketing grid times
     (NaN when no grid time reaches it), and the best value on the grid with its time.
     Columns: n, coverage, size, shape, speed_scale, rotation, variant, target, value, time,
-    reached, first_reached_at_grid_start, best, best_time, and the paper's horizon: the time
+    time_low and time_high (its 95 % interval: the same for the lower and upper ends of the
+    metric's interval, where the table has them), reached, first_reached_at_grid_start,
+    best, best_time, and the paper's horizon: the time
     horizon_kd_s (s) in which the robot moves k = 1, 2 of its diameters at the test set's
     median speed, with within_kd telling whether the target is met within it."""
     if not isinstance(table, pd.DataFrame):
@@ -447,6 +463,8 @@ def shortest_times(table: pd.DataFrame, targets: dict | None = None) -> pd.DataF
         if not ok:
             raise ValueError(f"targets must pair a metric name with a finite value; got "
                              f"{pair!r}")
+    from .montecarlo import interval_names
+
     rows = []
     grouped = table.assign(coverage=table["coverage"].fillna(-1), size=table["size"].fillna(-1))
     for key, g in grouped.groupby(keys, sort=False):
@@ -464,20 +482,17 @@ def shortest_times(table: pd.DataFrame, targets: dict | None = None) -> pd.DataF
             if not np.any(np.isfinite(y)):
                 continue  # a metric this family does not have
             hit = np.flatnonzero(y <= value)
-            time = math.nan
-            if hit.size:
-                i = int(hit[0])
-                if i == 0:
-                    time = float(t[0])
-                else:  # log-log interpolation between t[i-1] (above) and t[i] (at/below)
-                    ly0, ly1 = math.log(y[i - 1]), math.log(max(y[i], 1e-300))
-                    frac = (ly0 - math.log(value)) / (ly0 - ly1) if ly0 != ly1 else 1.0
-                    time = float(math.exp(math.log(t[i - 1]) + frac * math.log(t[i] / t[i - 1])))
+            time = _first_time(t, y, value)
+            # its 95 % interval: where the metric's interval ends first reach the target
+            low, high = interval_names(metric)
+            early, late = (_first_time(t, g[c].to_numpy(dtype=float), value)
+                           if c in g else math.nan for c in (low, high))
             rec = dict(zip(keys, key, strict=True))
             rec["coverage"] = None if rec["coverage"] == -1 else rec["coverage"]
             rec["size"] = None if rec["size"] == -1 else rec["size"]
             best = int(np.nanargmin(y)) if np.any(np.isfinite(y)) else 0
-            rec.update(target=metric, value=value, time=time, reached=bool(hit.size),
+            rec.update(target=metric, value=value, time=time, time_low=early, time_high=late,
+                       reached=bool(hit.size),
                        first_reached_at_grid_start=bool(hit.size and hit[0] == 0),
                        best=float(y[best]), best_time=float(t[best]))
             for k, horizon in zip((1, 2), (one, 2.0 * one), strict=True):

@@ -12,7 +12,9 @@ its estimator on the stored training split (cached on the flow set,
   middle of the window to its end by -omega_hat t / 2 with the estimated angular velocity;
 * ``efficient``: :class:`~noisekit.estimation.efficient.estimator.EfficientEstimator`,
   weighted by the design's noise and fitted on the noise-free readings of the same array;
-  with the turn, its directions are advanced like the rotation-aware ones;
+  with the turn, its directions are advanced like the rotation-aware ones; flagged where the
+  readings' chi-square misfit against the fitted pattern has a p-value below 1 %
+  (``EfficientEstimator.implausible``);
 * ``sequence`` (the turn modelled, the time 2 to ``SEQUENCE_MAX_WINDOWS`` windows of
   ``SEQUENCE_WINDOW``): the same observation split into back-to-back windows, fused by
   :func:`~noisekit.estimation.efficient.sequence.sequence_estimate`, from readings of its own
@@ -148,9 +150,13 @@ class Efficient:
     def estimate(self, est: EfficientEstimator, draws: Draws):
         array = draws.array
         weights = array.n / array.noise_sd() ** 2 if array.noise else None
+        coefficients = draws.coefficients(est.modes)
         e = est.estimate(*draws.windows(), array.window_interval, weights=weights,
-                         check=False, coefficients=draws.coefficients(est.modes))
-        return _advance(_complete(e, est.radius), array), np.zeros(draws.rows, dtype=bool)
+                         check=False, coefficients=coefficients)
+        if weights is None:
+            weights = est.weights()
+        flagged = est.implausible(coefficients[0], e, weights)
+        return _advance(_complete(e, est.radius), array), flagged
 
 
 class Sequence:
@@ -205,7 +211,9 @@ def efficient_on_array(flow: FlowSet, array: SensorArray, modes: int = 6,
                        speed_scale: float = 1.0) -> EfficientEstimator:
     """The efficient estimators fitted on the noise-free readings of ``array`` on the training
     split (cached like :func:`fit_on_array`); with the turn, the training directions are those
-    at the middle of the window, where the averaged pattern is centred."""
+    at the middle of the window, where the averaged pattern is centred. The prior's support
+    is the sampling recipe's (``FlowSet.min_gap``); the surrogate's error on the test split's
+    noise-free readings of the same array is recorded (``est.surrogate.test_error``)."""
     key = array.mean_key()
     if not array.rotation:
         # a frozen robot's training readings depend on the sensor count alone: one fit
@@ -213,12 +221,17 @@ def efficient_on_array(flow: FlowSet, array: SensorArray, modes: int = 6,
         key = replace(key, interval=None)
     speed_scale = float(speed_scale)
 
+    def turn(samples):  # to the middle of the window, where the average is centred
+        omega = samples["omega"].to_numpy()
+        return 0.5 * speed_scale * omega * key.time if key.rotation else 0.0
+
     def compute():
-        train = flow.split("train")
-        omega = train["omega"].to_numpy()
-        f = _train_readings(flow, key, speed_scale)
-        turn = 0.5 * speed_scale * omega * key.time if key.rotation else 0.0
-        return fit_efficient_on_readings(train, f, modes, turn=turn)
+        train, test = flow.split("train"), flow.split("test")
+        f_test = key.mean_readings(flow.modes[flow.rows(test.index)], test["psi"].to_numpy(),
+                                   test["omega"].to_numpy(), speed_scale, check=False)
+        return fit_efficient_on_readings(train, _train_readings(flow, key, speed_scale), modes,
+                                         turn=turn(train), min_gap=flow.min_gap,
+                                         test=(test, f_test, turn(test)))
 
     return flow.cached("efficient fit", (key, modes, speed_scale), compute)
 

@@ -83,3 +83,22 @@ def test_the_arrays_mean_readings_are_the_forward_models_one_window(flow):
                                    susceptibility=chi)[:, 0]
         scale = np.max(np.abs(mine))
         assert np.max(np.abs(mine - forward)) <= 1e-14 * scale
+
+
+def test_the_efficient_prior_is_the_sampling_recipes_and_its_surrogate_error_is_recorded(flow):
+    """Issue 21 item 5. The prior's rp limit is the recipe's, 1 - 0.5 um / (d/2 - r) (the
+    recipe draws |y_c| <= d/2 - r - 0.5 um, flowdata/datasets/sampling.py), so that every
+    stored test geometry lies inside it (with the training split's smallest gap, 0.5055 um,
+    two did not); the fitted estimator records its surrogate's error on the test split's
+    noise-free readings (it carried NaN): finite, and within 3x of the 2.4e-4 median and
+    2.1e-3 largest that an independent fit measured (the issue's numbers)."""
+    from noisekit.study.variants import efficient_on_array
+
+    est = efficient_on_array(flow, SensorArray(SensorDesign.reference(), 5e-3, rotation=False))
+    test = flow.split("test")
+    d = test["d"].to_numpy()
+    limit = est.likelihood.rp_limit(d)
+    np.testing.assert_allclose(limit, 1.0 - 0.5 / (d / 2.0 - 1.0), rtol=0, atol=1e-15)
+    assert np.all(test["relative_position"].to_numpy() <= limit + 1e-12)
+    largest, median = est.surrogate.test_error
+    assert 2.4e-4 / 3 < median < 2.4e-4 * 3 and 2.1e-3 / 3 < largest < 2.1e-3 * 3

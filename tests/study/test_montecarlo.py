@@ -265,3 +265,27 @@ def test_sequence_variant_recovers_the_noise_free_turn_at_the_end_of_the_observa
     assert e["wall_direction_error_deg"].max() < 0.05
     omega_true = e["omega_true"].to_numpy()
     assert np.max(np.abs(e["omega"].to_numpy() - omega_true)) < 1e-2 * np.max(np.abs(omega_true))
+
+
+def test_every_design_metric_has_a_95_percent_interval_around_it(flow):
+    """Issue 21 item 1: each design metric (every group) carries ``_low``/``_high`` columns
+    that bracket it, computed over the geometries as clusters (the same interval functions
+    on the same rows, noisekit.estimation.intervals: tested for coverage there)."""
+    from noisekit.estimation.intervals import median_interval
+    from noisekit.study.montecarlo import design_metrics, interval_names
+
+    array = SensorArray(SensorDesign.reference(), 5e-3, rotation=False)
+    mc = monte_carlo(flow, array, realizations=5, seed=2, max_samples=40,
+                     variants=("snapshot",))
+    e = mc.estimates
+    m = design_metrics(e)
+    names = [k for k in m if "_low" not in k and "_high" not in k]
+    assert len(names) >= 15
+    for name in names:
+        low, high = interval_names(name)
+        assert m[low] <= m[name] <= m[high], name
+    low, high = median_interval(e["wall_direction_error_deg"].to_numpy(),
+                                e["sample_id"].to_numpy())
+    assert (m["wall_direction_median_error_deg_low"], m["wall_direction_median_error_deg_high"]
+            ) == (low, high)
+    assert interval_names("rp_rms:rp>=0.2") == ("rp_rms_low:rp>=0.2", "rp_rms_high:rp>=0.2")

@@ -56,6 +56,13 @@ def test_shortest_time_interpolates_in_log_log():
     wall = s[s["target"] == "wall_direction_mean_error_deg"].iloc[0]
     assert wall["time"] == pytest.approx(100.0, rel=1e-12)  # 10 t^-1/2 = 1
     assert not s[s["target"] == "rp_rms"].iloc[0]["reached"]
+    assert np.isnan(wall["time_low"]) and np.isnan(wall["time_high"])  # no interval columns
+    # with an interval 0.8x to 1.25x of the curve: 8 t^-1/2 = 1 at 64, 12.5 t^-1/2 at 156.25
+    table["wall_direction_mean_error_deg_low"] = 8 * t**-0.5
+    table["wall_direction_mean_error_deg_high"] = 12.5 * t**-0.5
+    wall = shortest_times(table, {"wall_direction_mean_error_deg": 1.0}).iloc[0]
+    assert (wall["time_low"], wall["time"], wall["time_high"]) == pytest.approx(
+        (64.0, 100.0, 156.25), rel=1e-12)
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -85,6 +92,10 @@ def test_cli_design_json(tmp_path):
             "speed_mean_rel_error"}
     # 2 counts x 2 times, each with the three families of the design answer
     assert len(out["table"]) == 12 and need <= set(out["table"][0])
+    # every column of the table, the intervals with it (issue 21)
+    columns = set(load_table(tmp_path / "design-custom_table.parquet")[0].columns)
+    assert columns <= set(out["table"][0]) and "wall_direction_median_error_deg_low" in columns
+    assert {"time_low", "time_high"} <= set(out["shortest_time"][0])
     assert {r["variant"] for r in out["table"]} == {"snapshot", "efficient", "bound"}
     assert {"n", "target", "time"} <= set(out["shortest_time"][0])
     assert (tmp_path / "design-custom.md").exists()

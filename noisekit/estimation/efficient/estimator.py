@@ -56,10 +56,13 @@ from .likelihood import (
 )
 from .surrogate import PatternSurrogate, fit_surrogate, wall_frame
 
-__all__ = ["EfficientEstimator", "SCHEMA_VERSION", "NOISE_FREE_SD", "operation_counts"]
+__all__ = ["EfficientEstimator", "SCHEMA_VERSION", "NOISE_FREE_SD", "operation_counts",
+           "FLAG_LEVEL"]
 
 SCHEMA_VERSION = 1
 METHODS = ("posterior", "ml")
+#: The plausibility test's false-alarm probability (its p-value threshold).
+FLAG_LEVEL = 0.01
 
 
 @dataclass(frozen=True)
@@ -82,12 +85,17 @@ class EfficientEstimator:
     # -- fitting ---------------------------------------------------------------------------
     @classmethod
     def fit(cls, f, theta_wall, sign, u, rp, d, speed, *, modes: int = 6,
-            degrees: tuple[int, int] = (10, 5), radius: float = ROBOT_RADIUS_UM
-            ) -> EfficientEstimator:
+            degrees: tuple[int, int] = (10, 5), radius: float = ROBOT_RADIUS_UM,
+            min_gap: float | None = None) -> EfficientEstimator:
         """Fit on noise-free training readings ``f`` (N, 2, n), Pa, with their true wall
         directions (rad), signs sigma = sign(u y_c), flow speeds ``u`` (um/s, signed),
-        relative positions, diameters (um) and robot speeds |v| (um/s)."""
+        relative positions, diameters (um) and robot speeds |v| (um/s). ``min_gap``: the
+        smallest robot-wall gap of the prior, um, rp_max(d) = 1 - min_gap / (d/2 - r) (give
+        the sampling recipe's, flowdata's ``MIN_GAP`` = 0.5 um for the stored set; default:
+        the training readings' smallest gap, which lies inside the recipe's support)."""
         modes = require_count("modes", modes, 1)
+        if min_gap is not None:
+            min_gap = require_positive("min_gap", min_gap)
         f = require_stress_array("f", f, n_min=2 * modes + 1)
         if f.ndim != 3:
             raise ValueError(f"training readings must have shape (N, 2, n); got {f.shape}")
@@ -101,7 +109,7 @@ class EfficientEstimator:
         q = wall_frame(c, theta_wall) * sign[:, None, None]
         surrogate = fit_surrogate(q, u, rp, d, degrees)
         speed_fit = fit_surrogate(speed[:, None], u, rp, d, degrees)
-        gap = np.min((d / 2.0 - radius) * (1.0 - rp))
+        gap = np.min((d / 2.0 - radius) * (1.0 - rp)) if min_gap is None else min_gap
         return cls(modes=modes, n_sensors=int(f.shape[-1]), surrogate=surrogate,
                    speed=speed_fit, template=np.mean(q / np.abs(u)[:, None, None], axis=0),
                    rp_max=np.array([gap, radius]),
@@ -131,6 +139,35 @@ class EfficientEstimator:
         reading; None: ``NOISE_FREE_SD``), the weights of (ML) for this estimator's n."""
         return reading_weights(noise_sd) * self.n_sensors
 
+    def misfit(self, coefficients, estimates: dict, weights) -> tuple[np.ndarray, np.ndarray]:
+        """(X, p-value) of the readings against their fitted pattern: the goodness of fit
+        that calibrates the plausibility flag (:meth:`implausible`).
+
+        ``coefficients``: the readings' Fourier coefficients k = 0..M, (B, 2, M + 1);
+        ``estimates``: this estimator's :meth:`estimate` of the same readings with the same
+        ``weights`` w_s = n / sigma_s^2 (1/Pa^2, :meth:`weights`), flattened to (B,). X is
+        :meth:`~noisekit.estimation.efficient.likelihood.PatternLikelihood.misfit` at the
+        estimates, with the surrogate's largest test error as its model error (where it has
+        been measured), and its p-value is that of chi-square with 4M - 4 degrees of
+        freedom. Readings of a geometry of the stored set's family at the stated noise give
+        p-values uniform on [0, 1] (measured on the stored test split: 1.0 to 1.6 % below
+        0.01 from 5 ms to 1 s); a pattern that no (rp, d) of the prior explains, small ones."""
+        from scipy.stats import chi2
+
+        largest = self.surrogate.test_error[0]
+        x = self.likelihood.misfit(
+            np.asarray(coefficients)[..., 1:], np.asarray(weights, dtype=float),
+            estimates["theta_wall"], estimates["amplitude"], estimates["relative_position"],
+            estimates["diameter"], largest if np.isfinite(largest) else 0.0)
+        return x, chi2.sf(x, 4 * self.modes - 4)
+
+    def implausible(self, coefficients, estimates: dict, weights,
+                    level: float = FLAG_LEVEL) -> np.ndarray:
+        """The plausibility flag: True where :meth:`misfit`'s p-value is below ``level``
+        (default ``FLAG_LEVEL`` = 1 %, the false-alarm probability on readings the model
+        explains)."""
+        return self.misfit(coefficients, estimates, weights)[1] < level
+
     def direction(self, f, noise_sd=None) -> dict[str, np.ndarray]:
         """Estimator (a): theta_wall and theta_motion (rad) and the amplitude a (um/s)."""
         f = check_readings(f, None, None, self.modes, self.n_sensors)[0]
@@ -156,7 +193,8 @@ class EfficientEstimator:
         joint maximum likelihood of (theta, a, rp, d), estimator (b)). With ``f_next`` ``dt``
         s later also omega (rad/s, from the two directions) and the speed (um/s, |a| times
         the surrogate of |v| / |u|). Keys: theta_wall, theta_motion, relative_position,
-        diameter, distance_to_wall, flow_speed [, omega, speed]. ``check=False``: the
+        diameter, distance_to_wall, flow_speed, amplitude (the signed a, um/s) [, omega,
+        speed]. ``check=False``: the
         arguments checked by the caller (the Monte Carlo's own draws); ``coefficients``: the
         Fourier coefficients k = 0..M of ``f`` and ``f_next`` (or None), as (B, 2, M + 1)
         of the readings flattened to (B, 2, n), where the caller has them (read only)."""

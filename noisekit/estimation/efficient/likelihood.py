@@ -92,7 +92,7 @@ class PatternLikelihood:
         return {"theta_wall": theta, "theta_motion": motion_direction(theta, best["amplitude"]),
                 "relative_position": rp, "diameter": d,
                 "distance_to_wall": d / 2.0 - rp * (d / 2.0 - self.radius),
-                "flow_speed": np.abs(best["amplitude"])}
+                "flow_speed": np.abs(best["amplitude"]), "amplitude": best["amplitude"]}
 
     def ml_fit(self, c: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
         """The joint fit of :meth:`ml` (:func:`_best_fit`'s keys theta, amplitude, rp, d,
@@ -135,7 +135,29 @@ class PatternLikelihood:
         return {"theta_wall": theta, "theta_motion": motion_direction(theta, amp),
                 "relative_position": rp, "diameter": d,
                 "distance_to_wall": d / 2.0 - rp * (d / 2.0 - self.radius),
-                "flow_speed": np.abs(amp), "relative_position_sd": sd_rp, "diameter_sd": sd_d}
+                "flow_speed": np.abs(amp), "amplitude": amp,
+                "relative_position_sd": sd_rp, "diameter_sd": sd_d}
+
+    def misfit(self, c: np.ndarray, w: np.ndarray, theta, amplitude, rp, d,
+               model_error: float = 0.0) -> np.ndarray:
+        """X = sum_{k,s} |c_{k,s} - a j_s R_{k,s}(rp, d) e^{i k theta}|^2 / v_{k,s} (B,):
+        the readings' coefficients ``c`` (B, 2, M), k = 1..M, against the fitted pattern
+        (direction ``theta`` rad, signed amplitude a = ``amplitude`` um/s, ``rp``, ``d`` um).
+        Each of Re, Im of c_{k,s} carries the noise variance 1 / (2 w_s) (w_s = n /
+        sigma_s^2: sigma_s^2 / (2 n) for 0 < k < n / 2), plus, where ``model_error`` eps > 0,
+        the surrogate's own error spread over the 2M model values, eps^2 a^2 ||R||^2 /
+        (2M). For readings of the model X is chi-square with 4M - 4 degrees of freedom
+        (4M real values, four fitted parameters) to first order in the noise."""
+        shape = self.surrogate.evaluate(rp, d)  # (B, 2, M)
+        amplitude = np.asarray(amplitude, dtype=float)[:, None, None]
+        k = np.arange(1, c.shape[-1] + 1)
+        model = amplitude * _J[:, None] * shape * np.exp(
+            1j * k * np.asarray(theta, dtype=float)[:, None, None])
+        var = 0.5 / w[:, None]  # (2, 1)
+        if model_error > 0.0:
+            spread = model_error**2 * np.sum((amplitude * shape) ** 2, axis=(-2, -1))
+            var = var + (spread / shape[0].size)[:, None, None]
+        return np.sum(np.abs(c - model) ** 2 / var, axis=(-2, -1))
 
     def lobe(self, c: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(theta0 (B,), the posterior over the prior grid at theta0 (B, G), relative to its
