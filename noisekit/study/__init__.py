@@ -8,7 +8,9 @@ readings on a turning robot), ``variants`` (the Monte Carlo's estimator variants
 (the information bounds of a design, per geometry), ``bound_attainment`` (the efficient
 family against its bound, the oracles, the ambiguity diagnosis), ``tracking`` (a turning
 robot's windows fused over time), ``scenarios`` (the straight-vessel estimators on the stored
-generalization scenarios).
+generalization scenarios), ``single_pattern`` (one pattern of one's own, a flowdata solve's
+JSON or a CSV, through both families' variants over N noise realizations: medians, 95 %
+intervals, errors, flag rates).
 
 May import ``noisekit.sensor``, ``noisekit.estimation``, ``flowdata`` and the foundation
 modules, never ``noisekit.report`` or the CLI.
