@@ -319,6 +319,116 @@ def cmd_scenarios(args) -> dict:
                                         version=__version__, seed=args.seed)
 
 
+def cmd_estimate(args) -> dict:
+    from .study.flow import load_flow
+    from .study.single_pattern import estimate_pattern
+
+    pattern = _read_pattern_option(args)  # before the flow set: a bad input costs nothing
+    design = SensorDesign.from_coverage(args.n, args.coverage, shape_normal=args.shape,
+                                        shape_tangential=args.shape)
+    result = estimate_pattern(load_flow(), pattern, design, args.time,
+                              realizations=args.realizations, orientation=args.orientation,
+                              rotation=bool(args.rotation), seed=args.seed)
+    return result.to_dict()
+
+
+def _read_pattern_option(args):
+    """The pattern of --pattern (a file, or ``-``: standard input), parsed; every problem a
+    ValueError naming --pattern and the input."""
+    from dataclasses import replace
+
+    from .study.single_pattern import read_pattern
+
+    if args.pattern == "-":
+        name = "--pattern - (standard input)"
+        if sys.stdin is None or sys.stdin.isatty():
+            raise ValueError(f"{name} is a terminal, not a pattern: pipe one in (flowdata "
+                             "solve ... --json | noisekit estimate) or give --pattern FILE")
+        try:
+            text = sys.stdin.read()
+        except UnicodeDecodeError:
+            raise ValueError(f"{name}: the input is not text (UTF-8)") from None
+    else:
+        name = f"--pattern {args.pattern}"
+        try:
+            text = Path(args.pattern).read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise ValueError(f"{name}: the file is not text (UTF-8)") from None
+        except OSError as exc:
+            raise ValueError(f"{name}: cannot be read ({exc.strerror or exc})") from None
+    pattern = read_pattern(text, args.format, source=name)
+    return replace(pattern, source="standard input" if args.pattern == "-" else args.pattern)
+
+
+#: The estimates and errors of ``noisekit estimate``'s table: (key, label, scale to the
+#: shown unit, is an angle).
+_ESTIMATE_ROWS = (("theta_wall", "direction to the wall, deg", 180 / np.pi, True),
+                  ("theta_motion", "direction of motion, deg", 180 / np.pi, True),
+                  ("relative_position", "relative position rp", 1.0, False),
+                  ("diameter", "vessel diameter d, um", 1.0, False),
+                  ("distance_to_wall", "distance to the wall, um", 1.0, False),
+                  ("omega", "angular velocity, rad/s", 1.0, False),
+                  ("speed", "speed, um/s", 1.0, False))
+_ERROR_OF = {"theta_wall": ("wall_direction_error_deg", 1.0),
+             "theta_motion": ("motion_direction_error_deg", 1.0),
+             "relative_position": ("rp_error", 1.0), "diameter": ("diameter_error", 1.0),
+             "distance_to_wall": ("distance_error", 1.0), "omega": ("omega_error", 1.0),
+             "speed": ("speed_rel_error", 100.0)}
+
+
+def _print_estimate(rec: dict) -> None:
+    """``noisekit estimate``'s readable table: per family the median estimate, its 95 %
+    interval and, with the truth, the median error and its interval."""
+    inp, design = rec["input"], rec["design"]
+    t = inp["truth"]
+    truth = ("no truth" if t is None else
+             f"truth d = {t['d']:.4g} um, y_c = {t['y_c']:.4g} um, rp = "
+             f"{t['relative_position']:.3g}, vx = {t['vx']:.4g} um/s, omega = "
+             f"{t['omega']:.4g} rad/s")
+    print(f"pattern  {inp['source']}: {inp['format']}, {inp['angles']} angles; {truth}")
+    noise = (f"t = {design['time']:g} s, {design['realizations']} realizations (seed "
+             f"{design['seed']}), noise sd {design['noise_sd'][0]:.3g} Pa per reading"
+             if design["noise"] else "noise-free")
+    turn = "turning during the average" if design["rotation"] else "frozen during the average"
+    print(f"design   n = {design['n']}, coverage {design['coverage']:.3g}, g = "
+          f"{design['shape']:g}, orientation {design['orientation']:g} rad, {noise}, {turn}")
+    for note in inp["notes"]:
+        print(f"note     {note}")
+    print(f"         {rec['statistics']}")
+    cell = "{:>9.4g}"
+
+    def interval(pair, scale):
+        if pair is None:
+            return ""
+        return "[" + ", ".join(cell.format(v * scale).strip() for v in pair) + "]"
+
+    for name, fam in rec["families"].items():
+        flagged = fam["flagged_fraction"]
+        print(f"\n{name}: flagged (implausible) in {100 * flagged:.3g} % of the "
+              f"realizations" + (f"; wrong side (> 90 deg) in "
+                                 f"{100 * fam['errors']['wrong_side_fraction']:.3g} %"
+                                 if "errors" in fam else ""))
+        head = f"  {'quantity':<27} {'median':>9}  {'95 % interval':<22}"
+        if "errors" in fam:
+            head += f" {'error':>9}  95 % interval"
+        print(head.rstrip())
+        for key, label, scale, _ in _ESTIMATE_ROWS:
+            if key not in fam["estimates"] or fam["estimates"][key] is None:
+                continue
+            line = (f"  {label:<27} {cell.format(fam['estimates'][key] * scale)}  "
+                    f"{interval((fam['intervals'] or {}).get(key), scale):<22}")
+            if "errors" in fam:
+                ekey, escale = _ERROR_OF[key]
+                value = fam["errors"].get(ekey)
+                if value is not None:
+                    line += (f" {cell.format(value * escale)}  "
+                             f"{interval((fam['error_intervals'] or {}).get(ekey), escale)}")
+            print(line.rstrip())
+    if any("errors" in f for f in rec["families"].values()):
+        print("\n  errors: directions absolute (deg), speed relative (%), the others signed "
+              "(estimate - truth)")
+
+
 def _print_scenarios(rec: dict) -> None:
     rows = {}
     for r in rec.get("comparison", []):
@@ -417,6 +527,8 @@ def check_args(args) -> None:
             raise ValueError(f"--data must be a folder of stored scenarios; {args.data} is not "
                              "a folder")
         _check_scenario_files(args.data, "--data: ")
+    elif args.command == "estimate":
+        _check_estimate(args)
 
 
 def _check_scenario_files(folder, option: str = "") -> None:
@@ -551,6 +663,53 @@ def _check_design_options(args) -> None:
         require_physical("--stiffness", args.stiffness, "stiffness")
     require_physical("--temperature", args.temperature, "temperature")
     require_physical("--viscosity", args.viscosity, "viscosity")
+
+
+def _check_estimate(args) -> None:
+    """estimate's options, named as given (the pattern itself is read and checked first
+    thing in the command, before the flow set is loaded)."""
+    import math
+
+    from .sensor.design import shape_factor
+    from .study.montecarlo import monte_carlo_cost
+    from .validation import PHYSICAL_RANGES, require_in_range
+
+    if args.pattern != "-":
+        path = Path(args.pattern)
+        if not args.pattern.strip() or path.is_dir():
+            raise ValueError(f"--pattern must be a file (or - for standard input); got "
+                             f"{args.pattern!r}")
+        if not path.exists():
+            raise ValueError(f"--pattern {args.pattern}: no such file")
+    n = require_count("--n", args.n, 13)  # the estimators' 2 M + 1 with M = 6 modes
+    coverage = require_in_range("--coverage", args.coverage, 0.0, 1.0)
+    size = math.sqrt(4.0 * math.pi * ROBOT_RADIUS**2 * coverage / n)
+    low, high = PHYSICAL_RANGES["size"]
+    if not low <= size <= high:
+        raise ValueError(f"--n {n} with --coverage {coverage:g} gives sensors of size "
+                         f"{size:.3g} m, outside the accepted [{low:g}, {high:g}] m: use fewer "
+                         "sensors or a larger --coverage")
+    try:
+        args.shape = shape_factor(args.shape)
+    except ValueError as exc:
+        raise ValueError(f"--shape: {exc}") from None
+    if not math.isfinite(args.orientation):
+        raise ValueError(f"--orientation must be finite (rad); got {args.orientation!r}")
+    if args.time is None:
+        for option, given in (("--realizations", args.realizations is not None),
+                              ("--rotation", bool(args.rotation))):
+            if given:
+                raise ValueError(f"{option} needs --time: without it the readings are "
+                                 "noise-free, one estimate per family with no average")
+        realizations = 1
+    else:
+        require_physical("--time", args.time, "time")
+        realizations = require_count("--realizations", 50 if args.realizations is None
+                                     else args.realizations, 1)
+    seconds, nbytes = monte_carlo_cost(n, 1, realizations, 3)
+    _guard(args, f"--n {n} with --realizations {realizations}",
+           seconds + n * FIT_SECONDS_PER_SENSOR, max(nbytes, n * FIT_BYTES_PER_SENSOR),
+           "use fewer --realizations or sensors")
 
 
 #: Seconds per noise realization of the scenario spreads (all scenarios, two averaging
@@ -809,6 +968,59 @@ def build_parser() -> argparse.ArgumentParser:
                    help="random seed of the noise spreads, with --out only (default 0)")
     _force_option(c)
     c.add_argument("--json", action="store_true", help="print the results as JSON")
+
+    e = _command(
+        sub, cmd_estimate, "estimate",
+        help="both estimator families on one stress pattern of your own",
+        description="Read one vessel-frame stress pattern (the JSON of `flowdata solve "
+                    "--json`, or a CSV with the columns angle (rad), normal and tangential "
+                    "(Pa), on at least 193 uniformly spaced angles), read it with the sensors "
+                    "of a design at an orientation, noise-free or over N noise realizations "
+                    "of an averaging time, and print the estimates of the paper's estimators "
+                    "(snapshot), the efficient ones and, with --rotation, the rotation-aware "
+                    "ones, each fitted on the stored training set: the direction to the "
+                    "wall, the direction of motion, the relative position, the vessel "
+                    "diameter, the distance to the wall, the angular velocity and the speed. "
+                    "With noise each is the median over the realizations with a 95 % interval "
+                    "(the 2.5 and 97.5 % quantiles over the realizations; directions by "
+                    "circular statistics, an interval running counterclockwise from its first "
+                    "end to its second), and the fraction of realizations that the family's "
+                    "plausibility rule flags. Where the JSON carries the truth (d, y_c, vx, "
+                    "vy, omega) also the errors, as in the design tables. A CSV carries no "
+                    "angular velocity: the robot is then taken as not turning. Writes "
+                    "nothing.")
+    e.add_argument("--pattern", default="-",
+                   help="the pattern file, JSON or CSV (default -: standard input)")
+    e.add_argument("--format", choices=("auto", "json", "csv"), default="auto",
+                   help="the pattern's format (default auto: JSON when it starts with '{', "
+                        "else CSV)")
+    e.add_argument("--orientation", type=float, default=0.0,
+                   help="the robot's orientation psi, rad: the angle of its front (sensor 0) "
+                        "from the vessel's +x axis at the start of the average (default 0)")
+    g = e.add_argument_group("sensor design")
+    g.add_argument("--n", type=int, default=REFERENCE_COUNT,
+                   help=f"number of sensor sites n, at least 13 (default {REFERENCE_COUNT})")
+    g.add_argument("--coverage", type=float, default=REFERENCE_COVERAGE,
+                   help="fraction lambda of the robot surface covered by sensors, in (0, 1] "
+                        f"(default {REFERENCE_COVERAGE:g})")
+    g.add_argument("--shape", type=_shape, default=REFERENCE_SHAPE,
+                   help="shape factor g: a number or sphere | disk-face-on | disk-edge-on "
+                        f"(default {REFERENCE_SHAPE:g}, disk face-on)")
+    nz = e.add_argument_group("noise")
+    nz.add_argument("--time", type=float, default=None,
+                   help="averaging time t, s (default: none, noise-free readings and one "
+                        "estimate per family)")
+    nz.add_argument("--realizations", type=int, default=None,
+                   help="noise realizations N, with --time only (default 50)")
+    nz.add_argument("--rotation", action=argparse.BooleanOptionalAction, default=None,
+                   help="model the robot's turn at the pattern's omega during the average, "
+                        "with --time only (default --no-rotation: frozen during the average, "
+                        "the paper's snapshot)")
+    _seed_option(nz)
+    _force_option(e)
+    e.add_argument("--json", action="store_true",
+                   help="print JSON: the input, the design and per family the estimates, "
+                        "intervals, errors and flagged_fraction (default: a readable table)")
     return parser
 
 
@@ -888,6 +1100,8 @@ def _main(argv: list) -> int:
         _print_table({k: rec[k] for k in keys if k in rec})
     elif args.command == "scenarios":
         _print_scenarios(rec)
+    elif args.command == "estimate":
+        _print_estimate(rec)
     elif args.command == "finite-time" and "table" in rec and isinstance(rec["table"], list):
         _print_table({"rows": rec["rows"], "hint": "pass --out DIR for the page and figure"})
     else:

@@ -504,3 +504,117 @@ def test_report_connects_to_its_scheduler_before_writing_anything(tmp_path, caps
 def test_a_refusal_names_the_option_the_user_gave(tmp_path, capsys, no_work, argv, match):
     refused(capsys, [*argv, "--out", "out"] if argv[0] in ("design", "report") else argv,
             match, tmp_path)
+
+
+# --- noisekit estimate: both families on one pattern ------------------------------------
+
+def _stored_pattern(k: int = 0) -> dict:
+    """A stored test geometry as `flowdata solve --json` prints it."""
+    import flowdata
+
+    t = flowdata.load().table
+    row = t[t["split"] == "test"].iloc[k]
+    fn, ft = np.asarray(row["fn"]), np.asarray(row["ft"])
+    return {"d": float(row["d"]), "y_c": float(row["y_c"]), "u": float(row["u"]),
+            "radius": 1.0, "vx": float(row["vx"]), "vy": float(row["vy"]),
+            "omega": float(row["omega"]), "phi": (2 * np.pi * np.arange(fn.size) /
+                                                  fn.size).tolist(),
+            "fn": fn.tolist(), "ft": ft.tolist()}
+
+
+@pytest.mark.parametrize("diameter, yc", [("12", "2"), ("6", "1.7")])
+def test_estimate_reads_flowdata_solve_from_a_pipe(diameter, yc):
+    """The issue's done-when check: `flowdata solve ... --json | noisekit estimate --time
+    5e-3 --realizations 50 --json`, per family the estimates, their 95 % intervals, the
+    errors against the solver's geometry and a flagged_fraction."""
+    solve = [sys.executable, "-m", "flowdata", "solve", "--diameter", diameter, "--yc", yc,
+             "--u", "1000", "--points", "720", "--json"]
+    pattern = subprocess.run(solve, capture_output=True, text=True, check=True).stdout
+    run = subprocess.run([sys.executable, "-m", "noisekit", "estimate", "--time", "5e-3",
+                          "--realizations", "50", "--json"], input=pattern,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    rec = json.loads(run.stdout)
+    d, y = float(diameter), float(yc)
+    truth = rec["input"]["truth"]
+    assert truth["d"] == d and truth["y_c"] == y
+    assert truth["relative_position"] == pytest.approx(y / (d / 2 - 1.0), rel=1e-12)
+    assert rec["design"] == {**rec["design"], "n": 30, "coverage": pytest.approx(0.5),
+                             "shape": 8.0, "time": 5e-3, "rotation": False,
+                             "realizations": 50, "seed": 0}
+    assert list(rec["families"]) == ["snapshot", "efficient"]
+    keys = {"theta_wall", "theta_motion", "relative_position", "diameter",
+            "distance_to_wall", "omega", "speed"}
+    for fam in rec["families"].values():
+        assert set(fam["estimates"]) == keys and set(fam["intervals"]) == keys
+        for key in keys - {"theta_wall", "theta_motion"}:  # angle intervals may wrap
+            low, high = fam["intervals"][key]
+            assert low <= fam["estimates"][key] <= high
+        assert 0.0 <= fam["flagged_fraction"] <= 1.0
+        assert 50 * fam["flagged_fraction"] == round(50 * fam["flagged_fraction"])
+        assert 0.0 <= fam["errors"]["wall_direction_error_deg"] <= 180.0
+    if d == 12:  # outside the stored set's 5 to 10 um: said so
+        assert any(note.startswith("d = 12 um is outside") for note in rec["input"]["notes"])
+
+
+def test_estimate_prints_a_table_with_intervals_and_flags(tmp_path, capsys):
+    path = tmp_path / "pattern.json"
+    path.write_text(json.dumps(_stored_pattern()))
+    assert main(["estimate", "--pattern", str(path), "--time", "2e-2", "--realizations",
+                 "20", "--rotation"]) == 0
+    out = capsys.readouterr().out
+    assert "2.5 and 97.5 % quantiles" in out
+    for name in ("snapshot:", "rotation-aware:", "efficient:"):
+        assert f"\n{name} flagged (implausible) in " in out
+    assert out.count("direction to the wall, deg") == 3
+
+
+def test_estimate_help_documents_every_option_with_unit_and_default():
+    from noisekit.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command").choices["estimate"]
+    text = sub.format_help()
+    assert "2.5 and 97.5 % quantiles" in text
+    options = {a.option_strings[-1]: a.help for a in sub._actions
+               if a.option_strings and a.dest != "help"}
+    assert set(options) >= {"--pattern", "--format", "--orientation", "--n", "--coverage",
+                            "--shape", "--time", "--realizations", "--no-rotation", "--seed",
+                            "--json"}
+    for option, help in options.items():
+        assert "default" in help, option
+    for option, unit in (("--orientation", "rad"), ("--time", ", s "), ("--pattern", "file")):
+        assert unit in options[option], option
+
+
+@pytest.mark.parametrize("case, argv, match", [
+    ("empty", [], "--pattern - (standard input): the pattern is empty"),
+    ("nonuniform", ["--pattern", "{path}"], "the angles must be uniformly spaced"),
+    ("nan", ["--pattern", "{path}"], "1 normal stress value(s) are not finite"),
+    ("csv", ["--pattern", "{path}"], "the CSV lacks the column(s) normal, tangential"),
+    ("good", ["--realizations", "10"], "--realizations needs --time"),
+    ("good", ["--rotation"], "--rotation needs --time"),
+    ("good", ["--time", "0"], "--time must lie in"),
+    ("good", ["--n", "12"], "--n must be an integer >= 13"),
+    ("good", ["--pattern", "{tmp}/absent.json"], "no such file"),
+    ("good", ["--shape", "cube"], "--shape: shape factor name must be one of"),
+    ("good", ["--orientation", "nan"], "--orientation must be finite"),
+])
+def test_estimate_refuses_bad_input_in_one_line(tmp_path, capsys, monkeypatch, case, argv,
+                                                match):
+    import io
+
+    p = _stored_pattern()
+    if case == "nonuniform":
+        p["phi"] = (np.asarray(p["phi"]) ** 1.01).tolist()
+    elif case == "nan":
+        p["fn"][3] = float("nan")
+    text = {"empty": "", "csv": "angle\n0\n"}.get(case, json.dumps(p))
+    path = tmp_path / "pattern.txt"
+    path.write_text(text)
+    monkeypatch.setattr(sys, "stdin", io.StringIO(text))
+    argv = [a.format(path=path, tmp=tmp_path) for a in argv]
+    assert main(["estimate", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("noisekit estimate: error: ") and err.count("\n") == 1, err
+    assert match in err, err
