@@ -63,22 +63,33 @@ def _load_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time", type=float, default=5e-3, help="averaging time t, s (default 5e-3)")
 
 
+def _count_options(g, coverage, n_note: str, coverage_note: str) -> None:
+    """--n and --coverage (default ``coverage``: None leaves the reference to the design)."""
+    g.add_argument("--n", type=int, default=REFERENCE_COUNT,
+                   help=f"number of sensor sites n{n_note} (default {REFERENCE_COUNT})")
+    where = coverage_note if coverage is None else ""
+    g.add_argument("--coverage", type=float, default=coverage,
+                   help="fraction lambda of the robot surface covered by sensors"
+                        f"{'' if coverage is None else coverage_note} (default "
+                        f"{REFERENCE_COVERAGE:g}{where})")
+
+
+def _shape_option(g) -> None:
+    g.add_argument("--shape", type=_shape, default=REFERENCE_SHAPE,
+                   help="shape factor g: a number or sphere | disk-face-on | disk-edge-on "
+                        f"(default {REFERENCE_SHAPE:g}, disk face-on)")
+
+
 def _design_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("sensor design (SI units)")
-    g.add_argument("--n", type=int, default=REFERENCE_COUNT,
-                   help=f"number of sensor sites n (default {REFERENCE_COUNT})")
     # --coverage and --radius default to None so that one given beside --size is refused
-    g.add_argument("--coverage", type=float, default=None,
-                   help="fraction lambda of the robot surface covered by sensors (default "
-                        f"{REFERENCE_COVERAGE:g}; not with --size)")
+    _count_options(g, None, "", "; not with --size")
     g.add_argument("--radius", type=float, default=None,
                    help=f"robot radius r, m (default {ROBOT_RADIUS:g}; not with --size)")
     g.add_argument("--size", type=float, default=None,
                    help="sensor size s, m, in place of s^2 = 4 pi r^2 lambda / n (not with "
                         "--coverage or --radius)")
-    g.add_argument("--shape", type=_shape, default=REFERENCE_SHAPE,
-                   help="shape factor g: a number or sphere | disk-face-on | disk-edge-on "
-                        f"(default {REFERENCE_SHAPE:g}, disk face-on)")
+    _shape_option(g)
     g.add_argument("--density", type=float, default=1000.0,
                    help="oscillator density, kg/m^3 (default 1000, water)")
     g.add_argument("--stiffness", type=float, default=None,
@@ -990,14 +1001,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the robot's orientation psi, rad: the angle of its front (sensor 0) "
                         "from the vessel's +x axis at the start of the average (default 0)")
     g = e.add_argument_group("sensor design")
-    g.add_argument("--n", type=int, default=REFERENCE_COUNT,
-                   help=f"number of sensor sites n, at least 13 (default {REFERENCE_COUNT})")
-    g.add_argument("--coverage", type=float, default=REFERENCE_COVERAGE,
-                   help="fraction lambda of the robot surface covered by sensors, in (0, 1] "
-                        f"(default {REFERENCE_COVERAGE:g})")
-    g.add_argument("--shape", type=_shape, default=REFERENCE_SHAPE,
-                   help="shape factor g: a number or sphere | disk-face-on | disk-edge-on "
-                        f"(default {REFERENCE_SHAPE:g}, disk face-on)")
+    _count_options(g, REFERENCE_COVERAGE, ", at least 13", ", in (0, 1]")
+    _shape_option(g)
     nz = e.add_argument_group("noise")
     nz.add_argument("--time", type=float, default=None,
                    help="averaging time t, s (default: none, noise-free readings and one "
