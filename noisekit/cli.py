@@ -300,7 +300,8 @@ def cmd_report(args) -> dict:
     limit_blas_threads(1)  # every stage, not only the sweep's workers (small products)
     return run_report(args.out, realizations=args.realizations, seed=args.seed,
                       workers=args.workers, scheduler=args.scheduler,
-                      progress=not args.json, version=__version__)
+                      progress=not args.json, version=__version__,
+                      diagnostics=args.diagnostics)
 
 
 def cmd_scenarios(args) -> dict:
@@ -934,9 +935,14 @@ def build_parser() -> argparse.ArgumentParser:
                     "flow data, with the information-limit, generalizations and "
                     "finite-time pages, and write reports/README.md as the index of the tables "
                     "and figures. With local workers the stages that do not need the sweep "
-                    "run in its process pool beside the designs (about 1.5 minutes on 2 "
-                    "cores). Finished designs are cached, so an interrupted run resumes.")
+                    "run in its process pool beside the designs (3 minutes on this "
+                    "project's 2-core machine). Finished designs are cached, so an interrupted "
+                    "run resumes.")
     m.add_argument("--out", default="reports", help="output folder (default reports)")
+    m.add_argument("--diagnostics", action="store_true",
+                   help="also the research diagnostics of the efficient estimator's outliers "
+                        "(ambiguity diagnosis, Bayes rule) on their own page, diagnostics.md "
+                        "(default off; about 12 s more CPU)")
     m.add_argument("--realizations", type=int, default=30,
                    help="noise realizations per geometry and design (default 30)")
     _seed_option(m)

@@ -15,7 +15,6 @@ from reprokit.files import write_text_atomic
 from ..study.montecarlo import interval_names
 from ..study.sweep import REFERENCE
 from . import figures
-from .markdown import markdown_table
 from .tables import table_files, write_table
 
 __all__ = ["write_design_report", "figure_jobs", "reference_rows", "MODEL_LABELS", "FAMILIES",
@@ -581,19 +580,6 @@ def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
     feas = feasibility(shortest)
     if len(feas):
         paths["feasibility"] = str(write_table(feas, out / f"{stem}_feasibility", prov))
-    ref = reference_rows(table)
-    cols = ["rotation", "variant", "time", "snr_analytic", "snr_mc", "angle_turned_deg",
-            "distance_travelled_um", "wall_direction_median_error_deg",
-            "wall_direction_mean_error_deg", "wall_direction_mean_error_deg_floor",
-            "wrong_side_fraction", "rp_rms", "rp_rms_floor", "rp_rms_van_trees",
-            "diameter_rms", "diameter_rms_van_trees", "omega_mean_abs_error",
-            "speed_mean_rel_error", "flagged_fraction"]
-    cols = [c for c in cols if c in ref]
-    ref_md = markdown_table(ref[cols].sort_values(["rotation", "variant", "time"]))
-    sh = shortest.copy()
-    sh["shortest"] = [format_time(t) for t in sh["time"]]
-    sh_cols = ["n", "coverage", "shape", "speed_scale", "rotation", "variant", "target",
-               "value", "shortest", "within_1d", "within_2d", "best", "best_time"]
     n_designs = len(table[["n", "coverage", "size", "shape", "time", "speed_scale",
                            "rotation"]].astype(str).drop_duplicates())
     drawn = {name: figures[name].result() for name in FIGURES}
@@ -648,13 +634,13 @@ def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
         "",
         *[f"- {line}" for line in findings(table, shortest)],
         "",
-        "## Reference design, every column",
+        "## Every design",
         "",
-        ref_md,
-        "",
-        "## Shortest averaging time, every design",
-        "",
-        markdown_table(sh[[c for c in sh_cols if c in sh]]),
+        f"Every column of every design (with the 95 % intervals, `*_low`, `*_high`): "
+        f"[`{Path(paths['table']).with_suffix('.csv').name}`]"
+        f"({Path(paths['table']).with_suffix('.csv').name}); the shortest time of every "
+        f"design to every target: [`{Path(paths['shortest_time']).with_suffix('.csv').name}`]"
+        f"({Path(paths['shortest_time']).with_suffix('.csv').name}).",
         "",
         "## Figures",
         "",

@@ -246,17 +246,14 @@ def _estimates_table(name: str, res: ScenarioResult) -> str:
     for r in e.sort_values(["setting", "label"], ascending=[False, True]).itertuples():
         row = {"robot": r.label + (f" ({r.setting})" if r.setting else "")}
         row.update({
-            "wall dir. err (deg)": _num(r.paper_wall_direction_error_deg),
-            "motion dir. err (deg)": _num(r.paper_motion_direction_error_deg),
-            "distance est / true (um)": f"{_num(r.paper_distance_to_wall)} / "
-                                        f"{_num(r.distance_true)}",
-            "R(theta_hat) (um)": _num(r.paper_radius, ".4g"),
-            "diameter est / true (um)": f"{_num(r.paper_diameter)} / {_num(r.diameter_true)}",
-            "y_c est / true (um)": f"{_num(r.paper_y_c)} / {_num(r.y_c)}",
-            "speed est / true (um/s)": f"{_num(r.paper_speed, '.4g')} / "
-                                       f"{_num(r.speed_true, '.4g')}",
-            "omega est / true (rad/s)": f"{_num(r.paper_omega, '.4g')} / "
-                                        f"{_num(r.omega_true, '.4g')}",
+            "wall err (deg)": _num(r.paper_wall_direction_error_deg),
+            "motion err (deg)": _num(r.paper_motion_direction_error_deg),
+            "distance (um)": f"{_num(r.paper_distance_to_wall)} / {_num(r.distance_true)}",
+            "R (um)": _num(r.paper_radius, ".4g"),
+            "d (um)": f"{_num(r.paper_diameter)} / {_num(r.diameter_true)}",
+            "y_c (um)": f"{_num(r.paper_y_c)} / {_num(r.y_c)}",
+            "speed (um/s)": f"{_num(r.paper_speed, '.4g')} / {_num(r.speed_true, '.4g')}",
+            "omega (rad/s)": f"{_num(r.paper_omega, '.4g')} / {_num(r.omega_true, '.4g')}",
             "correlation": _num(min(r.paper_correlation_n, r.paper_correlation_t), ".5f"),
         })
         rows.append(row)
@@ -561,14 +558,10 @@ def _curved_figures(res: ScenarioResult, figdir: Path) -> dict[str, str]:
 
 
 # -- sections -------------------------------------------------------------------------------
-def _choices(meta: dict) -> list[str]:
-    ch = meta.get("choices")
-    if isinstance(ch, dict):
-        return [f"- **{k}**: {v if isinstance(v, str) else json.dumps(v)}"
-                for k, v in ch.items()]
-    if isinstance(ch, list):
-        return [f"- {c if isinstance(c, str) else json.dumps(c)}" for c in ch]
-    return ["- (the sidecar records no choices)"]
+def _choices(name: str) -> list[str]:
+    """Where the scenario's geometry choices are: its sidecar's ``choices``."""
+    return [f"Geometry choices: `choices` in the scenario's sidecar, "
+            f"`flowdata/data/scenarios/{name}.json`."]
 
 
 def _gaps(cmp: pd.DataFrame, name: str, labelled: pd.DataFrame) -> list[str]:
@@ -576,44 +569,40 @@ def _gaps(cmp: pd.DataFrame, name: str, labelled: pd.DataFrame) -> list[str]:
     if g.empty:
         return [f"Every row of the paper's estimators is within a factor {GAP_FACTOR:g} of "
                 "the paper (same sign)."]
-    out = [f"Rows beyond a factor {GAP_FACTOR:g} of the paper (or of the other sign):", ""]
+    out = [f"Rows beyond a factor {GAP_FACTOR:g} of the paper (or of the other sign), with "
+           "why (an explanation shared by several rows is written once, with the first "
+           "row's numbers):"]
+    groups: dict = {}  # explanation template -> [(row text, its fields)]
     for r in g.itertuples():
-        text = EXPLANATIONS.get((name, r.label + (f" ({r.setting})" if r.setting else ""),
-                                 r.quantity)) or EXPLANATIONS.get((name, r.label, r.quantity))
-        if text:
-            row = labelled[(labelled["case"] == r.case) & (labelled["body"] == r.body)]
-            text = text.format(**_fields(next(row.itertuples())))
-        out.append(f"- {r.label}{' (' + r.setting + ')' if r.setting else ''}, {r.quantity}: "
-                   f"ours {_pct(r.ours)}, paper {_pct(r.paper)}. "
-                   + (text or "UNEXPLAINED: see the geometry choices below."))
+        label = r.label + (f" ({r.setting})" if r.setting else "")
+        template = (EXPLANATIONS.get((name, label, r.quantity))
+                    or EXPLANATIONS.get((name, r.label, r.quantity)))
+        row = labelled[(labelled["case"] == r.case) & (labelled["body"] == r.body)]
+        groups.setdefault(template, []).append(
+            (f"{label}, {r.quantity}: ours {_pct(r.ours)}, paper {_pct(r.paper)}",
+             _fields(next(row.itertuples())) if template else None))
+    for template, rows in groups.items():
+        why = (template.format(**rows[0][1]) + (f" (numbers of {rows[0][0].split(',')[0]})"
+                                                 if len(rows) > 1 else "")
+               if template else "UNEXPLAINED: see the scenario's geometry choices.")
+        out.append("- " + "; ".join(text for text, _ in rows) + ". " + why)
     return out
 
 
 def _static_section(name: str, res: ScenarioResult, cmp: pd.DataFrame, fig: str,
                     est=None) -> list[str]:
     lines = [
-        "Relative errors (estimate / actual - 1) of speed and angular velocity at t = 0; the "
-        "angular velocity from the pattern shift over the 5 ms leading to the state, against "
-        "the actual omega at t = 0 (and, last column, against the mean turn rate over those "
-        "5 ms, (angle(0) - angle(-5 ms)) / 5 ms). 'ours' is the paper's estimators fitted on "
-        "the stored set; 'ratio' = ours / paper, '(gap)' beyond a factor "
-        f"{GAP_FACTOR:g} or of the other sign; 'efficient' the efficient estimators on the "
-        "same noise-free readings.",
-        "",
         _side_by_side(cmp, name),
         "",
         *_gaps(cmp, name, _labels(name, res)),
         "",
-        "The paper's estimators' other estimates (direction errors against the nearest wall "
-        "point; distance with the generalised radius R(theta_hat)):",
+        "Other estimates of the paper's estimators (est / true):",
         "",
         _estimates_table(name, res),
         "",
         f"![arrows {name}](figures/{fig})",
         "",
-        "Geometry choices (from the scenario's sidecar):",
-        "",
-        *_choices(res.meta),
+        *_choices(name),
     ]
     if name == "ellipse":
         e = _labels(name, res)
@@ -715,16 +704,14 @@ def _curved_section(res: ScenarioResult, figs: dict) -> list[str]:
         f"Lag of the omega estimate behind the actual value (the shift maximising their "
         f"cross-correlation): {lag} (paper: about 5 ms). {bend_text}",
         "",
-        *[f"![{k}](figures/{v})" for k, v in figs.items()],
+        " ".join(f"![{k}](figures/{v})" for k, v in figs.items()),
         "",
         "Paper: estimates close to the truth for the first 30 ms, deviating at the bump "
         "(35-55 ms), direction estimates accurate in the gentle bend, omega tracking the "
         "change with a delay of about 5 ms and tracking -d theta_wall/dt in the bend, the "
         "correlation dropping at the bump.",
         "",
-        "Geometry choices (from the scenario's sidecar):",
-        "",
-        *_choices(res.meta),
+        *_choices("curved"),
     ]
     return lines
 
@@ -826,13 +813,14 @@ def _locomotion_section(res: ScenarioResult) -> tuple[list[str], pd.DataFrame]:
         f"({_num(lo.get('pattern_rms_pa'))} Pa); 'switch_off_path_lag_um' = "
         "|v_passive - v_A| T, how far the robot falls behind its locomoting path while "
         f"locomotion is off for T (v_passive = {_vec(lo.get('passive_velocity_um_s'))}, "
-        f"v_A = {_vec(lo.get('intended_velocity_um_s'))} um/s): drift against noise.",
+        f"v_A = {_vec(lo.get('intended_velocity_um_s'))} um/s): drift against noise. The "
+        "trajectories' windows, 5 and 20 ms, here; every window in "
+        "`generalizations_locomotion.csv`.",
         "",
-        markdown_table(noise) if len(noise) else "",
+        markdown_table(noise[np.isclose(noise["window_s"], 5e-3)
+                             | np.isclose(noise["window_s"], 2e-2)]) if len(noise) else "",
         "",
-        "Geometry choices (from the scenario's sidecar):",
-        "",
-        *_choices(res.meta),
+        *_choices("locomotion"),
     ]
     flat = pd.concat([static.assign(part="static"), traj.assign(part="trajectory"),
                       noise.assign(part="noise")], ignore_index=True)
@@ -877,17 +865,32 @@ def _noise_section(results: dict[str, ScenarioResult]) -> tuple[list[str], pd.Da
         "coverage 0.5, g = 8; analytic SNR about 210 at 5 ms and 1 Pa), robot frozen during "
         "each average, the two windows ending 5 ms apart (overlapping windows' noise "
         "correlated, rho = 1 - 5 ms / t). Noise-free values are in the tables above; the "
-        "efficient estimators weight the readings by the design's noise.",
+        "efficient estimators weight the readings by the design's noise. Here t = 5 ms and "
+        "three of the errors; every averaging time and quantity is in "
+        "`generalizations_noise.csv`.",
         "",
-        markdown_table(pd.DataFrame(rows)),
+        markdown_table(_families_side_by_side([r for r in rows if r["t (ms)"] == "5"],
+                                              list(show.values())[:3])),
     ]
     return lines, noise
+
+
+def _families_side_by_side(rows: list[dict], quantities: list[str]) -> pd.DataFrame:
+    """One row per (scenario, robot) with each of ``quantities`` for every family
+    ("<quantity>, <family>"), from rows of one family each."""
+    merged: dict = {}
+    for r in rows:
+        out = merged.setdefault((r["scenario"], r["robot"]),
+                                {"scenario": r["scenario"], "robot": r["robot"]})
+        for q in quantities:
+            out[f"{q}, {r['family']}"] = r.get(q, "-")
+    return pd.DataFrame(list(merged.values()))
 
 
 # -- the page -------------------------------------------------------------------------------
 #: The page's tables ``generalizations_<name>`` (.parquet, .csv, .json; each written when
 #: its scenarios are stored) and figures ``figures/generalizations_<name>.png``.
-TABLES = ("curved", "locomotion", "estimates", "comparison", "noise")
+TABLES = ("curved", "locomotion", "estimates", "comparison", "noise", "plausibility")
 FIGURES = ("arrows_ellipse", "arrows_cells", "arrows_group", "arrows_curved", "curved_path",
            "curved_omega", "curved_series")
 
@@ -931,6 +934,16 @@ def write_generalizations_report(out_dir="reports", *, results=None, est=None, f
         "centre-to-surface distance along the estimated wall direction (paper, 'Elongated "
         "Robots').",
         "",
+        "How to read the scenario tables: relative errors (estimate / actual - 1) of speed "
+        "and angular velocity at t = 0, the angular velocity from the pattern shift over the "
+        "5 ms leading to the state against the actual omega at t = 0 (and, last column, "
+        "against the mean turn rate over those 5 ms, (angle(0) - angle(-5 ms)) / 5 ms); "
+        "'ours' is the paper's estimators fitted on the stored set, 'ratio' = ours / paper, "
+        f"'(gap)' beyond a factor {GAP_FACTOR:g} or of the other sign, 'efficient' the "
+        "efficient estimators on the same noise-free readings. Under 'Other estimates' the "
+        "direction errors are against the nearest wall point and the distance uses the "
+        "generalised radius R(theta_hat).",
+        "",
         "Stored data:",
         "",
     ]
@@ -940,9 +953,7 @@ def write_generalizations_report(out_dir="reports", *, results=None, est=None, f
             lines.append(f"- **{name}**: MISSING ({(r.missing if r else 'not run')})")
         else:
             lines.append(f"- **{name}**: {r.meta.get('n_rows')} rows, sha256 "
-                         f"`{str(r.meta.get('sha256'))[:16]}…`"
-                         + (f" — {r.meta['description']}" if r.meta.get("description")
-                            else ""))
+                         f"`{str(r.meta.get('sha256'))[:16]}…`")
     lines += ["", "Plausibility tests (every scenario, paper's estimates): *magnitude* — the "
               "measured pattern magnitude C = sqrt(sum_{k=1..6} sum_s |c_k,s|^2) against "
               "|v_hat| g(rp_hat, d_hat), g = C/|v| fitted on the stored training set (exp of a "
@@ -1001,10 +1012,10 @@ def write_generalizations_report(out_dir="reports", *, results=None, est=None, f
                   "readings against its fitted pattern, 1 % level; noise-free readings "
                   "against the surrogate's own accuracy):", "",
                   markdown_table(_plausibility_summary(plaus)), "",
-                  "Every state with a 5 ms partner (when there are more than 40, the "
-                  "flagged ones and, per scenario, a summary of the rest):", "",
-                  markdown_table(plaus.drop(columns=["p1", "p2"])
-                                 if len(plaus) <= 40 else _plausibility_digest(plaus)), ""]
+                  "Every state with a 5 ms partner, its magnitude ratios, principal "
+                  "components, correlation and flags: `generalizations_plausibility.csv`.",
+                  ""]
+        tables["plausibility"] = plaus
     else:
         lines += ["_no scenario data_", ""]
     noise_lines, noise = _noise_section(results)
@@ -1020,8 +1031,10 @@ def write_generalizations_report(out_dir="reports", *, results=None, est=None, f
     paths = {k: str(write_table(v.reset_index(drop=True), out_dir / f"generalizations_{k}",
                                 provenance)) for k, v in tables.items()}
     lines += ["## Files", "",
-              *[f"- [{Path(p).with_suffix('.csv').name}]({Path(p).with_suffix('.csv').name})"
-                f" (parquet + JSON sidecar with SHA-256)" for p in paths.values()], ""]
+              "Tables (each also as parquet with a JSON sidecar holding its SHA-256): "
+              + ", ".join(f"[{Path(p).with_suffix('.csv').name}]"
+                          f"({Path(p).with_suffix('.csv').name})" for p in paths.values())
+              + ".", ""]
     seconds = time.perf_counter() - t0
     lines += [f"_Page written in {seconds:.1f} s._", ""]
     page = write_text_atomic(out_dir / "generalizations.md", "\n".join(lines))
@@ -1030,15 +1043,3 @@ def write_generalizations_report(out_dir="reports", *, results=None, est=None, f
             "comparison": cmp.to_dict("records"), "seconds": seconds}
 
 
-def _plausibility_digest(p: pd.DataFrame) -> pd.DataFrame:
-    """Long lists (the curved vessel's states): the flagged rows and every scenario's
-    unflagged rows summarised."""
-    flagged = p[p["flags (paper's estimates)"] != "none"]
-    rest = p[p["flags (paper's estimates)"] == "none"]
-    summary = rest.groupby("scenario").agg(**{
-        "robot": ("robot", lambda s: f"{len(s)} unflagged states"),
-        "measured / predicted magnitude": ("measured / predicted magnitude", "median"),
-        "same, efficient estimates": ("same, efficient estimates", "median"),
-        "correlation": ("correlation", "min")}).reset_index()
-    summary["flags (paper's estimates)"] = "none (median ratio, min correlation)"
-    return pd.concat([flagged.drop(columns=["p1", "p2"]), summary], ignore_index=True)

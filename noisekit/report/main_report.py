@@ -41,12 +41,13 @@ AMBIGUITY_TIMES = (5e-3, 2e-2, 0.1)  # s, where the efficient estimator misses i
 TRACKING_REALIZATIONS = 10  # noise draws per geometry and window count in the tracking study
 
 
-def report_files(out="reports") -> list[Path]:
+def report_files(out="reports", diagnostics: bool = False) -> list[Path]:
     """Every file the main job may write under ``out``: the index ``README.md`` and the
-    pages, tables and figures of its stages."""
+    pages, tables and figures of its stages (with ``diagnostics``, ``diagnostics.md``)."""
     out = Path(out)
     return [out / "README.md", *reproduction_files(out), *design_files(out),
-            *information_files(out), *generalizations_files(out), *finite_time_files(out)]
+            *information_files(out, diagnostics), *generalizations_files(out),
+            *finite_time_files(out)]
 
 
 def report_folders(out="reports") -> list[Path]:
@@ -55,10 +56,10 @@ def report_folders(out="reports") -> list[Path]:
     return [out / "figures", out / ".cache" / "sweep"]
 
 
-def check_report_outputs(out="reports", name: str = "out") -> Path:
+def check_report_outputs(out="reports", name: str = "out", diagnostics: bool = False) -> Path:
     """``out`` as a Path once every output path of the main job is checked (before any
     work): ValueError naming ``name`` and the path that cannot be written."""
-    return check_outputs(out, report_files(out), report_folders(out), name)
+    return check_outputs(out, report_files(out, diagnostics), report_folders(out), name)
 
 
 def _reference() -> SensorDesign:
@@ -81,14 +82,15 @@ def _generalizations_stage(out: Path, seed: int, version: str) -> dict:
                                         command=f"noisekit report --out {out}")
 
 
-def _efficiency_stage(realizations: int, seed: int):
-    """(summary, per-geometry frame, the ambiguity diagnosis' summary at the times where the
-    efficient estimator misses its per-geometry goal)."""
+def _efficiency_stage(realizations: int, seed: int, diagnostics: bool = False):
+    """(summary, per-geometry frame, and with ``diagnostics`` the ambiguity diagnosis'
+    summary at the times where the efficient estimator misses its per-geometry goal, else
+    None)."""
     flow, design = load_flow(), _reference()
     summary, per_geometry = efficiency_study(flow, design, EFFICIENCY_TIMES,
                                              realizations=realizations, seed=seed)
-    ambiguity, _ = ambiguity_diagnosis(flow, design, AMBIGUITY_TIMES,
-                                       realizations=realizations, seed=seed)
+    ambiguity = (ambiguity_diagnosis(flow, design, AMBIGUITY_TIMES, realizations=realizations,
+                                     seed=seed)[0] if diagnostics else None)
     return summary, per_geometry, ambiguity
 
 
@@ -97,13 +99,14 @@ def _tracking_stage(seed: int):
                           seed=seed)[0]
 
 
-def _stages(out: Path, realizations: int, seed: int, version: str) -> dict:
+def _stages(out: Path, realizations: int, seed: int, version: str,
+            diagnostics: bool = False) -> dict:
     """The stages that do not need the sweep, longest first (name: (function, arguments));
     module-level functions, so that a spawned worker can run them."""
     return {"tracking": (_tracking_stage, (seed,)),
             "reproduction": (_reproduction_stage, (out, seed, version)),
             "generalizations": (_generalizations_stage, (out, seed, version)),
-            "efficiency": (_efficiency_stage, (realizations, seed)),
+            "efficiency": (_efficiency_stage, (realizations, seed, diagnostics)),
             "finite_time": (_finite_time_stage, (out, version))}
 
 
@@ -135,7 +138,8 @@ def _run_pooled(stages: dict, grid, config: SweepConfig, workers: int, cache_dir
 
 
 def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=None,
-               scheduler=None, progress: bool = True, version: str = "") -> dict:
+               scheduler=None, progress: bool = True, version: str = "",
+               diagnostics: bool = False) -> dict:
     """Run everything and write the index; returns the paths and the headline answer.
 
     Every option and every output path (:func:`report_files`) is checked, and a
@@ -147,22 +151,23 @@ def run_report(out="reports", *, realizations: int = 30, seed: int = 0, workers=
     thing wherever it runs (its seed fixes it), so the pages do not depend on the workers.
     Ctrl-C or SIGTERM ends the workers at once and raises ``reprokit.signals.Interrupted``
     saying how many designs are kept in the cache (the other stages are not cached: a rerun
-    computes them again).
+    computes them again). ``diagnostics``: also the research diagnostics of the efficient
+    estimator's outliers (the ambiguity diagnosis, the Bayes rule), on ``diagnostics.md``.
     """
-    out = check_report_outputs(out, "out")
+    out = check_report_outputs(out, "out", diagnostics)
     config = SweepConfig(realizations=realizations, seed=seed)
     workers = check_parallel(workers, scheduler)
     with scheduler_client(scheduler) as client:  # connected before any write
         return _run_report(out, config, realizations, seed, workers, client, progress,
-                           version)
+                           version, diagnostics)
 
 
 def _run_report(out: Path, config: SweepConfig, realizations: int, seed: int, workers: int,
-                scheduler, progress: bool, version: str) -> dict:
+                scheduler, progress: bool, version: str, diagnostics: bool = False) -> dict:
     t0 = time.perf_counter()
     grid = default_grid()
     cache_dir = str(out / ".cache" / "sweep")
-    stages = _stages(out, realizations, seed, version)
+    stages = _stages(out, realizations, seed, version, diagnostics)
     every = list(dict.fromkeys(design_key(p, config) for p in grid))  # before any work
     pages = None
     try:
@@ -210,6 +215,10 @@ def _write_pages(done: dict, table, out: Path, realizations: int, seed: int, ver
                                      command=f"noisekit report --out {out}", seed=seed,
                                      version=version, ambiguity=ambiguity,
                                      figures=limit_figs)
+    if ambiguity is not None:
+        limit["diagnostics"] = str(information_report.write_diagnostics_page(
+            ambiguity, out, command=f"noisekit report --out {out} --diagnostics", seed=seed,
+            version=version))
     return shortest, design, limit
 
 
@@ -243,6 +252,9 @@ def _write_index(done: dict, table, out: Path, seed: int, version: str, t0: floa
         f"- [At the information limit]({Path(limit['page']).name}): the efficient "
         "estimators against the bound geometry by geometry; tracking a turning robot over "
         "a sequence of windows; operations per estimate.",
+        *([f"- [Diagnostics]({Path(limit['diagnostics']).name}): the efficient estimator's "
+           "outliers, the ambiguity diagnosis and the Bayes rule."] if "diagnostics" in limit
+          else []),
         f"- [Design tables]({Path(design['page']).name}): SNR and end-to-end errors over sensor "
         "count, size, shape, averaging time and flow speed; shortest times; rotation cost; "
         "plausibility flag.",

@@ -63,3 +63,24 @@ def test_run_report_checks_outputs_and_connects_before_any_work(tmp_path, monkey
     with pytest.raises(OSError, match="scheduler tcp://127.0.0.1:9 is unreachable"):
         job.run_report(tmp_path / "p", scheduler="tcp://127.0.0.1:9", progress=False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
+
+
+def test_the_diagnostics_are_opt_in_on_their_own_page(tmp_path):
+    """Issue 21 item 6: the ambiguity diagnosis runs only with --diagnostics (its stage
+    gets the flag, its page is checked before the work only then) and goes on its own page,
+    with the summary's numbers."""
+    from noisekit.report.information_report import information_files, write_diagnostics_page
+
+    stages = job._stages(tmp_path, 30, 0, "x")
+    assert stages["efficiency"][1] == (30, 0, False)
+    assert job._stages(tmp_path, 30, 0, "x", True)["efficiency"][1] == (30, 0, True)
+    assert tmp_path / "diagnostics.md" not in report_files(tmp_path)
+    assert tmp_path / "diagnostics.md" in report_files(tmp_path, diagnostics=True)
+    assert information_files(tmp_path, True)[1] == tmp_path / "diagnostics.md"
+    ambiguity = pd.DataFrame({"time": [5e-3], "failing": [7], "tight": [41], "outliers": [9],
+                              "data_favoured": [8], "search_failures": [1],
+                              "global_ml_failing": [6]})
+    page = write_diagnostics_page(ambiguity, tmp_path, command="c", seed=0, version="x")
+    text = page.read_text()
+    assert text.startswith("# Diagnostics") and "at 5 ms 7 of 41 geometries fail" in text
+    assert "9 outlier draws 8 fit the wrong mode better and 1 are search failures" in text
