@@ -61,13 +61,20 @@ _CIRCLE_OMEGA = (
     "which the robot moves a few um in 5 ms (the reproduction page's angular-velocity row). "
     "The ratio to a number near zero is not a gap of the estimator.")
 _ELLIPSE_OMEGA = (
-    "The pattern-shift estimate assumes the pattern turns rigidly with the robot. An "
-    "ellipse's stress pattern also changes shape with its orientation to the flow, and at "
-    "the chosen position (rp = {rp:.2f} in an 8 um vessel, sidecar 'position') it turns "
-    "{turn:.2f} rad in the 5 ms, at a Jeffery rate that itself changes from {omega0:.0f} to "
-    "{omega:.0f} rad/s: the maximal correlation drops to {corr:.3f} and the shift follows "
-    "neither the body nor its mean turn. The paper gives neither the position nor the "
-    "vessel of its ellipse.")
+    "The pattern-shift estimate reads the turn of the whole pattern and an ellipse's pattern "
+    "does not turn rigidly with it (maximal correlation {corr:.3f} over the 5 ms; here, "
+    "rp = {rp:.2f} in an 8 um vessel, it turns {turn:.2f} rad, at a rate from {omega0:.0f} to "
+    "{omega:.0f} rad/s). Neither the high shear of this position nor Jeffery's non-uniform "
+    "turn makes the gap: at a low-shear position (y_c = 0.31 um, rp = 0.10), where the "
+    "correlation stays above 0.995 and at 90 deg the rate changes by 1.3 % in the 5 ms "
+    "(9.5 % at 45 deg), the estimate is still -31 % at 90 deg and -20 % at 45 deg "
+    "(`tests/report/test_generalizations_report.py::"
+    "test_the_ellipse_gap_stays_at_a_low_shear_position`, slow). The cause both positions "
+    "leave standing (not isolated here): the part of the pattern fixed to the body turns "
+    "with the sensors and reads as no turn, pulling the estimate low. The paper's ellipse "
+    "column (-0.7, -1.6, -3.3 %) is digit for digit "
+    "its four robots' 'by itself' column; the paper gives neither the ellipse's position "
+    "nor its vessel.")
 _GROUP = (
     "In the group the nearest neighbour's surface is {gap:.2f} um away (sidecar 'robots': "
     "gaps of about 0.3 um; the paper shows its group only in a figure), closer than the "

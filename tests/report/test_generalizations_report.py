@@ -151,3 +151,43 @@ def test_paper_values_are_the_papers():
     assert g["group"]["group"][3] == (1.30, -10.50)
     assert math.isclose(g["group_robot3_measured_over_implied"], 1 / 40)
     assert np.isclose(sum(v[1] for v in g["group"]["alone"].values()), -0.086)
+
+
+def test_the_papers_ellipse_omega_column_is_its_four_robots_alone_column():
+    """The page says so (issue 21 item 7): the paper's ellipse omega errors (90, 45, 0 deg,
+    circle) are, digit for digit, its robots 1-4 'by itself'."""
+    ellipse = PAPER_GENERALIZATIONS["ellipse"]
+    alone = PAPER_GENERALIZATIONS["group"]["alone"]
+    assert [ellipse[k][1] for k in ("ellipse 90 deg", "ellipse 45 deg", "ellipse 0 deg",
+                                    "circle")] == [alone[k][1] for k in (1, 2, 3, 4)]
+
+
+@pytest.mark.slow
+def test_the_ellipse_gap_stays_at_a_low_shear_position(tmp_path, est):
+    """The page's explanation of the ellipse's omega gap, tested at the second position it
+    names: the stored plan's code at y_c = 0.31 um (rp = 0.10) instead of 1.86 um. There
+    the pattern's correlation stays above 0.995 and at 90 deg the turn rate changes by under
+    2 % over the 5 ms (measured 1.3 %; 9.5 % at 45 deg), yet the paper's estimators' omega
+    stays more than 15 % low at 90 and 45 deg (measured -31 % and -20 %)."""
+    import flowdata.datasets.scenarios.ellipse as ellipse
+    from flowdata.datasets.scenarios.pipeline import compute_plan
+    from flowdata.datasets.scenarios.store import write_scenario
+
+    saved = ellipse.ELLIPSE_Y
+    try:
+        ellipse.ELLIPSE_Y = 0.31
+        df, meta = compute_plan(ellipse.plan_ellipse(), workers=2, progress=False)
+    finally:
+        ellipse.ELLIPSE_Y = saved
+    write_scenario(df, meta, "ellipse", tmp_path)
+    res = sc.run_scenarios(tmp_path, est, names=("ellipse",), noise=False)
+    e = res["ellipse"].estimates
+    cmp = comparison_table(res)
+    for deg in (90, 45):
+        rows = e[e["case"] == f"ellipse_{deg}"]["omega_true"].to_numpy()
+        assert abs(rows[1] / rows[0] - 1.0) < (0.02 if deg == 90 else 0.12)  # over the 5 ms
+        now = e[(e["case"] == f"ellipse_{deg}") & np.isfinite(e["paper_omega"])].iloc[0]
+        assert min(now["paper_correlation_n"], now["paper_correlation_t"]) > 0.995
+        ours = cmp[(cmp["label"] == f"ellipse {deg} deg") & (cmp["family"] == "paper")
+                   & (cmp["quantity"] == "omega")]["ours"].iloc[0]
+        assert ours < -0.15
