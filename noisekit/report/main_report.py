@@ -218,7 +218,7 @@ def _write_pages(done: dict, table, out: Path, realizations: int, seed: int, ver
     if ambiguity is not None:
         limit["diagnostics"] = str(information_report.write_diagnostics_page(
             ambiguity, out, command=f"noisekit report --out {out} --diagnostics", seed=seed,
-            version=version))
+            version=version, efficiency=efficiency))
     return shortest, design, limit
 
 

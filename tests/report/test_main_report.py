@@ -80,7 +80,8 @@ def test_the_diagnostics_are_opt_in_on_their_own_page(tmp_path):
     ambiguity = pd.DataFrame({"time": [5e-3], "failing": [7], "tight": [41], "outliers": [9],
                               "data_favoured": [8], "search_failures": [1],
                               "global_ml_failing": [6]})
-    page = write_diagnostics_page(ambiguity, tmp_path, command="c", seed=0, version="x")
+    page = write_diagnostics_page(ambiguity, tmp_path, command="c", seed=0, version="x",
+                                  efficiency=pd.DataFrame({"time": [5e-3]}))  # no oracles
     text = page.read_text()
     assert text.startswith("# Diagnostics") and "at 5 ms 7 of 41 geometries fail" in text
     assert "9 outlier draws 8 fit the wrong mode better and 1 are search failures" in text
