@@ -289,3 +289,33 @@ def test_every_design_metric_has_a_95_percent_interval_around_it(flow):
     assert (m["wall_direction_median_error_deg_low"], m["wall_direction_median_error_deg_high"]
             ) == (low, high)
     assert interval_names("rp_rms:rp>=0.2") == ("rp_rms_low:rp>=0.2", "rp_rms_high:rp>=0.2")
+
+
+@pytest.mark.slow
+def test_seed_zeros_median_interval_covers_the_median_over_other_seeds(flow):
+    """The real case the intervals are for (issue 21: the paper's 5 ms median is 33 deg at
+    seed 0 and 39.7 +- 3.5 over 10 seeds). At the reference design, 5 ms, frozen, the
+    paper's and the efficient families' median wall-direction errors over seeds 1-8 (new
+    noise, the same 200 geometries) are compared with seed 0's 95 % interval: their mean
+    lies inside it. (A 95 % interval covers a draw of the same statistic about 83 % of the
+    time, the mean of eight much more often; the geometries are shared, so this checks the
+    noise part of the interval and that it is not too narrow. Measured: the paper's 33.0
+    [24.5, 47.4] at seed 0 against 40.5 +- 2.9 over seeds 1-8; the efficient 5.98 [4.99,
+    7.13] against 6.06 +- 0.11.)"""
+    from noisekit.study.montecarlo import design_metrics
+
+    array = SensorArray(SensorDesign.reference(), 5e-3, rotation=False)
+    medians, intervals = {}, {}
+    for seed in range(9):
+        mc = monte_carlo(flow, array, realizations=30, seed=seed,
+                         variants=("snapshot", "efficient"))
+        for variant, e in mc.estimates.groupby("variant"):
+            m = design_metrics(e)
+            medians.setdefault(variant, []).append(m["wall_direction_median_error_deg"])
+            if seed == 0:
+                intervals[variant] = (m["wall_direction_median_error_deg_low"],
+                                      m["wall_direction_median_error_deg_high"])
+    for variant, values in medians.items():
+        low, high = intervals[variant]
+        others = np.mean(values[1:])
+        assert low <= others <= high, (variant, values, (low, high))
