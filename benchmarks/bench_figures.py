@@ -67,7 +67,7 @@ def pages() -> dict:
         NOISE_REALIZATIONS,
         write_generalizations_report,
     )
-    from noisekit.report.information_report import _fig_efficiency, _fig_tracking
+    from noisekit.report.information_report import bound_ratio_figure, tracking_figure
     from noisekit.report.reproduction_report import _figures, example_metrics
     from noisekit.sensor.design import SensorDesign
     from noisekit.study.bound_attainment import efficiency_study
@@ -92,8 +92,8 @@ def pages() -> dict:
     results = run_scenarios(None, est, realizations=NOISE_REALIZATIONS, seed=0)
 
     def information(out):
-        _fig_efficiency(per_geometry, out / "figures" / "information_efficiency.png")
-        _fig_tracking(tracking, ref_rows, out / "figures" / "information_tracking.png")
+        bound_ratio_figure(per_geometry, out / "figures" / "information_efficiency.png")
+        tracking_figure(tracking, ref_rows, out / "figures" / "information_tracking.png")
 
     return {
         "design page (9 figures + tables)": lambda out: write_design_report(

@@ -17,8 +17,10 @@ from ..study.sweep import REFERENCE
 from . import figures
 from .tables import table_files, write_table
 
-__all__ = ["write_design_report", "figure_jobs", "reference_rows", "MODEL_LABELS", "FAMILIES",
-           "answer_table"]
+__all__ = ["write_design_report", "figure_jobs", "snr_figure", "errors_vs_time_figure",
+           "rotation_cost_figure", "shortest_time_figure", "efficiency_figure",
+           "feasibility_figure", "plausibility_figure", "reference_rows", "MODEL_LABELS",
+           "FAMILIES", "answer_table", "wide_intervals"]
 
 MODEL_LABELS = {
     (False, "snapshot"): "no turn during the average; paper's estimators",
@@ -70,7 +72,10 @@ def reference_rows(table: pd.DataFrame) -> pd.DataFrame:
                    shape=REFERENCE["shape"], speed_scale=REFERENCE["speed_scale"])
 
 
-def _fig_snr(table, path) -> bool:
+def snr_figure(table, path) -> bool:
+    """A design table in, ``path`` (PNG) out: the analytic SNR_n (dB) and the paper's mean
+    wall-direction error over sensor count and averaging time (coverage 0.5, g = 8, no
+    turn). Returns whether the table held the data."""
     t = _select(table[table["size"].isna()], coverage=0.5, shape=8.0, speed_scale=1.0,
                 rotation=False, variant="snapshot")
     if t["n"].nunique() < 2 or t["time"].nunique() < 2:
@@ -127,7 +132,9 @@ def _finish(fig, title: str, path, **margins) -> None:
     figures.finish(fig, path, dpi=110, **margins)
 
 
-def _fig_errors_vs_time(table, path, rotation: bool, variant: str) -> bool:
+def errors_vs_time_figure(table, path, rotation: bool, variant: str) -> bool:
+    """A design table in, ``path`` out: the six answer metrics against averaging time for
+    each sensor count, one family (``variant``), the turn modelled or not; whether drawn."""
     t = _select(table[table["size"].isna()], coverage=0.5, shape=8.0, speed_scale=1.0,
                 rotation=rotation, variant=variant)
     if t["time"].nunique() < 2:
@@ -151,7 +158,9 @@ def _fig_errors_vs_time(table, path, rotation: bool, variant: str) -> bool:
     return True
 
 
-def _fig_rotation_cost(table, path) -> bool:
+def rotation_cost_figure(table, path) -> bool:
+    """A design table in, ``path`` out: every family's six answer metrics against time at the
+    reference design, with and without the turn during the average; whether drawn."""
     ref = reference_rows(table)
     if ref["rotation"].nunique() < 2 or ref["time"].nunique() < 2:
         return False
@@ -173,7 +182,9 @@ FIGURE_TARGETS = (("wall_direction_median_error_deg", 1.0), ("wrong_side_fractio
                   ("rp_rms", 0.05), ("diameter_rms", 0.5))
 
 
-def _fig_shortest(shortest, path) -> bool:
+def shortest_time_figure(shortest, path) -> bool:
+    """A shortest-time table (``sweep.shortest_times``) in, ``path`` out: the reference
+    design's shortest time to each target per family; whether drawn."""
     s = shortest[shortest["coverage"].eq(0.5) & np.isclose(shortest["shape"], 8.0)
                  & np.isclose(shortest["speed_scale"], 1.0) & ~shortest["rotation"]]
     if s["n"].nunique() < 2:
@@ -198,7 +209,7 @@ def _fig_shortest(shortest, path) -> bool:
     return True
 
 
-def _fig_efficiency(table, path) -> bool:
+def efficiency_figure(table, path) -> bool:
     """Error of the efficient estimators against the bound, over every design and time."""
     frozen = table[~table["rotation"].astype(bool)]
     keys = ["n", "coverage", "size", "shape", "speed_scale", "time"]
@@ -251,7 +262,9 @@ def feasibility(shortest: pd.DataFrame) -> pd.DataFrame:
     return out.reset_index(drop=True)
 
 
-def _fig_feasibility(shortest, path) -> bool:
+def feasibility_figure(shortest, path) -> bool:
+    """A shortest-time table in, ``path`` out: which targets each family meets within the
+    one- and two-diameter horizons; whether drawn."""
     f = feasibility(shortest)
     f = f[f["target"].isin(["wall_direction_median_error_deg", "wrong_side_fraction",
                             "rp_rms", "rp_rms_van_trees", "diameter_rms",
@@ -297,7 +310,9 @@ def _fig_feasibility(shortest, path) -> bool:
     return True
 
 
-def _fig_plausibility(table, path) -> bool:
+def plausibility_figure(table, path) -> bool:
+    """A design table in, ``path`` out: the paper's plausibility flag rate and the rp RMS of
+    all and of unflagged estimates against the analytic SNR (no turn); whether drawn."""
     t = table[(table["variant"] == "snapshot") & ~table["rotation"]]
     if len(t) < 3:
         return False
@@ -545,18 +560,18 @@ def figure_jobs(table: pd.DataFrame, shortest: pd.DataFrame, out_dir,
         return figdir / f"{stem}_{name}.png"
 
     return [
-        ("errors_vs_time", _fig_errors_vs_time, (table, png("errors_vs_time"), False,
+        ("errors_vs_time", errors_vs_time_figure, (table, png("errors_vs_time"), False,
                                                  "snapshot")),
-        ("errors_vs_time_efficient", _fig_errors_vs_time,
+        ("errors_vs_time_efficient", errors_vs_time_figure,
          (table, png("errors_vs_time_efficient"), False, "efficient")),
-        ("errors_vs_time_turning", _fig_errors_vs_time,
+        ("errors_vs_time_turning", errors_vs_time_figure,
          (table, png("errors_vs_time_turning"), True, "rotation-aware")),
-        ("rotation_cost", _fig_rotation_cost, (table, png("rotation_cost"))),
-        ("snr_heatmap", _fig_snr, (table, png("snr_heatmap"))),
-        ("shortest_time", _fig_shortest, (shortest, png("shortest_time"))),
-        ("efficiency", _fig_efficiency, (table, png("efficiency"))),
-        ("feasibility", _fig_feasibility, (shortest, png("feasibility"))),
-        ("plausibility", _fig_plausibility, (table, png("plausibility"))),
+        ("rotation_cost", rotation_cost_figure, (table, png("rotation_cost"))),
+        ("snr_heatmap", snr_figure, (table, png("snr_heatmap"))),
+        ("shortest_time", shortest_time_figure, (shortest, png("shortest_time"))),
+        ("efficiency", efficiency_figure, (table, png("efficiency"))),
+        ("feasibility", feasibility_figure, (shortest, png("feasibility"))),
+        ("plausibility", plausibility_figure, (table, png("plausibility"))),
     ]
 
 

@@ -20,10 +20,13 @@ from . import figures
 from .markdown import markdown_table
 from .tables import table_files, write_table
 
-__all__ = ["write_information_report", "figure_jobs"]
+__all__ = ["write_information_report", "figure_jobs", "bound_ratio_figure", "tracking_figure",
+           "write_diagnostics_page"]
 
 
-def _fig_efficiency(per_geometry: pd.DataFrame, path) -> None:
+def bound_ratio_figure(per_geometry: pd.DataFrame, path) -> None:
+    """The efficiency study's per-geometry frame in, ``path`` (PNG) out: the efficient
+    estimator's RMS errors over their Cramer-Rao bounds, geometry by geometry."""
     fig, axes = figures.subplots(1, 2, figsize=(10, 4))
     for t, g in per_geometry.groupby("time"):
         axes[0].plot(g["crb_direction_deg"], g["direction_ratio"], ".", ms=3,
@@ -46,7 +49,10 @@ def _fig_efficiency(per_geometry: pd.DataFrame, path) -> None:
     figures.finish(fig, path, dpi=110, left=0.7, right=0.1, bottom=0.5, top=0.35, wspace=0.8)
 
 
-def _fig_tracking(tracking: pd.DataFrame, design_rows: pd.DataFrame, path) -> None:
+def tracking_figure(tracking: pd.DataFrame, design_rows: pd.DataFrame, path) -> None:
+    """The tracking study's table and the design table's reference rows (robot turning) in,
+    ``path`` out: the sequence fit's direction error against time beside one long average
+    and the turning bound."""
     fig, axes = figures.subplots(1, 2, figsize=(10, 4))
     t = tracking["time"]
     axes[0].plot(t, tracking["wall_direction_median_error_deg"], "o-",
@@ -293,8 +299,9 @@ def figure_jobs(per_geometry: pd.DataFrame, tracking: pd.DataFrame,
     functions drawing one PNG under ``out_dir/figures`` each): for
     :func:`write_information_report` to draw here, or for a caller to run elsewhere."""
     figdir = Path(out_dir) / "figures"
-    return [("efficiency", _fig_efficiency, (per_geometry, figdir / "information_efficiency.png")),
-            ("tracking", _fig_tracking, (tracking, _tracking_reference(design_table),
+    return [("efficiency", bound_ratio_figure,
+             (per_geometry, figdir / "information_efficiency.png")),
+            ("tracking", tracking_figure, (tracking, _tracking_reference(design_table),
                                          figdir / "information_tracking.png"))]
 
 

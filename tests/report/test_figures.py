@@ -173,12 +173,12 @@ def _design_figures():
     from noisekit.report import design_report as dr
 
     return {
-        "snr_heatmap": lambda t, s, p: dr._fig_snr(t, p),
-        "errors_vs_time": lambda t, s, p: dr._fig_errors_vs_time(t, p, False, "snapshot"),
-        "shortest_time": lambda t, s, p: dr._fig_shortest(s, p),
-        "efficiency": lambda t, s, p: dr._fig_efficiency(t, p),
-        "feasibility": lambda t, s, p: dr._fig_feasibility(s, p),
-        "plausibility": lambda t, s, p: dr._fig_plausibility(t, p),
+        "snr_heatmap": lambda t, s, p: dr.snr_figure(t, p),
+        "errors_vs_time": lambda t, s, p: dr.errors_vs_time_figure(t, p, False, "snapshot"),
+        "shortest_time": lambda t, s, p: dr.shortest_time_figure(s, p),
+        "efficiency": lambda t, s, p: dr.efficiency_figure(t, p),
+        "feasibility": lambda t, s, p: dr.feasibility_figure(s, p),
+        "plausibility": lambda t, s, p: dr.plausibility_figure(t, p),
     }
 
 
@@ -191,7 +191,7 @@ def test_design_figures_are_unclipped(name, design_table, tmp_path, kept):
 
 
 def test_information_figures_are_unclipped(design_table, tmp_path, kept):
-    from noisekit.report.information_report import _fig_efficiency, _fig_tracking
+    from noisekit.report.information_report import bound_ratio_figure, tracking_figure
 
     table, _ = design_table
     rng = np.random.default_rng(0)  # stand-in values spanning the real ranges
@@ -209,8 +209,8 @@ def test_information_figures_are_unclipped(design_table, tmp_path, kept):
         "omega_mean_abs_error": 2.0 / t, "omega_median_abs_error": 1.0 / t ** 1.5,
         "bound_omega_rms": 0.5 / t ** 1.5})
     ref = table[(table["n"] == 30) & table["coverage"].eq(0.5) & table["rotation"]]
-    _fig_efficiency(per_geometry, tmp_path / "e.png")
-    _fig_tracking(tracking, ref, tmp_path / "t.png")
+    bound_ratio_figure(per_geometry, tmp_path / "e.png")
+    tracking_figure(tracking, ref, tmp_path / "t.png")
     assert len(kept) == 2
     assert [layout_problems(f) for f in kept] == [[], []]
 
