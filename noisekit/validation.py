@@ -76,6 +76,21 @@ def require_positive(name: str, value: float) -> float:
     return value
 
 
+def require_axis_pair(name: str, value, what: str):
+    """``value`` as a float array (2,) of positive finite numbers, one per sensor axis
+    (normal, tangential), else ``ValueError`` saying ``name`` must be two positive numbers
+    ``what`` (e.g. "(normal, tangential), Pa")."""
+    import numpy as np
+
+    try:
+        pair = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        pair = np.full(0, np.nan)
+    if pair.shape != (2,) or not np.all(np.isfinite(pair)) or np.any(pair <= 0):
+        raise ValueError(f"{name} must be two positive numbers {what}; got {value!r}")
+    return pair
+
+
 def require_in_range(
     name: str, value: float, low: float, high: float, *, low_open=True, high_open=False
 ) -> float:

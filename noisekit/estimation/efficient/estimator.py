@@ -39,7 +39,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...sensor.constants import ROBOT_RADIUS_UM
-from ...validation import require_count, require_positive, require_stress_array
+from ...validation import (
+    require_axis_pair,
+    require_count,
+    require_positive,
+    require_stress_array,
+)
 from ..fourier import fourier_coefficients
 from ..paper.navigation import check_readings
 from .likelihood import (
@@ -205,7 +210,8 @@ class EfficientEstimator:
             if weights is not None:
                 if noise_sd is not None:
                     raise ValueError("give noise_sd or weights, not both")
-                weights = _check_weights(weights)
+                weights = require_axis_pair("weights", weights, "n / sigma_s^2 (normal, "
+                                            "tangential), 1/Pa^2")
         w = self.n_sensors * reading_weights(noise_sd) if weights is None else weights
         window = self.likelihood.posterior if method == "posterior" else self.likelihood.ml
         shape = f.shape[:-2]
@@ -270,18 +276,6 @@ class EfficientEstimator:
             raise ValueError("serialised EfficientEstimator: template, surrogate or rp_max "
                              "has the wrong shape for its modes")
         return est
-
-
-def _check_weights(weights) -> np.ndarray:
-    """``weights`` as two positive finite numbers (1/Pa^2), else ValueError naming it."""
-    try:
-        w = np.asarray(weights, dtype=float)
-    except (TypeError, ValueError):
-        w = np.full(0, np.nan)
-    if w.shape != (2,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
-        raise ValueError(f"weights must be two positive numbers n / sigma_s^2 (normal, "
-                         f"tangential), 1/Pa^2; got {weights!r}")
-    return w
 
 
 def _digest(payload: dict) -> str:

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from ...validation import require_axis_pair
 from ..paper.orientation import angle_error
 from ..ties import beats, first_best
 from .surrogate import DIAMETER_RANGE, PatternSurrogate, wall_frame
@@ -63,11 +64,7 @@ def reading_weights(noise_sd) -> np.ndarray:
     finite numbers."""
     if noise_sd is None:
         return np.full(2, 1.0 / NOISE_FREE_SD**2)
-    sd = np.asarray(noise_sd, dtype=float)
-    if sd.shape != (2,) or not np.all(np.isfinite(sd)) or np.any(sd <= 0):
-        raise ValueError(f"noise_sd must be two positive numbers (normal, tangential), Pa; "
-                         f"got {noise_sd!r}")
-    return 1.0 / sd**2
+    return 1.0 / require_axis_pair("noise_sd", noise_sd, "(normal, tangential), Pa") ** 2
 
 
 @dataclass(frozen=True)
