@@ -12,6 +12,7 @@ import pandas as pd
 
 from reprokit.files import write_text_atomic
 
+from ..study.design_table import tidy
 from ..study.montecarlo import interval_names
 from ..study.sweep import REFERENCE
 from . import figures
@@ -526,7 +527,7 @@ def findings(table: pd.DataFrame, shortest: pd.DataFrame) -> list[str]:
 FIGURES = ("snr_heatmap", "errors_vs_time", "errors_vs_time_efficient",
            "errors_vs_time_turning", "rotation_cost", "shortest_time", "efficiency",
            "feasibility", "plausibility")
-TABLES = ("table", "shortest_time", "feasibility")
+TABLES = ("table", "tidy", "shortest_time", "feasibility")
 
 
 def design_files(out_dir, stem: str = "design") -> list[Path]:
@@ -591,6 +592,7 @@ def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
         figures = {name: _Done(jobs[name][0](*jobs[name][1])) for name in FIGURES}
     prov = {"command": command, "seed": seed, "noisekit_version": version}
     paths = {"table": str(write_table(table, out / f"{stem}_table", prov)),
+             "tidy": str(write_table(tidy(table), out / f"{stem}_tidy", prov)),
              "shortest_time": str(write_table(shortest, out / f"{stem}_shortest_time", prov))}
     feas = feasibility(shortest)
     if len(feas):
@@ -651,6 +653,10 @@ def write_design_report(table: pd.DataFrame, shortest: pd.DataFrame, out_dir, *,
         "",
         "## Every design",
         "",
+        f"The same numbers in long format, one row per design, variant, group (all, "
+        f"rp>=0.2, rp>=0.5) and noise (noisy, floor), each metric beside its interval: "
+        f"[`{Path(paths['tidy']).with_suffix('.csv').name}`]"
+        f"({Path(paths['tidy']).with_suffix('.csv').name}). "
         f"Every column of every design (with the 95 % intervals, `*_low`, `*_high`): "
         f"[`{Path(paths['table']).with_suffix('.csv').name}`]"
         f"({Path(paths['table']).with_suffix('.csv').name}); the shortest time of every "
