@@ -95,23 +95,21 @@ def check_output_folder(path, name: str = "out") -> Path:
     Refuses a path that is an existing file, or whose nearest existing ancestor is not a
     writable folder, before any work is done; the folder itself is created only by a write.
     """
-    if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
-        raise ValueError(f"{name} must be a folder path; got {path!r}")
-    folder = Path(path)
+    folder = path_argument(path, name, what="a folder path")
     if folder.exists() and not folder.is_dir():
         raise ValueError(f"{name} must be a folder; {folder} is a file")
     _check_writable_below(folder, name)
     return folder
 
 
-def path_argument(value, name: str, default=None) -> Path:
-    """``value`` as a Path (``default`` where ``value`` is None); a ``ValueError`` naming
-    ``name`` unless it is a non-empty ``str`` or ``os.PathLike``."""
+def path_argument(value, name: str, default=None, what: str = "a file or folder path"
+                  ) -> Path:
+    """``value`` as a Path (``default`` where ``value`` is None); a ``ValueError`` saying
+    ``name`` must be ``what`` unless it is a non-empty ``str`` or ``os.PathLike``."""
     if value is None and default is not None:
         return Path(default)
     if not isinstance(value, (str, os.PathLike)) or not str(value).strip():
-        raise ValueError(f"{name} must be a file or folder path (str or os.PathLike), "
-                         f"got {value!r}")
+        raise ValueError(f"{name} must be {what} (str or os.PathLike), got {value!r}")
     return Path(value)
 
 
